@@ -1,0 +1,5 @@
+#!/usr/bin/env bash
+# Run the whole test suite (pytest arguments pass through, e.g. ./test.sh -k bag -x).
+source "$(dirname "$0")/scripts/venv.sh"
+cd "$root"
+exec python -m pytest "$@"
