@@ -1,0 +1,171 @@
+"""The stepping kernel shared by M1 and M2: one compiled loop, one copy of the physics.
+
+Each step of length dt [s] (from t to t + dt):
+
+1. depth of cut d from the rock surface, the bit position U and the bit angle (explicit);
+2. chain nodes 1..n-1: symplectic Euler, omega += dt F(Phi) / m, then Phi += dt omega;
+3. bit node n and axial speed v: implicit (backward Euler) in (omega_b, v) because the regularised
+   law is stiff (c1 = 1e-5 m/s gives an axial time constant near 4 us, c2 and c3 a torsional one of
+   microseconds at the bit):
+       m_n (omega_b - omega_b0) = dt (k_n (Phi_n-1 - Phi_n) - T(d, omega_b, v))      [eq. 2 / 4]
+       M (v - v0)              = dt (W0 - W(d, omega_b, v))                          [eq. 1]
+   solved as nested safeguarded Newton iterations (bracketed, so they always converge);
+4. the top drive turns at the commanded speed; U += dt v; the rock surface advances (`cutting`).
+
+Signs follow NOTES.md erratum 1: W and T are the rock's reactions, M U'' = W0 - W and
+I Phi'' + C (Phi - Theta) = -T.
+"""
+from __future__ import annotations
+
+import math
+
+from drill_twin.model._jit import njit
+from drill_twin.model.bit_rock import A, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2, contact
+from drill_twin.model.cutting import advance_surface, depth_of_cut
+
+__all__ = ['OUTPUTS', 'AXIAL', 'advance', 'solve_bit']
+
+# Columns of the output rows the kernel writes.
+OUTPUTS = ('t', 'omega', 'T', 'd', 'W', 'v', 'U', 'phi', 'theta', 'theta_dot', 'surface_torque')
+# Layout of the axial/bit scalar state vector: time, bit position and speed, last d, W, T.
+AXIAL = ('t', 'U', 'v', 'd', 'W', 'T')
+_TOL = 1e-13        # relative convergence of the Newton iterations
+_V_SCALE = 1e-3     # [m/s] absolute floor of the axial-speed tolerance scale
+_OMEGA_SCALE = 1.0  # [rad/s] absolute floor of the bit-speed tolerance scale
+_MAX_ITER = 200
+
+
+@njit
+def _solve_v(M, v0, W0, d, omega, dt, law):
+    """Axial speed v [m/s] solving M (v - v0) = dt (W0 - W(d, omega, v)); W increases with v."""
+    # Bracket: W lies between the cutting force (no wearflat contact) and cutting + full contact.
+    W_lo, _, _, _, _, _ = contact(d, omega, -1.0e3, law)
+    W_hi, _, _, _, _, _ = contact(d, omega, 1.0e3, law)
+    lo = v0 + dt * (W0 - W_hi) / M
+    hi = v0 + dt * (W0 - W_lo) / M
+    v = min(max(v0, lo), hi)
+    for _ in range(_MAX_ITER):
+        W, T, W_om, W_v, T_om, T_v = contact(d, omega, v, law)
+        f = M * (v - v0) - dt * (W0 - W)
+        if f == 0.0:
+            return v
+        if f < 0.0:
+            lo = v
+        else:
+            hi = v
+        step = f / (M + dt * W_v)
+        if abs(step) <= _TOL * max(abs(v), _V_SCALE):
+            return v - step
+        v = v - step
+        if not (lo <= v <= hi):
+            v = 0.5 * (lo + hi)
+        if hi - lo <= _TOL * max(abs(v), _V_SCALE):
+            return v
+    return v
+
+
+@njit
+def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
+    """Implicit bit update: (omega_b [rad/s], v [m/s], W [N], T [N m]) at the end of the step.
+
+    Parameters are the bit inertia m [kg m^2], the bit speed omega0 [rad/s] and axial speed v0 [m/s]
+    at the start, the elastic torque on the bit F_el [N m], the axial mass M [kg], the weight on
+    bit W0 [N], the depth of cut d [m], the step dt [s] and the law vector.
+    """
+    # Bracket from the bounds of T over all omega and v (T is bounded by the law's saturations).
+    T_max = 0.5 * law[A] ** 2 * law[NB] * (law[EPS1] * d
+                                         + law[MU] * law[GAMMA] * max(law[SIGMA1], law[SIGMA2]) * law[L])
+    lo = omega0 + dt * (F_el - T_max) / m
+    hi = omega0 + dt * (F_el + T_max) / m
+    om = min(max(omega0, lo), hi)
+    v = v0
+    for _ in range(_MAX_ITER):
+        v = _solve_v(M, v0, W0, d, om, dt, law)
+        W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
+        f = m * (om - omega0) - dt * (F_el - T)
+        if f == 0.0:
+            return om, v, W, T
+        if f < 0.0:
+            lo = om
+        else:
+            hi = om
+        dv_dom = -dt * W_om / (M + dt * W_v)
+        df = m + dt * (T_om + T_v * dv_dom)
+        step = f / df if df > 0.0 else om - 0.5 * (lo + hi)
+        if abs(step) <= _TOL * max(abs(om), _OMEGA_SCALE):
+            om -= step
+            break
+        om -= step
+        if not (lo <= om <= hi):
+            om = 0.5 * (lo + hi)
+        if hi - lo <= _TOL * max(abs(om), _OMEGA_SCALE):
+            break
+    v = _solve_v(M, v0, W0, d, om, dt, law)
+    W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
+    return om, v, W, T
+
+
+@njit
+def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot, W0, dt,
+            n_steps, out_every, out):
+    """Advance the state n_steps steps of dt [s] in place; write a row of `out` every out_every steps.
+
+    Parameters
+    ----------
+    phi, om : ndarray
+        Node angles [rad] and speeds [rad/s], node 0 the top drive, node n the bit.
+    mass, kel : ndarray
+        Node inertias [kg m^2] and element stiffnesses [N m/rad] (`torsion.Chain`).
+    ax : ndarray
+        Scalar state, layout `AXIAL`: t [s], U [m], v [m/s], then the last d [m], W [N], T [N m].
+    surf, cut : ndarray
+        Rock surface state (`cutting`).
+    law : ndarray
+        Bit-rock law vector (`bit_rock.law_vector`).
+    scheme : int
+        Cutting scheme (`cutting.CHARACTERISTIC` or `cutting.UPWIND`).
+    sector : float
+        2 pi / nb [rad].
+    M : float
+        Axial mass [kg].
+    theta_dot, W0 : float
+        Commanded top-drive speed [rad/s] and weight on bit [N], held over the call.
+    out : ndarray
+        (n_steps // out_every, len(OUTPUTS)) rows; may have zero rows.
+
+    Returns
+    -------
+    int
+        Steps completed: n_steps, or the index of the step whose state stopped being finite.
+    """
+    n = phi.shape[0] - 1
+    t, U, v = ax[0], ax[1], ax[2]
+    d, W, T = ax[3], ax[4], ax[5]
+    row = 0
+    for step in range(n_steps):
+        d = depth_of_cut(scheme, surf, cut, sector, phi[n], om[n], U)
+        F_el = kel[n] * (phi[n - 1] - phi[n])
+        for i in range(1, n):
+            om[i] += dt / mass[i] * (kel[i] * (phi[i - 1] - phi[i]) - kel[i + 1] * (phi[i] - phi[i + 1]))
+        om_b, v_new, W, T = solve_bit(mass[n], om[n], F_el, M, v, W0, d, dt, law)
+        om[n] = om_b
+        om[0] = theta_dot
+        phi_bit_old = phi[n]
+        for i in range(n + 1):
+            phi[i] += dt * om[i]
+        U_new = U + dt * v_new
+        advance_surface(scheme, surf, cut, sector, phi_bit_old, phi[n], U, U_new)
+        U, v = U_new, v_new
+        t += dt
+        if not (math.isfinite(om_b) and math.isfinite(v) and math.isfinite(U) and math.isfinite(T)
+                and math.isfinite(W) and math.isfinite(phi[n])):
+            ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U, v, d, W, T
+            return step
+        if out_every > 0 and (step + 1) % out_every == 0 and row < out.shape[0]:
+            out[row, 0], out[row, 1], out[row, 2], out[row, 3] = t, om[n], T, d
+            out[row, 4], out[row, 5], out[row, 6], out[row, 7] = W, v, U, phi[n]
+            out[row, 8], out[row, 9] = phi[0], theta_dot
+            out[row, 10] = kel[1] * (phi[0] - phi[1])
+            row += 1
+    ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U, v, d, W, T
+    return n_steps

@@ -1,0 +1,237 @@
+"""One stepping API over M1 and M2: state, commands, `step`, `run`, outputs.
+
+The same `Simulator` serves batch runs (`run`) and the real-time node (`step`); both call the one
+compiled kernel. Time is float seconds of simulated time; everything is SI.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from drill_twin.errors import ConfigError, ModelError
+from drill_twin.model import kernel
+from drill_twin.model.bit_rock import contact, law_vector
+from drill_twin.model.cutting import SCHEMES, depth_of_cut, initial_surface, surface_slope
+from drill_twin.model.params import Params
+from drill_twin.model.torsion import build_chain
+
+__all__ = ['Command', 'BitState', 'Trajectory', 'Simulator', 'regimes', 'STARTS']
+
+STARTS = ('paper', 'nominal')
+_STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability limit
+_CHUNK = 1.0              # [s] of simulated time per kernel call in `run` (progress granularity)
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the surface commands: top-drive speed [rad/s] and weight on bit [N]."""
+
+    top_drive_speed: float
+    W0: float
+
+
+@dataclass(frozen=True)
+class BitState:
+    """The bit and the top drive at one instant of simulated time (SI units)."""
+
+    t: float               # [s]
+    omega: float           # bit angular speed [rad/s]
+    T: float               # torque on bit [N m]
+    d: float               # depth of cut per blade [m]
+    W: float               # weight on bit [N]
+    v: float               # bit axial speed, rate of penetration [m/s]
+    U: float               # bit position, positive into the rock [m]
+    phi: float             # bit angle [rad]
+    theta: float           # top-drive angle [rad]
+    theta_dot: float       # top-drive speed [rad/s]
+    surface_torque: float  # torque the top drive applies to the string [N m]
+    stick: bool            # |omega| <= omega_stick
+    backward: bool         # omega < -omega_stick
+    bounce: bool           # W < bounce_W * W0: the bit is off bottom
+
+
+def regimes(omega, W, W0, p: Params):
+    """Regime flags (stick, backward rotation, bit bounce) for scalars or arrays."""
+    omega, W = np.asarray(omega), np.asarray(W)
+    return (np.abs(omega) <= p.omega_stick, omega < -p.omega_stick, W < p.bounce_W * W0)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Sampled outputs of a run: `traj['omega']` etc. (names in `kernel.OUTPUTS`), SI units."""
+
+    data: np.ndarray       # (samples, len(OUTPUTS))
+    params: Params
+    start: str
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[:, kernel.OUTPUTS.index(name)]
+
+    @property
+    def t(self) -> np.ndarray:
+        return self['t']
+
+    def flags(self) -> dict[str, np.ndarray]:
+        """Boolean arrays 'stick', 'backward', 'bounce' (W0 of the parameters)."""
+        stick, back, bounce = regimes(self['omega'], self['W'], self.params.W0, self.params)
+        return {'stick': stick, 'backward': back, 'bounce': bounce}
+
+    def signals(self) -> dict[str, np.ndarray]:
+        """All outputs by name."""
+        return {name: self[name] for name in kernel.OUTPUTS}
+
+
+UNITS = {'t': 's', 'omega': 'rad/s', 'T': 'N m', 'd': 'm', 'W': 'N', 'v': 'm/s', 'U': 'm',
+         'phi': 'rad', 'theta': 'rad', 'theta_dot': 'rad/s', 'surface_torque': 'N m'}
+
+
+class Simulator:
+    """Model M1 or M2 (per `params.model`) with its state, stepped by a compiled kernel.
+
+    Parameters
+    ----------
+    params : Params
+        All parameters; `params.model` selects M1 or M2, `params.dt` the largest step [s].
+    start : {'paper', 'nominal'}
+        'paper': the initial conditions (17)-(19), untwisted with a speed excess dOmega0 Omega0;
+        'nominal': the exact nominal solution (10)-(16), pre-twisted, a fixed point of the model.
+    perturbation : float
+        Relative change of the bit speed and axial speed at the start (to probe stability) [-].
+    """
+
+    def __init__(self, params: Params, start: str = 'paper', perturbation: float = 0.0) -> None:
+        self.reset(params, start, perturbation)
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def reset(self, params: Params | None = None, start: str | None = None,
+              perturbation: float = 0.0) -> None:
+        """Start again at t = 0 (optionally with new parameters or another start)."""
+        if params is not None:
+            self.params = params
+        if start is not None:
+            if start not in STARTS:
+                raise ConfigError('start', start, ' | '.join(STARTS))
+            self.start = start
+        if not math.isfinite(perturbation):
+            raise ConfigError('perturbation', perturbation, 'a finite number')
+        p, d = self.params, self.params.derived
+        self.chain = build_chain(p)
+        self._law = law_vector(p)
+        self._scheme = SCHEMES[p.cutting_scheme]
+        self.max_step = min(p.dt, _STABILITY_MARGIN * self.chain.stable_step())
+        n = self.chain.n
+        if self.start == 'nominal':
+            self._phi = self.chain.nominal_twist(d.T0)
+            self._om = np.full(n + 1, p.Omega0)
+        else:  # (18), (19): untwisted, speed rising linearly with depth to (1 + dOmega0) Omega0
+            self._phi = np.zeros(n + 1)
+            self._om = p.Omega0 * (1.0 + p.dOmega0 * self.chain.x / (p.L1 + p.L2))
+        self._om[n] *= 1.0 + perturbation
+        self._ax = np.array([0.0, 0.0, d.V0 * (1.0 + perturbation), d.d0, p.W0, d.T0])
+        self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n], 0.0, d.d0)
+        self._mass, self._kel = self.chain.mass, self.chain.stiffness
+        self._command = Command(p.Omega0, p.W0)
+        self._out1 = np.empty((1, len(kernel.OUTPUTS)))
+        self._last = self._advance(0, 0.0)  # outputs of the initial state (no step taken)
+
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return float(self._ax[0])
+
+    @property
+    def command(self) -> Command:
+        """The command in force."""
+        return self._command
+
+    def set_command(self, top_drive_speed: float | None = None, W0: float | None = None) -> None:
+        """Change the top-drive speed [rad/s] and/or the weight on bit [N] from now on."""
+        speed = self._command.top_drive_speed if top_drive_speed is None else float(top_drive_speed)
+        weight = self._command.W0 if W0 is None else float(W0)
+        if not math.isfinite(speed):
+            raise ConfigError('top_drive_speed', speed, 'a finite speed [rad/s]')
+        if not (math.isfinite(weight) and weight >= 0.0):
+            raise ConfigError('W0', weight, 'a finite weight >= 0 N')
+        self._command = Command(speed, weight)
+
+    # -- stepping -------------------------------------------------------------------------------
+    def _advance(self, n_steps: int, dt: float, out: np.ndarray | None = None,
+                 out_every: int = 0) -> BitState:
+        out = self._out1[:0] if out is None else out
+        done = kernel.advance(self._phi, self._om, self._mass, self._kel, self._ax, self._surf,
+                              self._cut, self._law, self._scheme, self.params.derived.sector,
+                              self.params.M, self._command.top_drive_speed, self._command.W0, dt,
+                              n_steps, out_every, out)
+        state = self._state()
+        if done < n_steps:
+            bad = next(name for name in ('omega', 'v', 'U', 'T', 'W', 'phi')
+                       if not math.isfinite(getattr(state, name)))
+            raise ModelError(state.t, bad, 'is no longer finite; the run ends here (reduce dt, or '
+                             'check the parameters and the command)')
+        return state
+
+    def _state(self) -> BitState:
+        n, ax = self.chain.n, self._ax
+        stick, back, bounce = regimes(self._om[n], ax[4], self._command.W0, self.params)
+        return BitState(t=float(ax[0]), omega=float(self._om[n]), T=float(ax[5]), d=float(ax[3]),
+                        W=float(ax[4]), v=float(ax[2]), U=float(ax[1]), phi=float(self._phi[n]),
+                        theta=float(self._phi[0]), theta_dot=float(self._om[0]),
+                        surface_torque=float(self._kel[1] * (self._phi[0] - self._phi[1])),
+                        stick=bool(stick), backward=bool(back), bounce=bool(bounce))
+
+    def state(self) -> BitState:
+        """The outputs now (after the last step)."""
+        return self._last
+
+    def step(self, duration: float) -> BitState:
+        """Advance by `duration` [s] in equal steps no longer than `max_step`; return the outputs."""
+        if not (math.isfinite(duration) and duration >= 0.0):
+            raise ConfigError('duration', duration, 'a finite time >= 0 s')
+        n = math.ceil(duration / self.max_step - 1e-9)
+        if n > 0:
+            self._last = self._advance(n, duration / n)
+        return self._last
+
+    def run(self, duration: float, sample_period: float = 1e-3,
+            progress: Callable[[float, float], None] | None = None) -> Trajectory:
+        """Advance by `duration` [s], sampling the outputs every `sample_period` [s].
+
+        `progress(t_done, duration)` is called about once per simulated second.
+        """
+        for key, value in (('duration', duration), ('sample_period', sample_period)):
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(key, value, 'a finite time > 0 s')
+        per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
+        dt = sample_period / per_sample
+        samples = int(round(duration / sample_period))
+        data = np.empty((samples, len(kernel.OUTPUTS)))
+        chunk = max(1, int(_CHUNK / sample_period))
+        for start in range(0, samples, chunk):
+            rows = data[start:start + chunk]
+            self._last = self._advance(len(rows) * per_sample, dt, rows, per_sample)
+            if progress is not None:
+                progress((start + len(rows)) * sample_period, duration)
+        return Trajectory(data=data, params=self.params, start=self.start)
+
+    # -- checks ---------------------------------------------------------------------------------
+    def rates(self) -> dict[str, np.ndarray | float]:
+        """Time derivatives of the state now (the continuous model, not the step).
+
+        'omega_dot' (nodes 1..n) [rad/s^2], 'v_dot' [m/s^2], and 'd_dot' [m/s]: the rate of the
+        depth of cut, v minus the slope of the uncut surface the blade meets times omega.
+        """
+        n, phi, om, kel, mass = self.chain.n, self._phi, self._om, self._kel, self._mass
+        t, U, v = self._ax[:3]
+        d = depth_of_cut(self._scheme, self._surf, self._cut, self.params.derived.sector,
+                         phi[n], om[n], U)
+        W, T = contact(d, om[n], v, self._law)[:2]
+        k = np.append(kel, 0.0)
+        torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
+        torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
+        slope = surface_slope(self._scheme, self._surf, self._cut, self.params.derived.sector, phi[n])
+        return {'omega_dot': (torque_in - torque_out) / mass[1:],
+                'v_dot': (self._command.W0 - W) / self.params.M,
+                'd_dot': v - slope * om[n]}
