@@ -1,7 +1,169 @@
-"""The `drill-twin` command (placeholder while the subcommands land)."""
+"""`drill-twin`: one command over the twin (batch runs, natural frequencies, benchmarks, bags).
+
+Each subcommand parses its arguments, makes one library call and prints; a `DrillTwinError` becomes
+one line on stderr and exit code 2. Figures go to stdout, progress to stderr; `--json` prints
+machine-readable output instead.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
 import sys
+import time
+
+from drill_twin.errors import DrillTwinError
+
+__all__ = ['main']
 
 
-def main(argv=None) -> int:
-    print('drill-twin: no subcommands yet', file=sys.stderr)
-    return 2
+class _Progress:
+    """A one-line progress bar on stderr for long runs, updated at most every 0.2 s of wall time."""
+
+    def __init__(self, label: str, enabled: bool = True) -> None:
+        self.label, self.enabled, self._last = label, enabled and sys.stderr.isatty(), 0.0
+
+    def __call__(self, done: float, total: float) -> None:
+        now = time.monotonic()
+        if not self.enabled or (now - self._last < 0.2 and done < total):
+            return
+        self._last = now
+        filled = int(30 * done / total)
+        sys.stderr.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] '
+                         f'{done:7.1f}/{total:.1f} s')
+        if done >= total:
+            sys.stderr.write('\n')
+        sys.stderr.flush()
+
+
+def _params(args: argparse.Namespace):
+    from drill_twin.model.params import load_params, parse_overrides
+
+    overrides = parse_overrides(args.set)
+    if getattr(args, 'model', None):
+        overrides['model'] = args.model
+    if getattr(args, 'alpha', None) is not None:
+        overrides['alpha'] = args.alpha
+    return load_params(args.config, overrides)
+
+
+def _print_json(obj) -> None:
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+    print(json.dumps(clean(obj), indent=2))
+
+
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from drill_twin.model.modal import natural_frequencies
+
+    p = _params(args)
+    freqs = natural_frequencies(p, args.count)
+    if args.json:
+        _print_json({'model': p.model, 'alpha': p.alpha, 'N1': p.N1, 'frequencies_hz': freqs.tolist()})
+        return 0
+    from drill_twin.batch import describe
+    print(f'Natural frequencies of {describe(p)}, top drive held, bit free:')
+    for i, f in enumerate(freqs, 1):
+        print(f'  mode {i:2d}: {f:9.4f} Hz')
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from drill_twin.batch import describe, run_batch, write_outputs
+
+    p = _params(args)
+    result = run_batch(p, args.duration, args.start, args.sample_period,
+                       progress=_Progress(f'{p.model} {args.start}', not args.json))
+    stem = args.name or f'simulate_{p.model}_{args.start}'
+    paths = write_outputs(result, args.out, stem)
+    if args.bag:
+        from drill_twin.bag.batch import write_trajectory_bag
+        paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite)
+    if args.json:
+        _print_json({'model': p.model, 'start': args.start, 'duration': args.duration,
+                     'speed_factor': result.speed_factor, 'metrics': result.metrics.as_dict(),
+                     'files': {k: str(v) for k, v in paths.items()}})
+        return 0
+    print(f'{describe(p)}, start: {args.start}, {args.duration:g} s simulated in '
+          f'{result.wall_time:.2f} s ({result.speed_factor:.0f}x real time)')
+    print(result.metrics.format())
+    for kind, path in paths.items():
+        print(f'wrote {kind}: {path}')
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from drill_twin.bench import as_dict, bench_model, format_bench, interpreted_speed
+
+    p = _params(args)
+    models = [args.model] if args.model else ['M1', 'M2']
+    benches = []
+    for model in models:
+        if not args.json:
+            print(f'benchmarking {model} ...', file=sys.stderr, flush=True)
+        benches.append(bench_model(p.replace(model=model), args.duration, args.runs))
+    interpreted = {m: interpreted_speed(m) for m in models} if args.interpreted else None
+    if args.json:
+        _print_json({'benches': [as_dict(b) for b in benches], 'interpreted_speed': interpreted})
+    else:
+        print(format_bench(benches, interpreted))
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='drill-twin', description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
+
+    def add(name: str, help_text: str, func, model: bool = True) -> argparse.ArgumentParser:
+        sp = sub.add_parser(name, help=help_text, description=help_text)
+        sp.set_defaults(func=func)
+        sp.add_argument('config', nargs='?', default=None,
+                        help='parameter file (default: config/paper.yaml)')
+        sp.add_argument('--set', action='append', metavar='KEY=VALUE',
+                        help='override a parameter for this run, e.g. --set C=896.1 (repeatable)')
+        if model:
+            sp.add_argument('--model', choices=['M1', 'M2'], help='model (default: from the config)')
+            sp.add_argument('--alpha', type=float, help='M2 wave-speed parameter in (0, 1]')
+        sp.add_argument('--json', action='store_true', help='print JSON instead of text')
+        return sp
+
+    add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
+        '--count', type=int, default=6, help='how many (default 6)')
+    sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)
+    sp.add_argument('--duration', type=float, default=100.0, help='simulated time [s] (default 100)')
+    sp.add_argument('--start', choices=['paper', 'nominal'], default='paper',
+                    help="initial state: the paper's (17)-(19) or the exact nominal state")
+    sp.add_argument('--sample-period', type=float, default=1e-3, help='output sampling [s]')
+    sp.add_argument('--out', default='out', help='output directory (default out/)')
+    sp.add_argument('--name', help='file stem (default simulate_<model>_<start>)')
+    sp.add_argument('--bag', help='also write the run as a rosbag2 MCAP bag directory')
+    sp.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    sp = add('bench', 'speed of M1 and M2 and their statistics against a 4x finer step', _cmd_bench)
+    sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
+    sp.add_argument('--runs', type=int, default=3, help='perturbed runs per step size')
+    sp.add_argument('--interpreted', action='store_true',
+                    help='also time the kernel without numba (slow: 0.2 s simulated)')
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of `drill-twin`; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except DrillTwinError as exc:
+        print(f'drill-twin {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'drill-twin {args.command}: interrupted', file=sys.stderr)
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""Batch runs of the core: simulate a scenario, summarise it, write its time series and plot.
+
+Used by the CLI (`drill-twin simulate`, `bench`) and the tests; no ROS here.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from drill_twin.analysis.metrics import RunMetrics, summarize
+from drill_twin.model.kernel import OUTPUTS
+from drill_twin.model.params import Params
+from drill_twin.model.simulator import UNITS, Simulator, Trajectory
+
+__all__ = ['BatchResult', 'run_batch', 'metrics_of', 'write_outputs', 'describe']
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """A finished batch run: its trajectory, metrics and cost."""
+
+    trajectory: Trajectory
+    metrics: RunMetrics
+    wall_time: float  # [s] spent stepping
+
+    @property
+    def speed_factor(self) -> float:
+        """Simulated seconds per wall-clock second [-]."""
+        return float(self.trajectory.t[-1] / self.wall_time) if self.wall_time > 0 else math.inf
+
+
+def metrics_of(traj: Trajectory) -> RunMetrics:
+    """The run metrics of a trajectory, over t > settle_time (or its second half)."""
+    p = traj.params
+    return summarize(traj.t, traj.signals(), omega_nominal=p.Omega0, W0=p.W0, a=p.a,
+                     omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
+                     severity_window=p.severity_window)
+
+
+def run_batch(params: Params, duration: float, start: str = 'paper', sample_period: float = 1e-3,
+              perturbation: float = 0.0,
+              progress: Callable[[float, float], None] | None = None) -> BatchResult:
+    """Simulate `duration` [s] of `params` from `start`, sampled every `sample_period` [s]."""
+    import time
+
+    sim = Simulator(params, start=start, perturbation=perturbation)
+    t0 = time.perf_counter()
+    traj = sim.run(duration, sample_period, progress)
+    wall = time.perf_counter() - t0
+    return BatchResult(trajectory=traj, metrics=metrics_of(traj), wall_time=wall)
+
+
+def describe(p: Params) -> str:
+    """A short title for the model of `p`, e.g. 'M2 (alpha = 1.00)' or 'M1 (C = 469.05 N m/rad)'."""
+    if p.model == 'M2':
+        return f'M2 (alpha = {p.alpha:.2f}, N1 = {p.N1})'
+    return f'M1 (C = {p.derived.C:.2f} N m/rad, {p.M1_stiffness})'
+
+
+def write_outputs(result: BatchResult, out_dir: str | Path, stem: str) -> dict[str, Path]:
+    """Write `<stem>.csv` (every output, SI units in the header), `<stem>.json` (metrics and
+    parameters) and `<stem>.png` (bit speed against the nominal speed) into `out_dir`."""
+    from drill_twin.analysis.plots import plot_omega
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    traj, p = result.trajectory, result.trajectory.params
+    paths = {'csv': out / f'{stem}.csv', 'json': out / f'{stem}.json', 'png': out / f'{stem}.png'}
+    header = ','.join(f'{name} [{UNITS[name]}]' for name in OUTPUTS)
+    np.savetxt(paths['csv'], traj.data, delimiter=',', header=header, comments='', fmt='%.10g')
+    paths['json'].write_text(json.dumps({'metrics': result.metrics.as_dict(),
+                                         'params': p.as_dict(), 'start': traj.start}, indent=2))
+    plot_omega(traj.t, traj['omega'], paths['png'], omega_nominal=p.Omega0,
+               title=f'Bit speed, {describe(p)}, start: {traj.start}')
+    return paths
