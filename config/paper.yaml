@@ -42,6 +42,8 @@ c3: 1.0e-3              # regularisation of the cutting energy in bit speed [rad
 Omega0: 14.42           # imposed top-drive speed [rad/s] (137.7 rpm)
 W0: 172.0e+3             # weight on bit (submerged weight - hook load) [N]; d0 = 1.00 mm
 dOmega0: 0.1            # initial speed excess of (18), (19) as a fraction of Omega0 [-]
+top_drive_speed_max: 60.0  # commands beyond +-60 rad/s (573 rpm) are refused [rad/s]
+W0_max: 1.0e+6          # weight-on-bit commands above this are refused [N]
 
 # Regimes and metrics
 omega_stick: 0.5        # the bit is stuck while |omega| <= omega_stick; backward below -omega_stick [rad/s]

@@ -103,9 +103,10 @@ def surface_slope(scheme, surf, cut, sector, phi):
     if scheme == UPWIND:
         n2 = surf.shape[0] - 1
         return -(surf[n2] - surf[n2 - 1]) / (sector / n2)
-    eps = 1e-7 * sector
-    return (surface_ahead(scheme, surf, cut, sector, phi + eps)
-            - surface_ahead(scheme, surf, cut, sector, phi)) / eps
+    n2 = surf.shape[0]
+    k = math.floor(phi / (sector / n2))
+    left = cut[0] if (k == cut[1] and phi > k * (sector / n2)) else surf[int(k % n2)]
+    return (surf[int((k + 1) % n2)] - left) / (sector / n2)
 
 
 @njit
@@ -130,8 +131,9 @@ def advance_surface(scheme, surf, cut, sector, phi_old, phi_new, u_old, u_new):
         return
     n2 = surf.shape[0] - 1
     deta = sector / n2
-    n_sub = int(math.ceil(abs(phi_new - phi_old) / deta))
-    c = (phi_new - phi_old) / (n_sub * deta)  # Courant number, |c| <= 1
+    # Courant number |c| <= 1 (a round-off excess of 1e-12 is kept in one sub-step: CFL 1 is exact)
+    n_sub = int(math.ceil(abs(phi_new - phi_old) / deta * (1.0 - 1e-12)))
+    c = (phi_new - phi_old) / (n_sub * deta)
     for j in range(n_sub):
         if c > 0.0:
             for i in range(n2, 0, -1):

@@ -136,7 +136,8 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
     Returns
     -------
     int
-        Steps completed: n_steps, or the index of the step whose state stopped being finite.
+        Steps completed: n_steps, or the index of the step whose state stopped being finite or
+        whose bit turned a whole blade sector (then `ax` holds that step's values).
     """
     n = phi.shape[0] - 1
     t, U, v = ax[0], ax[1], ax[2]
@@ -154,13 +155,15 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
         for i in range(n + 1):
             phi[i] += dt * om[i]
         U_new = U + dt * v_new
+        t += dt
+        # Stop on a non-finite state, or a bit that turns a whole blade sector in one step (the
+        # step is then far too long for the cutting, and the surface update would never end).
+        if not (math.isfinite(om_b) and math.isfinite(v_new) and math.isfinite(U_new)
+                and math.isfinite(T) and math.isfinite(W) and abs(dt * om_b) < sector):
+            ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U_new, v_new, d, W, T
+            return step
         advance_surface(scheme, surf, cut, sector, phi_bit_old, phi[n], U, U_new)
         U, v = U_new, v_new
-        t += dt
-        if not (math.isfinite(om_b) and math.isfinite(v) and math.isfinite(U) and math.isfinite(T)
-                and math.isfinite(W) and math.isfinite(phi[n])):
-            ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U, v, d, W, T
-            return step
         if out_every > 0 and (step + 1) % out_every == 0 and row < out.shape[0]:
             out[row, 0], out[row, 1], out[row, 2], out[row, 3] = t, om[n], T, d
             out[row, 4], out[row, 5], out[row, 6], out[row, 7] = W, v, U, phi[n]

@@ -82,6 +82,8 @@ class Params:
     Omega0: float
     W0: float
     dOmega0: float
+    top_drive_speed_max: float
+    W0_max: float
     omega_stick: float
     bounce_W: float
     settle_time: float
@@ -133,6 +135,8 @@ def _coerce(key: str, value: Any, type_name: str) -> Any:
 
 
 def _validate(p: Params) -> None:
+    if not 0.0 < p.alpha <= 1.0:
+        raise ConfigError('alpha', p.alpha, 'a number in (0, 1]')
     ints = {'N1': 2, 'N2': 2, 'nb': 1}
     for key, least in ints.items():
         if getattr(p, key) < least:
@@ -149,12 +153,14 @@ def _validate(p: Params) -> None:
                 raise ConfigError(f.name, v, 'a finite number >= 0')
         elif v <= 0:
             raise ConfigError(f.name, v, _POSITIVE)
-    if not 0.0 < p.alpha <= 1.0:
-        raise ConfigError('alpha', p.alpha, 'a number in (0, 1]')
     if p.r_pi >= p.r_po:
         raise ConfigError('r_pi', p.r_pi, f'< r_po = {p.r_po} m (inner radius below outer)')
     if p.r_ci >= p.r_co:
         raise ConfigError('r_ci', p.r_ci, f'< r_co = {p.r_co} m (inner radius below outer)')
+    if p.W0 > p.W0_max:
+        raise ConfigError('W0', p.W0, f'<= W0_max = {p.W0_max:g} N')
+    if p.Omega0 > p.top_drive_speed_max:
+        raise ConfigError('Omega0', p.Omega0, f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
     if p.bounce_W >= 1.0:
         raise ConfigError('bounce_W', p.bounce_W, 'a fraction in (0, 1)')
     w_contact = p.sigma1 * p.a * p.l * p.nb

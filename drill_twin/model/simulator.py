@@ -151,10 +151,12 @@ class Simulator:
         """Change the top-drive speed [rad/s] and/or the weight on bit [N] from now on."""
         speed = self._command.top_drive_speed if top_drive_speed is None else float(top_drive_speed)
         weight = self._command.W0 if W0 is None else float(W0)
-        if not math.isfinite(speed):
-            raise ConfigError('top_drive_speed', speed, 'a finite speed [rad/s]')
-        if not (math.isfinite(weight) and weight >= 0.0):
-            raise ConfigError('W0', weight, 'a finite weight >= 0 N')
+        limit, w_limit = self.params.top_drive_speed_max, self.params.W0_max
+        if not (math.isfinite(speed) and abs(speed) <= limit):
+            raise ConfigError('top_drive_speed', speed, f'a speed in [-{limit:g}, {limit:g}] rad/s '
+                              '(top_drive_speed_max)')
+        if not (math.isfinite(weight) and 0.0 <= weight <= w_limit):
+            raise ConfigError('W0', weight, f'a weight in [0, {w_limit:g}] N (W0_max)')
         self._command = Command(speed, weight)
 
     # -- stepping -------------------------------------------------------------------------------
@@ -167,10 +169,12 @@ class Simulator:
                               n_steps, out_every, out)
         state = self._state()
         if done < n_steps:
-            bad = next(name for name in ('omega', 'v', 'U', 'T', 'W', 'phi')
-                       if not math.isfinite(getattr(state, name)))
-            raise ModelError(state.t, bad, 'is no longer finite; the run ends here (reduce dt, or '
-                             'check the parameters and the command)')
+            bad = [name for name in ('omega', 'v', 'U', 'T', 'W') if not math.isfinite(getattr(state, name))]
+            if bad:
+                raise ModelError(state.t, bad[0], 'is no longer finite; the run ends here (reduce dt, '
+                                 'or check the parameters and the command)')
+            raise ModelError(state.t, 'omega', f'= {state.omega:.6g} rad/s turns the bit a whole blade '
+                             f'sector in one step of {dt:.3g} s; the run ends here (reduce dt)')
         return state
 
     def _state(self) -> BitState:

@@ -1,0 +1,146 @@
+"""The stepping core: the nominal fixed point and its instability, alpha -> 0, the paper scenario,
+and the stepping API (step equals run, commands, non-finite states)."""
+import math
+
+import numpy as np
+import pytest
+
+from drill_twin.batch import run_batch
+from drill_twin.errors import ConfigError, ModelError
+from drill_twin.model.modal import natural_frequencies
+from drill_twin.model.params import load_params
+from drill_twin.model.simulator import Command, Simulator
+from drill_twin.model.stability import axial_chatter_root, measured_growth_rate
+
+PAPER = load_params()
+CASES = [(model, scheme) for model in ('M1', 'M2') for scheme in ('characteristic', 'upwind')]
+
+
+def params(model, scheme='characteristic', **extra):
+    return PAPER.replace(model=model, cutting_scheme=scheme, **extra)
+
+
+@pytest.mark.parametrize('model, scheme', CASES)
+def test_nominal_state_is_a_fixed_point(model, scheme):
+    p = params(model, scheme)
+    sim = Simulator(p, start='nominal')
+    r = sim.rates()
+    mass = sim.chain.mass[1:]
+    # every second time derivative vanishes to round-off, relative to the forces that balance
+    assert np.max(np.abs(r['omega_dot'] * mass)) < 1e-13 * p.derived.T0
+    assert abs(r['v_dot'] * p.M) < 1e-13 * p.W0
+    assert abs(r['d_dot']) < 1e-12 * p.derived.V0
+
+
+@pytest.mark.parametrize('model, scheme', CASES)
+def test_run_from_nominal_stays_there_for_one_second(model, scheme):
+    p = params(model, scheme)
+    traj = Simulator(p, start='nominal').run(1.0, 1e-3)
+    d = p.derived
+    for name, nominal in (('omega', p.Omega0), ('v', d.V0), ('d', d.d0), ('T', d.T0), ('W', p.W0),
+                          ('theta_dot', p.Omega0)):
+        assert np.max(np.abs(traj[name] / nominal - 1)) < 1e-6, name
+    np.testing.assert_allclose(traj['U'], d.V0 * traj.t, rtol=1e-6)
+
+
+def test_axial_chatter_root_is_the_known_delay_root():
+    s = axial_chatter_root(PAPER)
+    K, tau = PAPER.eps1 * PAPER.zeta * PAPER.a * PAPER.nb, PAPER.derived.t_n0
+    assert abs(PAPER.M * s * s + K * (1 - np.exp(-s * tau))) < 1e-6 * K
+    assert s.real > 0                    # the nominal state is linearly unstable
+
+
+@pytest.mark.parametrize('model', ['M1', 'M2'])
+def test_tiny_perturbation_of_nominal_grows_at_the_chatter_rate(model):
+    p = params(model)
+    traj = Simulator(p, start='nominal', perturbation=1e-9).run(4.0, 1e-3)
+    rate = measured_growth_rate(traj.t, traj['v'] / p.derived.V0 - 1)
+    expected = axial_chatter_root(p).real
+    if model == 'M1':
+        # M1's torsion (0.32 Hz) is far below the 6.8 Hz axial chatter: the axial root rules.
+        assert rate == pytest.approx(expected, rel=0.1)
+    else:
+        # M2's fifth and sixth torsional modes (6.1, 7.4 Hz) couple to it and speed it up.
+        assert expected < rate < 2 * expected
+
+
+def statistics(result):
+    m = result.metrics
+    return np.array([m.dominant_frequency_hz, m.omega_max, m.stick_fraction])
+
+
+def test_m2_tends_to_m1_with_series_stiffness_as_alpha_tends_to_zero():
+    m2 = run_batch(params('M2', alpha=0.01), 100.0)
+    m1 = run_batch(params('M1', M1_stiffness='series'), 100.0)
+    np.testing.assert_allclose(statistics(m2), statistics(m1), rtol=0.02)
+
+
+@pytest.fixture(scope='module')
+def paper_runs():
+    return {model: run_batch(params(model), 100.0) for model in ('M1', 'M2')}
+
+
+def test_paper_scenario_reaches_stick_slip(paper_runs):
+    for result in paper_runs.values():
+        m = result.metrics
+        assert m.stick_fraction > 0.1 and m.severity > 0.8 and m.omega_min < PAPER.omega_stick
+
+
+def test_m1_stick_slip_is_slower_than_its_natural_frequency(paper_runs):
+    f_dom = paper_runs['M1'].metrics.dominant_frequency_hz
+    f_nat = natural_frequencies(params('M1'))[0]
+    assert 0.8 * f_nat < f_dom < f_nat   # a period is a slip near the natural period plus a stick
+
+
+def test_m2_dominant_frequency_is_among_the_higher_modes(paper_runs):
+    f_dom = paper_runs['M2'].metrics.dominant_frequency_hz
+    assert f_dom > 4.0
+    modes = natural_frequencies(PAPER, 7)
+    assert np.min(np.abs(modes - f_dom)) < 0.1 * f_dom   # close to a torsional mode (the 5th here)
+
+
+def test_step_is_the_same_physics_as_run():
+    p = params('M2')
+    batch = Simulator(p).run(2.0, 0.01)
+    sim = Simulator(p)
+    stepped = np.array([sim.step(0.01).omega for _ in range(200)])
+    np.testing.assert_array_equal(stepped, batch['omega'])
+
+
+def test_top_drive_command_sets_the_mean_bit_speed():
+    p = params('M1', M1_stiffness='series', W0=140e3)   # shallow cut: smooth drilling
+    sim = Simulator(p, start='nominal')
+    sim.set_command(top_drive_speed=10.0)
+    traj = sim.run(40.0, 1e-3)
+    late = traj.t > 20.0
+    assert np.mean(traj['omega'][late]) == pytest.approx(10.0, rel=0.02)
+    assert np.all(traj['theta_dot'] == 10.0)
+
+
+def test_bad_commands_and_durations_are_rejected():
+    sim = Simulator(params('M1'))
+    for bad in (math.nan, math.inf, 1e305, -61.0):
+        with pytest.raises(ConfigError, match='top_drive_speed'):
+            sim.set_command(top_drive_speed=bad)
+    for bad in (-1.0, math.nan, 2e6):
+        with pytest.raises(ConfigError, match='W0'):
+            sim.set_command(W0=bad)
+    assert sim.command == Command(PAPER.Omega0, PAPER.W0)   # refused commands change nothing
+    with pytest.raises(ConfigError, match='duration'):
+        sim.step(-1.0)
+    with pytest.raises(ConfigError, match='start'):
+        Simulator(params('M1'), start='somewhere')
+
+
+def test_a_step_too_long_for_the_cutting_ends_the_run_saying_when():
+    sim = Simulator(params('M1', dt=0.5))   # stable for M1's spring, but 7 rad of bit turn per step
+    with pytest.raises(ModelError, match=r'stopped at t = 0\.500000 s: omega = .* blade sector'):
+        sim.run(5.0, 0.5)
+
+
+def test_a_state_that_stops_being_finite_ends_the_run_saying_when():
+    sim = Simulator(params('M2'))
+    sim.step(0.1)
+    sim._om[5] = math.nan   # no public input can do this: the commands and parameters are checked
+    with pytest.raises(ModelError, match=r'stopped at t = 0\.1\d+ s: omega is no longer finite'):
+        sim.run(1.0)
