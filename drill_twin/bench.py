@@ -18,7 +18,8 @@ from drill_twin.batch import run_batch
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator
 
-__all__ = ['STATISTICS', 'ModelBench', 'bench_model', 'interpreted_speed', 'format_bench', 'as_dict']
+__all__ = ['STATISTICS', 'ModelBench', 'bench_model', 'interpreted_speed', 'format_bench',
+           'as_dict']
 
 STATISTICS = ('dominant_frequency_hz', 'omega_max', 'omega_mean', 'stick_fraction', 'severity')
 
@@ -64,8 +65,9 @@ def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int =
 
 
 def interpreted_speed(model: str, duration: float = 0.2) -> float:
-    """Simulated s per wall s of the same kernel run by the Python interpreter (NUMBA_DISABLE_JIT)."""
-    code = ('from drill_twin.model.params import load_params; from drill_twin.batch import run_batch;'
+    """Simulated s per wall s of the same kernel, uncompiled (NUMBA_DISABLE_JIT=1)."""
+    code = ('from drill_twin.model.params import load_params;'
+            'from drill_twin.batch import run_batch;'
             f'r = run_batch(load_params(overrides={{"model": "{model}"}}), {duration});'
             'print(r.speed_factor)')
     env = {**os.environ, 'NUMBA_DISABLE_JIT': '1'}

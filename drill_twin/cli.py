@@ -65,7 +65,8 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     p = _params(args)
     freqs = natural_frequencies(p, args.count)
     if args.json:
-        _print_json({'model': p.model, 'alpha': p.alpha, 'N1': p.N1, 'frequencies_hz': freqs.tolist()})
+        _print_json({'model': p.model, 'alpha': p.alpha, 'N1': p.N1,
+                     'frequencies_hz': freqs.tolist()})
         return 0
     from drill_twin.batch import describe
     print(f'Natural frequencies of {describe(p)}, top drive held, bit free:')
@@ -128,7 +129,7 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument('--set', action='append', metavar='KEY=VALUE',
                         help='override a parameter for this run, e.g. --set C=896.1 (repeatable)')
         if model:
-            sp.add_argument('--model', choices=['M1', 'M2'], help='model (default: from the config)')
+            sp.add_argument('--model', choices=['M1', 'M2'], help='model (default: the config)')
             sp.add_argument('--alpha', type=float, help='M2 wave-speed parameter in (0, 1]')
         sp.add_argument('--json', action='store_true', help='print JSON instead of text')
         return sp
@@ -136,7 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
         '--count', type=int, default=6, help='how many (default 6)')
     sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)
-    sp.add_argument('--duration', type=float, default=100.0, help='simulated time [s] (default 100)')
+    sp.add_argument('--duration', type=float, default=100.0, help='simulated time [s]')
     sp.add_argument('--start', choices=['paper', 'nominal'], default='paper',
                     help="initial state: the paper's (17)-(19) or the exact nominal state")
     sp.add_argument('--sample-period', type=float, default=1e-3, help='output sampling [s]')

@@ -14,7 +14,7 @@ def paper():
 def test_nominal_point_gives_w0_and_t0(paper):
     d = paper.derived
     W, T = contact(d.d0, paper.Omega0, d.V0, law_vector(paper))[:2]
-    assert W == pytest.approx(paper.W0, rel=1e-14)   # the regularisations are 1 to machine precision
+    assert W == pytest.approx(paper.W0, rel=1e-14)   # the regularisations are 1 to round-off
     assert T == pytest.approx(d.T0, rel=1e-14)
 
 
@@ -24,10 +24,11 @@ def test_derivatives_match_finite_differences(paper, omega, v):
     d = 0.8e-3
     W, T, W_om, W_v, T_om, T_v = contact(d, omega, v, law)
     hw, hv = 1e-7 * paper.c3, 1e-7 * paper.c1   # far below the regularisation scales
-    fd = [(np.array(contact(d, omega + hw, v, law)[:2]) - np.array(contact(d, omega - hw, v, law)[:2]))
-          / (2 * hw),
-          (np.array(contact(d, omega, v + hv, law)[:2]) - np.array(contact(d, omega, v - hv, law)[:2]))
-          / (2 * hv)]
+
+    def wt(om, vv):
+        return np.array(contact(d, om, vv, law)[:2])
+    fd = [(wt(omega + hw, v) - wt(omega - hw, v)) / (2 * hw),
+          (wt(omega, v + hv) - wt(omega, v - hv)) / (2 * hv)]
     scale_w, scale_t = paper.W0, paper.derived.T0   # absolute floors for derivatives that vanish
     assert W_om == pytest.approx(fd[0][0], rel=1e-5, abs=1e-9 * scale_w / hw)
     assert T_om == pytest.approx(fd[0][1], rel=1e-5, abs=1e-9 * scale_t / hw)
@@ -39,7 +40,7 @@ def test_backward_rotation_cuts_nothing_and_friction_opposes_it(paper):
     p = paper
     W, T = forces(1e-3, -2.0, 1e-3, p)       # turning backward (20 c2), pressed on the rock
     flat = p.a * p.l * p.nb
-    assert W == pytest.approx(p.sigma2 * flat, rel=1e-9)          # contact strength sigma2, no cutting
+    assert W == pytest.approx(p.sigma2 * flat, rel=1e-9)   # contact strength sigma2, no cutting
     assert T == pytest.approx(-0.5 * p.a * p.mu * p.gamma * p.sigma2 * flat, rel=1e-6)
 
 

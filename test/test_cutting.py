@@ -50,7 +50,8 @@ def test_off_bottom_the_profile_translates_unchanged_and_d_is_zero(scheme):
     assert np.all(d == 0.0)
     # After whole sectors the profile is back where it started relative to the blade, to round-off.
     # The step of the last cut sits at the blade (eta = 0 = sector): upwind identifies both ends
-    # (rule 8), so there it keeps one side of the step; the characteristic scheme keeps it in the rock.
+    # (rule 8), so there it keeps one side of the step; the characteristic scheme keeps it in the
+    # rock.
     inner = slice(None) if scheme == CHARACTERISTIC else slice(1, -1)
     np.testing.assert_allclose(surf[inner], surf0[inner], rtol=1e-12, atol=0)
     if scheme == UPWIND:

@@ -1,4 +1,4 @@
-"""Natural frequencies: M2 against the paper's six modes (and their convergence in N1), M1 closed forms."""
+"""Natural frequencies: M2 against the paper's six modes and their convergence in N1; M1."""
 import math
 
 import numpy as np

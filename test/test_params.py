@@ -1,4 +1,4 @@
-"""Parameters: the paper's derived values, and every bad value rejected with key, value and range."""
+"""Parameters: the paper's derived values; every bad value rejected with key, value and range."""
 import math
 
 import pytest
@@ -14,7 +14,7 @@ def paper():
 
 def test_derived_nominal_values_match_notes(paper):
     d = paper.derived
-    # NOTES.md: d0 = 0.99988 mm, V0 = 9.179 mm/s, t_n0 = 0.1089 s, T0 = 11.52 kN m (4-5 digits printed)
+    # NOTES.md: d0 = 0.99988 mm, V0 = 9.179 mm/s, t_n0 = 0.1089 s, T0 = 11.52 kN m (as printed)
     assert d.d0 == pytest.approx(0.99988e-3, rel=1e-5)
     assert d.V0 == pytest.approx(9.179e-3, rel=1e-4)
     assert d.t_n0 == pytest.approx(0.1089, rel=1e-3)
@@ -33,7 +33,8 @@ def test_geometry_gives_printed_inertias_and_series_stiffness(paper):
 
 @pytest.mark.parametrize('key, value, allowed', [
     ('L1', 0.0, '> 0'), ('L2', -1.0, '> 0'), ('M', 0.0, '> 0'), ('G', -77e9, '> 0'),
-    ('a', 0.0, '> 0'), ('I', math.nan, 'finite'), ('r_pi', 0.07, '< r_po'), ('r_ci', 0.0762, '< r_co'),
+    ('a', 0.0, '> 0'), ('I', math.nan, 'finite'), ('r_pi', 0.07, '< r_po'),
+    ('r_ci', 0.0762, '< r_co'),
     ('alpha', 0.0, '(0, 1]'), ('alpha', 1.5, '(0, 1]'), ('N1', 1, '>= 2'), ('N2', 1, '>= 2'),
     ('nb', 0, '>= 1'), ('N1', 2.5, 'integer'), ('c1', 0.0, '> 0'), ('c2', -0.1, '> 0'),
     ('c3', 0.0, '> 0'), ('W0', 100e3, 'cannot cut'), ('model', 'M3', 'M1 | M2'),
@@ -70,7 +71,8 @@ def test_bad_files_are_errors(tmp_path):
 
 
 def test_overrides_parse_as_yaml_scalars():
-    assert parse_overrides(['C=896.1', 'N1=128', 'model=M1']) == {'C': 896.1, 'N1': 128, 'model': 'M1'}
+    parsed = parse_overrides(['C=896.1', 'N1=128', 'model=M1'])
+    assert parsed == {'C': 896.1, 'N1': 128, 'model': 'M1'}
     with pytest.raises(ConfigError, match='KEY=VALUE'):
         parse_overrides(['C'])
     p = load_params(overrides=parse_overrides(['C=896.1', 'W0=150e3']))

@@ -1,17 +1,17 @@
-"""The bit-rock interaction law: weight W and torque T on the bit from depth of cut, bit speed, axial speed.
+"""The bit-rock interaction law: weight W and torque T on the bit from d, omega and v.
 
 Equations (5)-(6) of the paper with the regularised functions of NOTES.md section 7, where
 H(x; c) = (1 + tanh(x / c)) / 2:
 
-    eps(omega)      = eps1 H(omega; c3)                       no cutting unless the bit turns forward
+    eps(omega)      = eps1 H(omega; c3)                       cutting only turning forward
     sigma*(omega)   = sigma2 + (sigma1 - sigma2) H(omega; c2)  contact strength forward / backward
     sigma(omega, v) = sigma*(omega) H(v; c1)                   the wearflat bears only while v > 0
     W = eps zeta a d nb + sigma a l nb
     T = (a / (2 zeta)) W_c + (a mu gamma / 2) W_f tanh(omega / c2)
 
-This module is the one place the law lives. `contact` is compiled with numba (it is called inside the
-stepping kernel) and also works from plain Python; to try another law, replace `contact` (same
-signature, same law-parameter vector from `law_vector`).
+This module is the one place the law lives. `contact` is compiled with numba (the stepping kernel
+calls it) and also works from plain Python; to try another law, replace `contact` (same signature,
+same law-parameter vector from `law_vector`).
 """
 from __future__ import annotations
 
@@ -80,6 +80,6 @@ def forces(d, omega, v, p: Params):
     """W [N] and T [N m] for arrays (or scalars) of d [m], omega [rad/s], v [m/s]."""
     law = law_vector(p)
     d, omega, v = np.broadcast_arrays(*(np.asarray(x, dtype=np.float64) for x in (d, omega, v)))
-    out = np.array([contact(di, wi, vi, law)[:2] for di, wi, vi in zip(d.ravel(), omega.ravel(),
-                                                                      v.ravel())])
+    triples = zip(d.ravel(), omega.ravel(), v.ravel())
+    out = np.array([contact(di, wi, vi, law)[:2] for di, wi, vi in triples])
     return out[:, 0].reshape(d.shape), out[:, 1].reshape(d.shape)

@@ -1,18 +1,19 @@
 """Depth of cut from the advection of the rock surface under the blades, eqs. (7)-(9) of the paper.
 
-The soil profile L_s(eta, t) over one blade sector eta in [0, 2 pi / nb] (eta = 0 just behind a blade)
-obeys dL_s/dt + omega dL_s/deta = 0 with the inflow rules (8): turning forward, the surface entering
-behind the blade is max(U, L_s(2 pi / nb)) (the blade cuts down to the bit position U, or passes
-over rock it does not reach); turning backward, the surface is carried round unchanged. The depth of
-cut (NOTES.md erratum 2) is d = max(L_s(0) - L_s(2 pi / nb), 0): zero while turning backward.
-Positions are positive into the rock [m]; angles in [rad].
+The soil profile L_s(eta, t) over one blade sector eta in [0, 2 pi / nb] (eta = 0 just behind a
+blade) obeys dL_s/dt + omega dL_s/deta = 0 with the inflow rules (8): turning forward, the surface
+entering behind the blade is max(U, L_s(2 pi / nb)) (the blade cuts down to the bit position U, or
+passes over rock it does not reach); turning backward, the surface is carried round unchanged. The
+depth of cut (NOTES.md erratum 2) is d = max(L_s(0) - L_s(2 pi / nb), 0): zero while turning
+backward. Positions are positive into the rock [m]; angles in [rad].
 
 Two schemes solve the same equation:
 
-* ``characteristic`` (default): the exact solution. Along characteristics L_s(eta, t) = h(phi(t) - eta)
-  with h the rock surface fixed to the rock, periodic over the sector. The surface is stored at N2
-  rock-fixed angles; each node is cut when a blade sweeps past it turning forward, to the bit position
-  at that instant. No CFL limit and no numerical diffusion; linear interpolation between nodes.
+* ``characteristic`` (default): the exact solution. Along characteristics
+  L_s(eta, t) = h(phi(t) - eta) with h the rock surface fixed to the rock, periodic over the sector.
+  The surface is stored at N2 rock-fixed angles; each node is cut when a blade sweeps past it
+  turning forward, to the bit position at that instant. No CFL limit and no numerical diffusion;
+  linear interpolation between nodes.
 * ``upwind``: first-order upwind finite volumes on N2 + 1 nodes in the blade frame, sub-cycled so
   that |omega| dt <= deta; it converges to the characteristic solution as N2 grows, and equals it
   exactly at CFL 1.
@@ -29,7 +30,8 @@ import numpy as np
 
 from drill_twin.model._jit import njit
 
-__all__ = ['CHARACTERISTIC', 'UPWIND', 'SCHEMES', 'initial_surface', 'depth_of_cut', 'advance_surface',
+__all__ = ['CHARACTERISTIC', 'UPWIND', 'SCHEMES', 'initial_surface', 'depth_of_cut',
+           'advance_surface',
            'surface_ahead', 'surface_slope']
 
 CHARACTERISTIC, UPWIND = 0, 1
@@ -79,7 +81,7 @@ def initial_surface(scheme: int, n2: int, sector: float, phi0: float, u0: float,
 
 @njit
 def surface_ahead(scheme, surf, cut, sector, phi):
-    """Height of the uncut rock surface the blade meets at bit angle phi [rad], L_s(2 pi / nb) [m]."""
+    """Height of the uncut rock the blade meets at bit angle phi [rad]: L_s(2 pi / nb) [m]."""
     if scheme == UPWIND:
         return surf[surf.shape[0] - 1]
     n2 = surf.shape[0]
@@ -99,7 +101,7 @@ def depth_of_cut(scheme, surf, cut, sector, phi, omega, u):
 
 
 def surface_slope(scheme, surf, cut, sector, phi):
-    """Slope of the uncut rock surface the blade meets, dh/dtheta [m/rad] (for d'(t) = v - omega h')."""
+    """Slope dh/dtheta of the uncut rock the blade meets [m/rad] (d'(t) = v - omega h')."""
     if scheme == UPWIND:
         n2 = surf.shape[0] - 1
         return -(surf[n2] - surf[n2 - 1]) / (sector / n2)
@@ -111,7 +113,7 @@ def surface_slope(scheme, surf, cut, sector, phi):
 
 @njit
 def advance_surface(scheme, surf, cut, sector, phi_old, phi_new, u_old, u_new):
-    """Move the surface while the bit turns phi_old -> phi_new [rad] and moves u_old -> u_new [m]."""
+    """Move the surface while the bit turns phi_old -> phi_new [rad], moves u_old -> u_new [m]."""
     if phi_new == phi_old:
         return
     if scheme == CHARACTERISTIC:

@@ -73,8 +73,9 @@ def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
     bit W0 [N], the depth of cut d [m], the step dt [s] and the law vector.
     """
     # Bracket from the bounds of T over all omega and v (T is bounded by the law's saturations).
-    T_max = 0.5 * law[A] ** 2 * law[NB] * (law[EPS1] * d
-                                         + law[MU] * law[GAMMA] * max(law[SIGMA1], law[SIGMA2]) * law[L])
+    sigma_max = max(law[SIGMA1], law[SIGMA2])
+    friction = law[MU] * law[GAMMA] * sigma_max * law[L]
+    T_max = 0.5 * law[A] ** 2 * law[NB] * (law[EPS1] * d + friction)
     lo = omega0 + dt * (F_el - T_max) / m
     hi = omega0 + dt * (F_el + T_max) / m
     om = min(max(omega0, lo), hi)
@@ -108,7 +109,7 @@ def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
 @njit
 def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot, W0, dt,
             n_steps, out_every, out):
-    """Advance the state n_steps steps of dt [s] in place; write a row of `out` every out_every steps.
+    """Advance the state n_steps steps of dt [s] in place; a row of `out` every out_every steps.
 
     Parameters
     ----------
@@ -147,7 +148,8 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
         d = depth_of_cut(scheme, surf, cut, sector, phi[n], om[n], U)
         F_el = kel[n] * (phi[n - 1] - phi[n])
         for i in range(1, n):
-            om[i] += dt / mass[i] * (kel[i] * (phi[i - 1] - phi[i]) - kel[i + 1] * (phi[i] - phi[i + 1]))
+            torque = kel[i] * (phi[i - 1] - phi[i]) - kel[i + 1] * (phi[i] - phi[i + 1])
+            om[i] += dt / mass[i] * torque
         om_b, v_new, W, T = solve_bit(mass[n], om[n], F_el, M, v, W0, d, dt, law)
         om[n] = om_b
         om[0] = theta_dot

@@ -38,8 +38,8 @@ def natural_frequencies(p: Params, count: int | None = None) -> np.ndarray:
 def continuous_frequencies(p: Params, count: int = 6) -> np.ndarray:
     """Natural frequencies [Hz] of the continuous M2 shaft with I2 = 0 (any alpha, bit free).
 
-    Roots of cos(a1) cos(a2) (tan(a1) tan(a2) - J1/J2) = 0 with a_j = w L_j / c, c = sqrt(G/(alpha rho)):
-    written without tangents so that the function is continuous.
+    Roots of cos(a1) cos(a2) (tan(a1) tan(a2) - J1/J2) = 0 with a_j = w L_j / c and
+    c = sqrt(G / (alpha rho)), written without tangents so that the function is continuous.
     """
     d = p.derived
     c = d.wave_speed

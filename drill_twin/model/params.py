@@ -1,4 +1,4 @@
-"""Typed drill-string parameters from YAML, validated once, with the derived quantities computed once.
+"""Typed drill-string parameters from YAML, validated once, with derived quantities computed once.
 
 The keys are the paper's symbols (Table 1) plus W0 and nb (NOTES.md). SI units throughout.
 """
@@ -96,7 +96,7 @@ class Params:
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any]) -> Params:
-        """Build from a mapping of the config keys; every key is required, unknown keys are errors."""
+        """Build from a mapping of the config keys: all are required, unknown keys are errors."""
         names = [f.name for f in fields(cls) if f.init]
         for key in raw:
             if key not in names:
@@ -160,13 +160,15 @@ def _validate(p: Params) -> None:
     if p.W0 > p.W0_max:
         raise ConfigError('W0', p.W0, f'<= W0_max = {p.W0_max:g} N')
     if p.Omega0 > p.top_drive_speed_max:
-        raise ConfigError('Omega0', p.Omega0, f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
+        raise ConfigError('Omega0', p.Omega0,
+                          f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
     if p.bounce_W >= 1.0:
         raise ConfigError('bounce_W', p.bounce_W, 'a fraction in (0, 1)')
     w_contact = p.sigma1 * p.a * p.l * p.nb
     if p.W0 <= w_contact:
-        raise ConfigError('W0', p.W0, f'> sigma1 a l nb = {w_contact:.1f} N: below it the wearflats carry '
-                          'all the weight and the bit cannot cut (nominal depth of cut d0 <= 0)')
+        raise ConfigError('W0', p.W0, f'> sigma1 a l nb = {w_contact:.1f} N: below it the '
+                          'wearflats carry all the weight and the bit cannot cut (nominal depth '
+                          'of cut d0 <= 0)')
     if p.N1 < 2 and p.model == 'M2':
         raise ConfigError('N1', p.N1, 'an integer >= 2')
 
@@ -199,7 +201,7 @@ def default_config_path() -> Path:
     for path in candidates:
         if path.is_file():
             return path
-    raise ConfigError('config', str(candidates[0]), 'an existing file (config/paper.yaml not found)')
+    raise ConfigError('config', str(candidates[0]), 'an existing file (no config/paper.yaml found)')
 
 
 def parse_overrides(items: list[str] | None) -> dict[str, Any]:
@@ -216,7 +218,8 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
-def load_params(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Params:
+def load_params(path: str | Path | None = None,
+                overrides: Mapping[str, Any] | None = None) -> Params:
     """Read a YAML config (default `config/paper.yaml`), apply overrides, validate.
 
     Raises
@@ -234,4 +237,3 @@ def load_params(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     if not isinstance(raw, dict):
         raise ConfigError('config', str(path), 'a YAML mapping of parameter keys')
     return Params.from_dict({**raw, **dict(overrides or {})})
-

@@ -131,7 +131,8 @@ class Simulator:
             self._om = p.Omega0 * (1.0 + p.dOmega0 * self.chain.x / (p.L1 + p.L2))
         self._om[n] *= 1.0 + perturbation
         self._ax = np.array([0.0, 0.0, d.V0 * (1.0 + perturbation), d.d0, p.W0, d.T0])
-        self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n], 0.0, d.d0)
+        self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n], 0.0,
+                                                d.d0)
         self._mass, self._kel = self.chain.mass, self.chain.stiffness
         self._command = Command(p.Omega0, p.W0)
         self._out1 = np.empty((1, len(kernel.OUTPUTS)))
@@ -169,12 +170,14 @@ class Simulator:
                               n_steps, out_every, out)
         state = self._state()
         if done < n_steps:
-            bad = [name for name in ('omega', 'v', 'U', 'T', 'W') if not math.isfinite(getattr(state, name))]
+            bad = [name for name in ('omega', 'v', 'U', 'T', 'W')
+                   if not math.isfinite(getattr(state, name))]
             if bad:
-                raise ModelError(state.t, bad[0], 'is no longer finite; the run ends here (reduce dt, '
-                                 'or check the parameters and the command)')
-            raise ModelError(state.t, 'omega', f'= {state.omega:.6g} rad/s turns the bit a whole blade '
-                             f'sector in one step of {dt:.3g} s; the run ends here (reduce dt)')
+                raise ModelError(state.t, bad[0], 'is no longer finite; the run ends here (reduce '
+                                 'dt, or check the parameters and the command)')
+            raise ModelError(state.t, 'omega', f'= {state.omega:.6g} rad/s turns the bit a whole '
+                             f'blade sector in one step of {dt:.3g} s; the run ends here '
+                             '(reduce dt)')
         return state
 
     def _state(self) -> BitState:
@@ -191,7 +194,7 @@ class Simulator:
         return self._last
 
     def step(self, duration: float) -> BitState:
-        """Advance by `duration` [s] in equal steps no longer than `max_step`; return the outputs."""
+        """Advance by `duration` [s] in equal steps of at most `max_step`; return the outputs."""
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ConfigError('duration', duration, 'a finite time >= 0 s')
         n = math.ceil(duration / self.max_step - 1e-9)
@@ -235,7 +238,8 @@ class Simulator:
         k = np.append(kel, 0.0)
         torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
         torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
-        slope = surface_slope(self._scheme, self._surf, self._cut, self.params.derived.sector, phi[n])
+        slope = surface_slope(self._scheme, self._surf, self._cut, self.params.derived.sector,
+                              phi[n])
         return {'omega_dot': (torque_in - torque_out) / mass[1:],
                 'v_dot': (self._command.W0 - W) / self.params.M,
                 'd_dot': v - slope * om[n]}

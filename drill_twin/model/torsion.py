@@ -26,7 +26,7 @@ class Chain:
     """A torsional chain: node inertias, element stiffnesses, node depths."""
 
     mass: np.ndarray       # inertia of nodes 0..n [kg m^2] (mass[0], the top drive, is not used)
-    stiffness: np.ndarray  # k of elements, index e joins nodes e-1 and e; stiffness[0] unused [N m/rad]
+    stiffness: np.ndarray  # k of element e, joining nodes e-1 and e (stiffness[0] unused) [N m/rad]
     x: np.ndarray          # depth of nodes 0..n [m] (M1: 0 and L1 + L2)
 
     @property
@@ -35,7 +35,7 @@ class Chain:
         return len(self.mass) - 1
 
     def nominal_twist(self, torque: float) -> np.ndarray:
-        """Node angles relative to the top when `torque` [N m] passes through the chain [rad] (<= 0)."""
+        """Node angles relative to the top [rad] (<= 0) while `torque` [N m] passes through."""
         return -np.concatenate(([0.0], np.cumsum(torque / self.stiffness[1:])))
 
     def stable_step(self) -> float:
