@@ -17,7 +17,7 @@ from drill_twin.model.kernel import OUTPUTS
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import UNITS, Simulator, Trajectory
 
-__all__ = ['BatchResult', 'run_batch', 'metrics_of', 'write_outputs', 'describe']
+__all__ = ['BatchResult', 'run_batch', 'metrics_of', 'write_outputs', 'describe', 'json_ready']
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,17 @@ def run_batch(params: Params, duration: float, start: str = 'paper', sample_peri
     return BatchResult(trajectory=traj, metrics=metrics_of(traj), wall_time=wall)
 
 
+def json_ready(obj):
+    """`obj` with NaN and infinities as None (JSON has no NaN), tuples as lists."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {key: json_ready(value) for key, value in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(value) for value in obj]
+    return obj
+
+
 def describe(p: Params) -> str:
     """A short title for the model of `p`, e.g. 'M2 (alpha = 1.00)' or 'M1 (C = 469.05 N m/rad)'."""
     if p.model == 'M2':
@@ -73,8 +84,8 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str) -> dict[s
     paths = {'csv': out / f'{stem}.csv', 'json': out / f'{stem}.json', 'png': out / f'{stem}.png'}
     header = ','.join(f'{name} [{UNITS[name]}]' for name in OUTPUTS)
     np.savetxt(paths['csv'], traj.data, delimiter=',', header=header, comments='', fmt='%.10g')
-    paths['json'].write_text(json.dumps({'metrics': result.metrics.as_dict(),
-                                         'params': p.as_dict(), 'start': traj.start}, indent=2))
+    report = {'metrics': result.metrics.as_dict(), 'params': p.as_dict(), 'start': traj.start}
+    paths['json'].write_text(json.dumps(json_ready(report), indent=2))
     plot_omega(traj.t, traj['omega'], paths['png'], omega_nominal=p.Omega0,
                title=f'Bit speed, {describe(p)}, start: {traj.start}')
     return paths

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 
@@ -48,15 +47,8 @@ def _params(args: argparse.Namespace):
 
 
 def _print_json(obj) -> None:
-    def clean(x):
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
-    print(json.dumps(clean(obj), indent=2))
+    from drill_twin.batch import json_ready
+    print(json.dumps(json_ready(obj), indent=2))
 
 
 def _cmd_modes(args: argparse.Namespace) -> int:

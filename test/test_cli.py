@@ -1,0 +1,51 @@
+"""The drill-twin command: figures and JSON out, and bad input as one line and exit code 2."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def drill_twin(*args, cwd=None):
+    return subprocess.run([sys.executable, '-m', 'drill_twin.cli', *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_modes_json_lists_the_frequencies_lowest_first():
+    out = drill_twin('modes', '--json', '--count', '6')
+    assert out.returncode == 0, out.stderr
+    freqs = json.loads(out.stdout)['frequencies_hz']
+    assert len(freqs) == 6 and freqs == sorted(freqs)
+    assert freqs[5] == pytest.approx(7.4014, rel=5e-3)
+    m1 = json.loads(drill_twin('modes', '--model', 'M1', '--set', 'C=896.1', '--json').stdout)
+    assert m1['frequencies_hz'] == [pytest.approx(0.4488, abs=1e-4)]
+
+
+def test_simulate_writes_series_metrics_and_plot(tmp_path):
+    out = drill_twin('simulate', '--model', 'M1', '--duration', '4', '--out', str(tmp_path),
+                     '--json')
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    files = report['files']
+    rows = (tmp_path / 'simulate_M1_paper.csv').read_text().splitlines()
+    assert rows[0].startswith('t [s],omega [rad/s],T [N m]')
+    assert len(rows) == 1 + 4000                       # 1 ms samples
+    saved = json.loads((tmp_path / 'simulate_M1_paper.json').read_text())
+    assert saved['metrics'] == report['metrics']
+    assert saved['metrics']['window'] == [pytest.approx(2.001), pytest.approx(4.0)]  # 2nd half
+    assert (tmp_path / 'simulate_M1_paper.png').read_bytes()[:4] == b'\x89PNG'
+    assert set(files) == {'csv', 'json', 'png'}
+
+
+@pytest.mark.parametrize('args, message', [
+    (['modes', '--set', 'alpha=2'], 'alpha=2.0 is invalid; allowed: a number in (0, 1]'),
+    (['modes', '--set', 'W0=1e5'], 'the bit cannot cut'),
+    (['modes', 'no/such/file.yaml'], "config='no/such/file.yaml' is invalid"),
+    (['simulate', '--duration', '-1'], 'duration=-1.0 is invalid'),
+    (['modes', '--set', 'N1'], "--set='N1' is invalid; allowed: KEY=VALUE"),
+])
+def test_bad_input_is_one_line_and_exit_code_2(args, message):
+    out = drill_twin(*args)
+    assert out.returncode == 2
+    assert message in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
