@@ -4,6 +4,6 @@
 source "$(dirname "$0")/scripts/venv.sh"
 cd "$root"
 if [ $# -eq 0 ]; then
-    exec drill-twin demo
+    exec drill-twin simulate
 fi
 exec drill-twin "$@"

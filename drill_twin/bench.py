@@ -19,7 +19,7 @@ from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator
 
 __all__ = ['STATISTICS', 'ModelBench', 'bench_model', 'interpreted_speed', 'format_bench',
-           'as_dict']
+           'as_dict', 'ConvergenceRow', 'convergence', 'format_convergence']
 
 STATISTICS = ('dominant_frequency_hz', 'omega_max', 'omega_mean', 'stick_fraction', 'severity')
 
@@ -38,10 +38,12 @@ class ModelBench:
     mean: dict[str, float]       # statistic -> mean over the runs at dt
     spread: dict[str, float]     # statistic -> standard deviation over the runs at dt
     fine_mean: dict[str, float]  # statistic -> mean at dt / refine
+    fine_spread: dict[str, float]
     rel_diff: dict[str, float]   # statistic -> (mean - fine_mean) / fine_mean
+    z_score: dict[str, float]    # statistic -> (mean - fine_mean) / its standard error
 
 
-def _ensemble(p: Params, duration: float, runs: int):
+def _ensemble(p: Params, duration: float, runs: int) -> tuple:
     results = [run_batch(p, duration, 'paper', perturbation=1e-6 * i) for i in range(runs)]
     stats = np.array([[getattr(r.metrics, s) for s in STATISTICS] for r in results])
     return results[0], stats
@@ -49,19 +51,60 @@ def _ensemble(p: Params, duration: float, runs: int):
 
 def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4) -> ModelBench:
     """Benchmark `p.model` in the paper scenario (compiles the kernel first, untimed)."""
-    run_batch(p, 0.01)  # compile and warm up
+    Simulator(p).run(0.01)  # compile and warm up
     first, stats = _ensemble(p, duration, runs)
     fine_p = p.replace(dt=p.dt / refine)
     fine_first, fine_stats = _ensemble(fine_p, duration, runs)
     mean, fine_mean = stats.mean(axis=0), fine_stats.mean(axis=0)
+    spread, fine_spread = stats.std(axis=0, ddof=1), fine_stats.std(axis=0, ddof=1)
+    std_error = np.sqrt((spread ** 2 + fine_spread ** 2) / runs)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        z = np.where(std_error > 0, (mean - fine_mean) / std_error, 0.0)
     steps = duration / Simulator(p).max_step
     return ModelBench(
         model=p.model, duration=duration, dt=p.dt, speed_factor=first.speed_factor,
         step_cost_us=1e6 * first.wall_time / steps, fine_speed_factor=fine_first.speed_factor,
         runs=runs, mean=dict(zip(STATISTICS, mean.tolist())),
-        spread=dict(zip(STATISTICS, stats.std(axis=0).tolist())),
+        spread=dict(zip(STATISTICS, spread.tolist())),
         fine_mean=dict(zip(STATISTICS, fine_mean.tolist())),
-        rel_diff=dict(zip(STATISTICS, ((mean - fine_mean) / np.abs(fine_mean)).tolist())))
+        fine_spread=dict(zip(STATISTICS, fine_spread.tolist())),
+        rel_diff=dict(zip(STATISTICS, ((mean - fine_mean) / np.abs(fine_mean)).tolist())),
+        z_score=dict(zip(STATISTICS, z.tolist())))
+
+
+@dataclass(frozen=True)
+class ConvergenceRow:
+    """Statistics of one numerical setting (means over perturbed runs)."""
+
+    setting: str
+    mean: dict[str, float]
+    spread: dict[str, float]
+
+
+def convergence(p: Params, duration: float = 100.0, runs: int = 3,
+                dts: tuple[float, ...] = (4e-4, 2e-4, 1e-4, 5e-5),
+                n2s: tuple[int, ...] = (32, 64, 128, 256)) -> list[ConvergenceRow]:
+    """Statistics of the paper scenario against the step dt, N2 and the cutting scheme."""
+    settings = [(f'dt = {dt:g} s', p.replace(dt=dt)) for dt in dts]
+    settings += [(f'N2 = {n2}', p.replace(N2=n2)) for n2 in n2s]
+    settings += [(f'N2 = {n2}, upwind', p.replace(N2=n2, cutting_scheme='upwind'))
+                 for n2 in (64, 256)]
+    rows = []
+    for label, q in settings:
+        _, stats = _ensemble(q, duration, runs)
+        rows.append(ConvergenceRow(label, dict(zip(STATISTICS, stats.mean(axis=0).tolist())),
+                                   dict(zip(STATISTICS, stats.std(axis=0).tolist()))))
+    return rows
+
+
+def format_convergence(model: str, rows: list[ConvergenceRow]) -> str:
+    """A Markdown table of `convergence` rows: mean (spread) per statistic."""
+    head = '| ' + model + ' | ' + ' | '.join(STATISTICS) + ' |'
+    lines = [head, '|' + '---|' * (len(STATISTICS) + 1)]
+    for r in rows:
+        cells = [f'{r.mean[s]:.4g} ({r.spread[s]:.2g})' for s in STATISTICS]
+        lines.append(f'| {r.setting} | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
 
 
 def interpreted_speed(model: str, duration: float = 0.2) -> float:
@@ -84,13 +127,14 @@ def format_bench(benches: list[ModelBench], interpreted: dict[str, float] | None
                      f'({b.step_cost_us:.2f} us per step; {b.fine_speed_factor:.0f}x at dt/4)'
                      + (f'; interpreted without numba: {interpreted[b.model]:.2f}x'
                         if interpreted and b.model in interpreted else ''))
-        lines.append(f'  {"statistic (t > settle)":<24}{"mean at dt":>14}{"spread":>10}'
-                     f'{"mean at dt/4":>14}{"difference":>12}')
+        lines.append(f'  {"statistic (t > settle)":<24}{"mean at dt":>12}{"spread":>9}'
+                     f'{"mean at dt/4":>14}{"spread":>9}{"difference":>12}{"z":>7}')
         for s in STATISTICS:
-            lines.append(f'  {s:<24}{b.mean[s]:>14.4f}{b.spread[s]:>10.4f}{b.fine_mean[s]:>14.4f}'
-                         f'{100 * b.rel_diff[s]:>11.2f}%')
-        lines.append(f'  ({b.runs} perturbed runs of {b.duration:g} s each; spread = standard '
-                     'deviation between runs)')
+            lines.append(f'  {s:<24}{b.mean[s]:>12.4f}{b.spread[s]:>9.4f}{b.fine_mean[s]:>14.4f}'
+                         f'{b.fine_spread[s]:>9.4f}{100 * b.rel_diff[s]:>11.2f}%'
+                         f'{b.z_score[s]:>7.1f}')
+        lines.append(f'  ({b.runs} perturbed runs of {b.duration:g} s per step size; spread = '
+                     'standard deviation between runs; z = difference / its standard error)')
     return '\n'.join(lines)
 
 

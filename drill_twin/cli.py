@@ -109,6 +109,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_convergence(args: argparse.Namespace) -> int:
+    from drill_twin.bench import convergence, format_convergence
+
+    p = _params(args)
+    rows = convergence(p, args.duration, args.runs)
+    if args.json:
+        _print_json({'model': p.model, 'alpha': p.alpha, 'duration': args.duration,
+                     'runs': args.runs, 'rows': [r.__dict__ for r in rows]})
+    else:
+        print(format_convergence(f'{p.model}, alpha = {p.alpha:g}', rows))
+        print(f'(mean over {args.runs} perturbed runs of {args.duration:g} s, t > settle_time; '
+              'spread in brackets)')
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='drill-twin', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
@@ -139,9 +154,13 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     sp = add('bench', 'speed of M1 and M2 and their statistics against a 4x finer step', _cmd_bench)
     sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
-    sp.add_argument('--runs', type=int, default=3, help='perturbed runs per step size')
+    sp.add_argument('--runs', type=int, default=6, help='perturbed runs per step size')
     sp.add_argument('--interpreted', action='store_true',
                     help='also time the kernel without numba (slow: 0.2 s simulated)')
+    sp = add('convergence', 'statistics of the paper scenario against dt, N2 and the cutting '
+             'scheme', _cmd_convergence)
+    sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
+    sp.add_argument('--runs', type=int, default=3, help='perturbed runs per setting')
     return parser
 
 
