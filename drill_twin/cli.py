@@ -124,6 +124,25 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bag_info(args: argparse.Namespace) -> int:
+    from drill_twin.bag import bag_info
+
+    info = bag_info(args.path)
+    if args.json:
+        _print_json(info.as_dict())
+    else:
+        print(info.format())
+    return 0
+
+
+def _cmd_bag_recover(args: argparse.Namespace) -> int:
+    from drill_twin.bag import recover
+
+    out = recover(args.path, args.out)
+    print(f'recovered bag: {out}')
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='drill-twin', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
@@ -161,6 +180,18 @@ def _parser() -> argparse.ArgumentParser:
              'scheme', _cmd_convergence)
     sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
     sp.add_argument('--runs', type=int, default=3, help='perturbed runs per setting')
+    bag = sub.add_parser('bag', help='rosbag2 MCAP bags: info, recover',
+                         description='rosbag2 MCAP bags: info, recover')
+    bag_sub = bag.add_subparsers(dest='bag_command', required=True, metavar='BAG_COMMAND')
+    sp = bag_sub.add_parser('info', help='topics, types, counts, duration, size (as ros2 bag info)')
+    sp.add_argument('path', help='bag directory, its metadata.yaml, or an .mcap file')
+    sp.add_argument('--json', action='store_true', help='print JSON instead of text')
+    sp.set_defaults(func=_cmd_bag_info)
+    sp = bag_sub.add_parser('recover', help='rebuild a readable bag from a killed recorder')
+    sp.add_argument('path', help='bag directory or .mcap file')
+    sp.add_argument('-o', '--out', help='write the recovered bag here (default: repair in place, '
+                    'keeping the original as <name>_0.mcap.damaged)')
+    sp.set_defaults(func=_cmd_bag_recover)
     return parser
 
 

@@ -1,4 +1,4 @@
-"""Shared fixtures: DDS kept on this host with a domain of its own, real rclpy contexts, child nodes."""
+"""Shared fixtures: DDS kept on this host on a domain of its own, rclpy contexts, child nodes."""
 import os
 import random
 import signal
@@ -18,7 +18,7 @@ if 'AMENT_PREFIX_PATH' not in os.environ:
 @pytest.fixture
 def ros_domain(monkeypatch):
     """A fresh ROS_DOMAIN_ID for one test (so concurrent node tests never see each other)."""
-    domain = str(random.Random().randint(101, 200) % 101 + 100)  # 100..200; Fast DDS allows up to 232
+    domain = str(random.Random().randint(101, 232))  # Fast DDS allows 0..232; 1..100 are the runs'
     monkeypatch.setenv('ROS_DOMAIN_ID', domain)
     return domain
 
@@ -45,8 +45,8 @@ class Child:
     """A node in a child process that is always stopped: SIGINT, then SIGTERM, then SIGKILL."""
 
     def __init__(self, args, **kwargs):
-        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     **kwargs)
+        self.proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                     text=True, **kwargs)
 
     def stop(self, sig=signal.SIGINT, timeout=10.0):
         """Send `sig`, wait up to `timeout` [s]; return (exit code, output)."""

@@ -1,0 +1,92 @@
+"""Bad input: every reader entry point gives one BagError line naming the file and the problem."""
+import pytest
+from std_msgs.msg import Float64
+
+from drill_twin.bag import BagReader, MessageWriter, bag_info, recover
+from drill_twin.errors import BagError
+
+
+def _small_bag(path, n=50):
+    with MessageWriter(path, chunk_size=512) as bag:
+        for i in range(n):
+            bag.write_message('/drill/rop', Float64(data=float(i)), i * 10_000_000)
+    return path
+
+
+def _error(path, call):
+    with pytest.raises(BagError) as info:
+        call(path)
+    message = str(info.value)
+    assert '\n' not in message and 'Traceback' not in message
+    assert isinstance(info.value, OSError)
+    return message
+
+
+READERS = [pytest.param(lambda p: BagReader(p).close(), id='BagReader'),
+           pytest.param(bag_info, id='bag_info'),
+           pytest.param(lambda p: list(BagReader(p)), id='iterate')]
+
+
+@pytest.mark.parametrize('read', READERS)
+def test_missing_path(tmp_path, read):
+    message = _error(tmp_path / 'nope', read)
+    assert message == f'{tmp_path / "nope"}: does not exist'
+
+
+@pytest.mark.parametrize('read', READERS)
+def test_empty_and_garbage_files(tmp_path, read):
+    (tmp_path / 'empty.mcap').write_bytes(b'')
+    assert _error(tmp_path / 'empty.mcap', read).endswith('empty.mcap: is empty')
+    (tmp_path / 'junk.mcap').write_bytes(b'this is not a bag at all\n' * 40)
+    assert 'junk.mcap: is not an MCAP file' in _error(tmp_path / 'junk.mcap', read)
+
+
+@pytest.mark.parametrize('read', READERS)
+@pytest.mark.parametrize('keep', [0.5, 0.97])
+def test_truncated_file(tmp_path, read, keep):
+    bag = _small_bag(tmp_path / 'run1')
+    data = (bag / 'run1_0.mcap').read_bytes()
+    (bag / 'run1_0.mcap').write_bytes(data[:int(len(data) * keep)])
+    message = _error(bag, read)
+    assert 'run1_0.mcap: is truncated or unfinished' in message and 'recover' in message
+
+
+def test_corrupt_summary_and_chunk(tmp_path):
+    bag = _small_bag(tmp_path / 'run1')
+    path = bag / 'run1_0.mcap'
+    data = bytearray(path.read_bytes())
+    # Overwrite the middle of the data section (inside a compressed chunk) but keep the footer.
+    middle = len(data) // 3
+    data[middle:middle + 64] = b'\xff' * 64
+    path.write_bytes(bytes(data))
+    message = _error(bag, lambda p: list(BagReader(p)))
+    assert 'run1_0.mcap:' in message and 'corrupt' in message
+
+
+def test_directory_problems(tmp_path):
+    bag = _small_bag(tmp_path / 'run1')
+    meta = bag / 'metadata.yaml'
+    text = meta.read_text()
+
+    meta.write_text('rosbag2_bagfile_information: [unclosed\n  : :')
+    assert _error(bag, bag_info) == f'{meta}: is not valid YAML (line 2)'
+    meta.write_text('just a string')
+    assert 'no rosbag2_bagfile_information' in _error(bag, bag_info)
+    meta.write_text(text.replace('storage_identifier: mcap', 'storage_identifier: sqlite3'))
+    assert "storage_identifier is 'sqlite3'" in _error(bag, bag_info)
+    meta.write_text(text.replace('- run1_0.mcap', '- other_0.mcap', 1))
+    assert _error(bag, bag_info) == f'{bag / "other_0.mcap"}: is listed in {meta} but missing'
+
+    meta.unlink()
+    message = _error(bag, bag_info)
+    assert message.startswith(f'{bag}: has no metadata.yaml') and 'recover' in message
+    (bag / 'run1_0.mcap').unlink()
+    assert _error(bag, bag_info) == f'{bag}: is not a bag: no metadata.yaml and no .mcap file'
+
+
+def test_recover_refuses_garbage(tmp_path):
+    (tmp_path / 'junk.mcap').write_bytes(b'\x00' * 100)
+    assert 'is not an MCAP file' in _error(tmp_path / 'junk.mcap', recover)
+    assert 'does not exist' in _error(tmp_path / 'none', recover)
+    (tmp_path / 'emptydir').mkdir()
+    assert 'nothing to recover' in _error(tmp_path / 'emptydir', recover)
