@@ -18,6 +18,7 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from drill_twin.analysis import _validate as check
 from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.results import DominantFrequency, RegimeFractions, RunMetrics, Spectrum
+from drill_twin.model.simulator import regime_flags
 
 __all__ = ['AnalysisError', 'Spectrum', 'DominantFrequency', 'RegimeFractions', 'RunMetrics',
            'analysis_window', 'spectrum', 'dominant_frequency', 'severity', 'sliding_severity',
@@ -248,9 +249,10 @@ def regime_fractions(t: np.ndarray, omega: np.ndarray, W: np.ndarray, *, omega_s
     omega_stick = check.scalar('omega_stick', omega_stick, low=0.0)
     W0 = check.scalar('W0', W0, low=0.0, low_open=True)
     bounce_W = check.scalar('bounce_W', bounce_W, low=0.0, high=1.0, high_open=True)
-    return RegimeFractions(stick=float(np.mean(np.abs(w) <= omega_stick)),
-                           backward=float(np.mean(w < -omega_stick)),
-                           bounce=float(np.mean(weight < bounce_W * W0)))
+    stick, backward, bounce = regime_flags(w, weight, omega_stick=omega_stick, W0=W0,
+                                           bounce_W=bounce_W)
+    return RegimeFractions(stick=float(np.mean(stick)), backward=float(np.mean(backward)),
+                           bounce=float(np.mean(bounce)))
 
 
 def mechanical_specific_energy(W: np.ndarray, T: np.ndarray, omega: np.ndarray, rop: np.ndarray,

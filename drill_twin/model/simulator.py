@@ -18,7 +18,7 @@ from drill_twin.model.cutting import SCHEMES, depth_of_cut, initial_surface, sur
 from drill_twin.model.params import Params
 from drill_twin.model.torsion import build_chain
 
-__all__ = ['Command', 'BitState', 'Trajectory', 'Simulator', 'regimes', 'STARTS']
+__all__ = ['Command', 'BitState', 'Trajectory', 'Simulator', 'regime_flags', 'STARTS']
 
 STARTS = ('paper', 'nominal')
 _STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability limit
@@ -53,10 +53,14 @@ class BitState:
     bounce: bool           # W < bounce_W * W0: the bit is off bottom
 
 
-def regimes(omega, W, W0, p: Params):
-    """Regime flags (stick, backward rotation, bit bounce) for scalars or arrays."""
+def regime_flags(omega, W, *, omega_stick: float, W0: float, bounce_W: float):
+    """The regimes of the bit, for scalars or arrays: the one definition the twin uses.
+
+    Returns (stick, backward, bounce): stuck while |omega| <= omega_stick [rad/s], rotating backward
+    while omega < -omega_stick, off bottom (bit bounce) while W [N] < bounce_W * W0.
+    """
     omega, W = np.asarray(omega), np.asarray(W)
-    return (np.abs(omega) <= p.omega_stick, omega < -p.omega_stick, W < p.bounce_W * W0)
+    return np.abs(omega) <= omega_stick, omega < -omega_stick, W < bounce_W * W0
 
 
 @dataclass(frozen=True)
@@ -76,7 +80,9 @@ class Trajectory:
 
     def flags(self) -> dict[str, np.ndarray]:
         """Boolean arrays 'stick', 'backward', 'bounce' (W0 of the parameters)."""
-        stick, back, bounce = regimes(self['omega'], self['W'], self.params.W0, self.params)
+        p = self.params
+        stick, back, bounce = regime_flags(self['omega'], self['W'], omega_stick=p.omega_stick,
+                                           W0=p.W0, bounce_W=p.bounce_W)
         return {'stick': stick, 'backward': back, 'bounce': bounce}
 
     def signals(self) -> dict[str, np.ndarray]:
@@ -182,7 +188,8 @@ class Simulator:
 
     def _state(self) -> BitState:
         n, ax = self.chain.n, self._ax
-        stick, back, bounce = regimes(self._om[n], ax[4], self._command.W0, self.params)
+        stick, back, bounce = regime_flags(self._om[n], ax[4], omega_stick=self.params.omega_stick,
+                                           W0=self._command.W0, bounce_W=self.params.bounce_W)
         return BitState(t=float(ax[0]), omega=float(self._om[n]), T=float(ax[5]), d=float(ax[3]),
                         W=float(ax[4]), v=float(ax[2]), U=float(ax[1]), phi=float(self._phi[n]),
                         theta=float(self._phi[0]), theta_dot=float(self._om[0]),
