@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -35,7 +36,7 @@ class BatchResult:
 
 
 def metrics_of(traj: Trajectory) -> RunMetrics:
-    """The run metrics of a trajectory, over t > settle_time (or its second half)."""
+    """Compute the run metrics of a trajectory over t > settle_time (or its second half)."""
     p = traj.params
     return summarize(traj.t, traj.signals(), omega_nominal=p.Omega0, W0=p.W0, a=p.a,
                      omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
@@ -46,8 +47,6 @@ def run_batch(params: Params, duration: float, start: str = 'paper', sample_peri
               perturbation: float = 0.0,
               progress: Callable[[float, float], None] | None = None) -> BatchResult:
     """Simulate `duration` [s] of `params` from `start`, sampled every `sample_period` [s]."""
-    import time
-
     sim = Simulator(params, start=start, perturbation=perturbation)
     t0 = time.perf_counter()
     traj = sim.run(duration, sample_period, progress)
@@ -67,15 +66,18 @@ def json_ready(obj):
 
 
 def describe(p: Params) -> str:
-    """A short title for the model of `p`, e.g. 'M2 (alpha = 1.00)' or 'M1 (C = 469.05 N m/rad)'."""
+    """Name the model of `p` in a short title, e.g. 'M2 (alpha = 1.00, N1 = 64)'."""
     if p.model == 'M2':
         return f'M2 (alpha = {p.alpha:.2f}, N1 = {p.N1})'
     return f'M1 (C = {p.derived.C:.2f} N m/rad, {p.M1_stiffness})'
 
 
 def write_outputs(result: BatchResult, out_dir: str | Path, stem: str) -> dict[str, Path]:
-    """Write `<stem>.csv` (every output, SI units in the header), `<stem>.json` (metrics and
-    parameters) and `<stem>.png` (bit speed against the nominal speed) into `out_dir`."""
+    """Write a run's time series, metrics and plot into `out_dir`.
+
+    Files: `<stem>.csv` (every output, SI units in the header), `<stem>.json` (metrics and
+    parameters) and `<stem>.png` (bit speed against the nominal speed).
+    """
     from drill_twin.analysis.plots import plot_omega
 
     out = Path(out_dir)

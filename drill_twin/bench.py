@@ -98,7 +98,7 @@ def convergence(p: Params, duration: float = 100.0, runs: int = 3,
 
 
 def format_convergence(model: str, rows: list[ConvergenceRow]) -> str:
-    """A Markdown table of `convergence` rows: mean (spread) per statistic."""
+    """Format `convergence` rows as a Markdown table: mean (spread) per statistic."""
     head = '| ' + model + ' | ' + ' | '.join(STATISTICS) + ' |'
     lines = [head, '|' + '---|' * (len(STATISTICS) + 1)]
     for r in rows:
@@ -108,7 +108,7 @@ def format_convergence(model: str, rows: list[ConvergenceRow]) -> str:
 
 
 def interpreted_speed(model: str, duration: float = 0.2) -> float:
-    """Simulated s per wall s of the same kernel, uncompiled (NUMBA_DISABLE_JIT=1)."""
+    """Measure simulated s per wall s of the same kernel uncompiled (NUMBA_DISABLE_JIT=1)."""
     code = ('from drill_twin.model.params import load_params;'
             'from drill_twin.batch import run_batch;'
             f'r = run_batch(load_params(overrides={{"model": "{model}"}}), {duration});'
@@ -120,7 +120,7 @@ def interpreted_speed(model: str, duration: float = 0.2) -> float:
 
 
 def format_bench(benches: list[ModelBench], interpreted: dict[str, float] | None = None) -> str:
-    """A readable report of `bench_model` results."""
+    """Format `bench_model` results as a readable report."""
     lines = []
     for b in benches:
         lines.append(f'{b.model}: {b.speed_factor:.0f}x real time at dt = {b.dt:g} s '
@@ -139,5 +139,5 @@ def format_bench(benches: list[ModelBench], interpreted: dict[str, float] | None
 
 
 def as_dict(b: ModelBench) -> dict:
-    """JSON-ready figures."""
+    """Return the figures as a JSON-ready dict."""
     return asdict(b)

@@ -1,0 +1,1 @@
+"""Pure physics of the twin (numpy, scipy, numba; never rclpy): parameters, law, models."""

@@ -29,7 +29,7 @@ EPS1, SIGMA1, SIGMA2, ZETA, MU, GAMMA, A, L, NB, C1, C2, C3 = range(12)
 
 
 def law_vector(p: Params) -> np.ndarray:
-    """The law's parameters as the float64 vector `contact` reads."""
+    """Pack the law's parameters into the float64 vector `contact` reads."""
     return np.array([p.eps1, p.sigma1, p.sigma2, p.zeta, p.mu, p.gamma, p.a, p.l, float(p.nb),
                      p.c1, p.c2, p.c3], dtype=np.float64)
 

@@ -40,7 +40,7 @@ _NO_NODE = -1.0e18  # k_pre before any node was swept
 
 
 def initial_surface(scheme: int, n2: int, sector: float, phi0: float, u0: float, d0: float):
-    """The linear profile (16), L_s(eta) = u0 - d0 eta / sector, as the scheme stores it.
+    """Return the linear profile (16), L_s(eta) = u0 - d0 eta / sector, as the scheme stores it.
 
     Parameters
     ----------

@@ -107,11 +107,11 @@ class Params:
         return cls(**{n: _coerce(n, raw[n], cls.__dataclass_fields__[n].type) for n in names})
 
     def replace(self, **changes: Any) -> Params:
-        """A copy with some keys changed (validated again)."""
+        """Return a copy with some keys changed (validated again)."""
         return Params.from_dict({**self.as_dict(), **changes})
 
     def as_dict(self) -> dict[str, Any]:
-        """The config keys and their values (no derived quantities)."""
+        """Return the config keys and their values (no derived quantities)."""
         return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
 
 

@@ -54,7 +54,7 @@ class BitState:
 
 
 def regime_flags(omega, W, *, omega_stick: float, W0: float, bounce_W: float):
-    """The regimes of the bit, for scalars or arrays: the one definition the twin uses.
+    """Flag the regimes of the bit, for scalars or arrays: the one definition the twin uses.
 
     Returns (stick, backward, bounce): stuck while |omega| <= omega_stick [rad/s], rotating backward
     while omega < -omega_stick, off bottom (bit bounce) while W [N] < bounce_W * W0.
@@ -197,7 +197,7 @@ class Simulator:
                         stick=bool(stick), backward=bool(back), bounce=bool(bounce))
 
     def state(self) -> BitState:
-        """The outputs now (after the last step)."""
+        """Return the outputs now (after the last step)."""
         return self._last
 
     def step(self, duration: float) -> BitState:

@@ -19,7 +19,7 @@ __all__ = ['axial_chatter_root', 'measured_growth_rate']
 
 
 def axial_chatter_root(p: Params) -> complex:
-    """The unstable root s [1/s] of M s^2 + K (1 - exp(-s t_n0)) = 0 (growth rate = s.real)."""
+    """Return the unstable root s [1/s] of M s^2 + K (1 - exp(-s t_n0)) = 0 (rate: s.real)."""
     K = p.eps1 * p.zeta * p.a * p.nb
     tau = p.derived.t_n0
 

@@ -56,7 +56,7 @@ def _element_split(p: Params) -> tuple[int, int]:
 
 
 def build_chain(p: Params) -> Chain:
-    """The chain of `p.model` (M1 or M2) with the parameters `p`."""
+    """Build the chain of `p.model` (M1 or M2) with the parameters `p`."""
     d = p.derived
     if p.model == 'M1':
         return Chain(mass=np.array([0.0, p.I]), stiffness=np.array([0.0, d.C]),
