@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 
 from drill_twin.errors import DrillTwinError
 
@@ -124,6 +125,54 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_live(args: argparse.Namespace) -> int:
+    import yaml
+
+    from drill_twin.live import run_live
+
+    stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
+    record = None if args.no_record else (args.record or stem)
+    config = Path(f'{record or stem}_params.yaml')   # the run's parameters, kept beside its bag
+    config.parent.mkdir(parents=True, exist_ok=True)
+    config.write_text(yaml.safe_dump(_params(args).as_dict(), sort_keys=False))
+
+    def progress(p) -> None:
+        if not args.json and sys.stderr.isatty():
+            sys.stderr.write('\r' + p.format())
+            sys.stderr.flush()
+
+    summary = run_live(args.duration, config=config, schedule=args.schedule,
+                       real_time_factor=args.rtf, publish_rate=args.rate, record=record,
+                       progress=progress)
+    if not args.json and sys.stderr.isatty():
+        sys.stderr.write('\n')
+    clean = all(code == 0 for code in summary.exit_codes.values())
+    if args.json:
+        _print_json({'metrics': summary.metrics.as_dict() if summary.metrics else None,
+                     'samples': summary.samples, 'lost': summary.lost,
+                     'sim_time': summary.sim_time, 'wall_time': summary.wall_time,
+                     'achieved_rtf': summary.achieved_rtf, 'exit_codes': summary.exit_codes,
+                     'diagnostics': summary.diagnostics, 'bag': record, 'note': summary.note})
+    else:
+        print(summary.format())
+        if record:
+            print(f'recorded bag: {record}  (drill-twin bag info {record})')
+    return 0 if clean else 1
+
+
+def _cmd_bench_live(args: argparse.Namespace) -> int:
+    from drill_twin.nodes.bench_realtime import run_benchmark
+
+    result = run_benchmark(args.duration, real_time_factor=args.rtf, publish_rate=args.rate,
+                           model=args.model, config=args.config,
+                           progress=_Progress('simulator node', not args.json))
+    if args.json:
+        _print_json(result.as_dict())
+    else:
+        print(result.format())
+    return 0
+
+
 def _cmd_bag_info(args: argparse.Namespace) -> int:
     from drill_twin.bag import bag_info
 
@@ -180,6 +229,20 @@ def _parser() -> argparse.ArgumentParser:
              'scheme', _cmd_convergence)
     sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
     sp.add_argument('--runs', type=int, default=3, help='perturbed runs per setting')
+    sp = add('live', 'the live twin: simulator, controller and recorder nodes, then a summary',
+             _cmd_live)
+    sp.add_argument('--duration', type=float, default=60.0, help='simulated time [s] (default 60)')
+    sp.add_argument('--rtf', type=float, default=1.0,
+                    help='real-time factor: 1 real time, 5 five times faster, 0 fastest')
+    sp.add_argument('--rate', type=float, default=100.0, help='publish rate [Hz] (default 100)')
+    sp.add_argument('--schedule', help='controller schedule YAML (default: constant Omega0)')
+    sp.add_argument('--record', help='bag directory to record (default out/live_<UTC time>)')
+    sp.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    sp = add('bench-live', 'the simulator node in real time: achieved factor, overruns, jitter, '
+             'CPU, memory', _cmd_bench_live)
+    sp.add_argument('--duration', type=float, default=60.0, help='simulated time [s] (default 60)')
+    sp.add_argument('--rtf', type=float, default=1.0, help='real-time factor (default 1)')
+    sp.add_argument('--rate', type=float, default=100.0, help='publish rate [Hz] (default 100)')
     bag = sub.add_parser('bag', help='rosbag2 MCAP bags: info, recover',
                          description='rosbag2 MCAP bags: info, recover')
     bag_sub = bag.add_subparsers(dest='bag_command', required=True, metavar='BAG_COMMAND')

@@ -1,0 +1,390 @@
+"""The live twin, the main job: simulator + surface controller as ROS 2 processes, watched here.
+
+`run_live` starts the simulator (paused) and the controller as child processes
+(``python -m drill_twin.nodes.sim --ros-args ...``) in a namespace, on the caller's
+ROS_DOMAIN_ID with discovery on this host; waits until every node sees the others; resumes the
+simulator for `duration` seconds of simulated drilling, reporting progress; stops the children
+with SIGINT (then SIGTERM, SIGKILL); and summarises the bit's behaviour from what it received
+(`drill_twin.analysis.metrics.summarize`). `Monitor` and `ChildNode` also serve the tests and
+the benchmark.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import signal
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
+
+import numpy as np
+
+from drill_twin.errors import DrillTwinError
+from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
+
+__all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
+           'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
+
+DEFAULT_NAMESPACE = '/drill'
+_PROGRESS_PERIOD = 1.0        # [s] wall between progress reports
+
+
+class LiveError(DrillTwinError, RuntimeError):
+    """The live twin could not start or run (a node exited, or the graph never came up)."""
+
+
+# -- results ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LiveProgress:
+    """The bit now: simulated time t [s] of `duration` [s]; omega [rad/s], T [N m], d [m],
+    W [N], v [m/s]; regime ('cutting' or stick / backward / bounce); wall time since resume [s].
+    """
+
+    t: float
+    duration: float
+    omega: float
+    T: float
+    d: float
+    W: float
+    v: float
+    regime: str
+    wall: float
+
+    def format(self) -> str:
+        """One line for a terminal."""
+        return (f't = {self.t:7.2f} / {self.duration:g} s  omega = {self.omega:7.3f} rad/s  '
+                f'T = {self.T * 1e-3:7.3f} kN m  d = {self.d * 1e3:6.3f} mm  '
+                f'W = {self.W * 1e-3:7.2f} kN  {self.regime}')
+
+
+@dataclass(frozen=True)
+class LiveSummary:
+    """What a live run did.
+
+    Attributes
+    ----------
+    metrics : RunMetrics or None
+        `summarize` over the received samples (None if it could not be computed; see `note`).
+    samples, lost : int
+        Samples received, and missing from the uniform grid (filled by interpolation).
+    sim_time, wall_time : float
+        Simulated time received [s]; wall time stepping, from resume to the last sample [s].
+    achieved_rtf : float
+        sim_time / wall_time [-].
+    exit_codes : dict
+        Node name -> exit code (0 = clean; None = could not be stopped).
+    diagnostics : dict
+        The simulator's last /diagnostics values (overruns, jitter, CPU ...), as strings.
+    logs : dict
+        Node name -> log file path.
+    interrupted : bool
+        The run was cut short by SIGINT/SIGTERM.
+    note : str
+        Why metrics are missing, or other remarks.
+    """
+
+    metrics: Any
+    samples: int
+    lost: int
+    sim_time: float
+    wall_time: float
+    achieved_rtf: float
+    exit_codes: dict
+    diagnostics: dict
+    logs: dict
+    interrupted: bool = False
+    note: str = ''
+    signals: dict = field(default_factory=dict, repr=False)
+
+    def format(self) -> str:
+        """A human-readable report (no trailing newline)."""
+        d = self.diagnostics
+        lines = [f'live run: {self.sim_time:.2f} s simulated in {self.wall_time:.2f} s '
+                 f'(real-time factor {self.achieved_rtf:.4f}); {self.samples} samples, '
+                 f'{self.lost} lost' + (' [interrupted]' if self.interrupted else '')]
+        if d:
+            lines.append(f'simulator: {d.get("overruns_total", "?")} overruns in '
+                         f'{d.get("ticks_total", "?")} ticks, publish jitter p99 '
+                         f'{_ms(d.get("jitter_p99_total"))} ms, CPU {d.get("cpu_percent", "?")} %')
+        lines.append('nodes stopped: ' + ', '.join(f'{k} exit {v}' for k, v in
+                                                   self.exit_codes.items()))
+        if self.metrics is not None:
+            lines += ['', self.metrics.format()]
+        if self.note:
+            lines.append(self.note)
+        return '\n'.join(lines)
+
+
+def _ms(text: Optional[str]) -> str:
+    try:
+        return f'{1e3 * float(text):.3f}'
+    except (TypeError, ValueError):
+        return '?'
+
+
+# -- the main job -------------------------------------------------------------------------------
+def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
+             schedule: Optional[str | Path] = None, model: Optional[str] = None,
+             real_time_factor: float = 1.0, publish_rate: float = 100.0,
+             record: Optional[str | Path] = None, namespace: str = DEFAULT_NAMESPACE,
+             sim_params: Optional[Mapping[str, Any]] = None,
+             extra_nodes: Sequence[tuple[str, str, Mapping[str, Any]]] = (),
+             progress: Optional[Callable[[LiveProgress], None]] = None,
+             log_dir: Optional[str | Path] = None, domain_id: Optional[int] = None,
+             discovery: str = 'LOCALHOST', startup_timeout: float = 30.0) -> LiveSummary:
+    """Run the live twin for `duration` seconds of simulated time and summarise the bit.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time to drill [s] (> 0).
+    config : path, optional
+        Parameter file of the simulator (default config/paper.yaml).
+    schedule : path, optional
+        Controller schedule YAML (default: constant Omega0 of the config).
+    model : {'M1', 'M2'}, optional
+        Overrides the config's model.
+    real_time_factor : float
+        1 real time, 5 five times faster, 0 as fast as possible [-].
+    publish_rate : float
+        State topics per simulated second [Hz].
+    record : path, optional
+        Also start the recorder (``drill_twin.nodes.recorder``) writing this bag directory.
+    namespace : str
+        Namespace of all nodes (topics are ``<namespace>/joint_states`` ...).
+    sim_params : mapping, optional
+        More simulator parameters (``{'alpha': 0.8}``).
+    extra_nodes : sequence of (name, module, params)
+        More nodes to start in the namespace before the run (each must be up in time).
+    progress : callable, optional
+        Called about once per wall second with a `LiveProgress`.
+    log_dir : path, optional
+        Where node logs go (default: a new temporary directory).
+    domain_id : int, optional
+        DDS domain (default: ROS_DOMAIN_ID of this process, else 0).
+    discovery : str
+        ROS_AUTOMATIC_DISCOVERY_RANGE for every node (LOCALHOST keeps DDS on this host).
+    startup_timeout : float
+        Longest wait for the nodes to come up and see each other [s].
+
+    Returns
+    -------
+    LiveSummary
+        Metrics of the bit, run figures, exit codes, log paths.
+
+    Raises
+    ------
+    ConfigError
+        A bad config, schedule, model or duration (before anything starts).
+    LiveError
+        A node exited early, or the graph did not come up within `startup_timeout`.
+    """
+    from drill_twin.errors import ConfigError
+    from drill_twin.control import load_schedule
+    from drill_twin.model.params import load_params
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError('duration', duration, 'a finite time > 0 s')
+    overrides = dict(sim_params or {})
+    if model is not None:
+        overrides['model'] = model
+    params = load_params(config, {k: v for k, v in overrides.items()
+                                  if k in ('model', 'alpha', 'N1', 'N2', 'Omega0', 'W0')})
+    if schedule is not None:
+        load_schedule(schedule)   # validate before starting anything
+    if domain_id is None:
+        domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix='drill_twin_live_'))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    sim_cfg = dict(overrides, start_paused=True, duration=float(duration),
+                   real_time_factor=float(real_time_factor), publish_rate=float(publish_rate))
+    ctl_cfg: dict[str, Any] = {'use_sim_time': True}
+    if config is not None:
+        sim_cfg['config_file'] = ctl_cfg['config_file'] = str(Path(config).resolve())
+    if schedule is not None:
+        ctl_cfg['schedule_file'] = str(Path(schedule).resolve())
+    specs = [('sim', 'drill_twin.nodes.sim', sim_cfg),
+             ('controller', 'drill_twin.nodes.controller', ctl_cfg)]
+    if record is not None:
+        specs.append(('recorder', 'drill_twin.nodes.recorder',
+                      {'output': str(Path(record).resolve()), 'use_sim_time': True}))
+    specs += list(extra_nodes)
+    with _sigterm_as_interrupt():
+        return _run(duration, params, specs, namespace, progress, log_dir, domain_id,
+                    discovery, startup_timeout, real_time_factor, publish_rate)
+
+
+def _run(duration, params, specs, namespace, progress, log_dir, domain_id, discovery,
+         startup_timeout, rtf, rate) -> LiveSummary:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import TwistStamped
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    from std_srvs.srv import SetBool
+
+    from drill_twin.nodes import _ros_io as io
+
+    ns = namespace.rstrip('/')
+    joint, depth, cmd = f'{ns}/joint_states', f'{ns}/bit/depth_of_cut', f'{ns}/top_drive/command'
+    monitor = Monitor({
+        joint: (JointState, io.MONITOR_QOS, _joint_row),
+        depth: (Float64, io.MONITOR_QOS, lambda m: m.data),
+        cmd: (TwistStamped, io.COMMAND_QOS, lambda m: m.twist.angular.z),
+        '/diagnostics': (DiagnosticArray, 10, _diag_values),
+    }, domain_id=domain_id, discovery=discovery)
+    env = ros_env(domain_id, discovery)
+    children = [ChildNode(name, node_command(module, namespace, cfg), env, log_dir / f'{name}.log')
+                for name, module, cfg in specs]
+    interrupted, exit_codes, t_resume = False, {}, math.nan
+    try:
+        try:
+            recording = any(name == 'recorder' for name, _, _ in specs)
+            expected = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth) else 1)
+                        for t in io.TOPICS if recording and not t.startswith('/')}
+            _wait_ready(monitor, children, joint, depth, cmd, startup_timeout, expected)
+            reply = monitor.call(SetBool, f'{ns}/sim/pause', SetBool.Request(data=False))
+            if reply is None or not reply.success:
+                raise LiveError(f'the simulator did not resume: {reply}')
+            t_resume = time.monotonic()
+            _watch(monitor, children, joint, depth, duration, params, rtf, rate, progress,
+                   t_resume)
+            monitor.spin_for(0.3)   # the last tick's other topics are still on their way
+        except KeyboardInterrupt:
+            interrupted = True
+        for child in children:
+            child.send(signal.SIGINT)
+        for child in children:
+            exit_codes[child.name] = child.stop(signal.SIGINT, sent=True)
+        monitor.spin_for(0.0)
+        return _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrupted,
+                        {c.name: str(c.log_path) for c in children})
+    finally:
+        for child in children:
+            if child.alive():
+                child.stop(signal.SIGINT)
+        monitor.close()
+
+
+def _joint_row(msg) -> tuple:
+    p, v, e = msg.position, msg.velocity, msg.effort
+    t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    # t, omega, T, W, v, U, phi, theta, theta_dot, surface_torque
+    return (t, v[1], e[1], e[2], v[2], p[2], p[1], p[0], v[0], e[0])
+
+
+def _diag_values(msg) -> Optional[dict]:
+    for status in msg.status:
+        if status.name.endswith('sim: stepping'):
+            return {kv.key: kv.value for kv in status.values}
+    return None
+
+
+def _wait_ready(monitor: Monitor, children, joint, depth, cmd, timeout,
+                subscribers: Mapping[str, int]) -> None:
+    """Until every node runs and the graph is connected: topics matched, commands flowing,
+    and each topic of `subscribers` has that many subscribers (a recorder's included)."""
+    def ready() -> bool:
+        dead = [c for c in children if not c.alive()]
+        if dead:
+            raise LiveError(f'node {dead[0].name} exited with code {dead[0].proc.returncode} '
+                            f'during start-up:\n{dead[0].output()}')
+        return (monitor.matched(joint) and monitor.matched(depth) and bool(monitor.records[cmd])
+                and monitor.node.count_subscribers(cmd) >= 2      # the simulator and us
+                and all(monitor.node.count_subscribers(topic) >= n   # the recorder, if any
+                        for topic, n in subscribers.items()))
+    if not monitor.spin_until(ready, timeout):
+        raise LiveError(f'the nodes did not come up within {timeout:g} s; logs: '
+                        + ', '.join(str(c.log_path) for c in children))
+    monitor.spin_for(0.3)   # the simulator's own match with the controller settles too
+
+
+def _watch(monitor, children, joint, depth, duration, params, rtf, rate, progress,
+           t_resume) -> None:
+    rows = monitor.records[joint]
+    done = lambda: bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate  # noqa: E731
+    limit = (duration / rtf * 1.5 + 30.0) if rtf > 0 else 30.0 + 10.0 * duration
+    next_report = time.monotonic()
+    while not done():
+        if time.monotonic() - t_resume > limit:
+            raise LiveError(f'simulated time did not reach {duration:g} s within {limit:.0f} s')
+        dead = [c for c in children if not c.alive()]
+        if dead:
+            raise LiveError(f'node {dead[0].name} exited with code {dead[0].proc.returncode}:'
+                            f'\n{dead[0].output()}')
+        monitor.spin_until(done, 0.2)
+        if progress is not None and rows and time.monotonic() >= next_report:
+            next_report += _PROGRESS_PERIOD
+            depths = monitor.records[depth]
+            progress(_progress(rows[-1][1], depths[-1][1] if depths else math.nan, duration,
+                               params, time.monotonic() - t_resume))
+
+
+def _progress(row, d, duration, params, wall) -> LiveProgress:
+    t, omega, T, W, v = row[:5]
+    flags = [name for name, on in (
+        ('stick', abs(omega) <= params.omega_stick), ('backward', omega < -params.omega_stick),
+        ('bounce', W < params.bounce_W * params.W0)) if on]
+    return LiveProgress(t=t, duration=duration, omega=omega, T=T, d=d, W=W, v=v,
+                        regime=' '.join(flags) or 'cutting', wall=wall)
+
+
+def _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrupted,
+             logs) -> LiveSummary:
+    from drill_twin.analysis.errors import AnalysisError
+    from drill_twin.analysis.metrics import summarize
+    rows = np.array([r for _, r in monitor.records[joint]], dtype=float).reshape(-1, 10)
+    walls = np.array([w for w, _ in monitor.records[joint]])
+    depths = np.array([d for _, d in monitor.records[depth]], dtype=float)
+    diags = [d for _, d in monitor.records['/diagnostics'] if d]
+    n = len(rows)
+    note, metrics, lost, signals = '', None, 0, {}
+    if len(depths) != n:  # depth_of_cut has no stamp: it is joined by order (see README)
+        note = f'depth_of_cut: {len(depths)} samples for {n} joint_states; joined by order. '
+        m = min(n, len(depths))
+        rows, walls, depths = rows[:m], walls[:m], depths[:m]
+        n = m
+    sim_time = float(rows[-1, 0] - rows[0, 0] + 1.0 / rate) if n else 0.0
+    wall_time = float(walls[-1] - t_resume) if n and math.isfinite(t_resume) else math.nan
+    if n >= 2:
+        t = rows[:, 0]
+        grid = t[0] + np.arange(int(round((t[-1] - t[0]) * rate)) + 1) / rate
+        lost = len(grid) - n
+        names = ('t', 'omega', 'T', 'W', 'v', 'U', 'phi', 'theta', 'theta_dot', 'surface_torque')
+        signals = {k: np.interp(grid, t, rows[:, i]) if lost else rows[:, i]
+                   for i, k in enumerate(names)}
+        signals['d'] = np.interp(grid, t, depths) if lost else depths
+        try:
+            metrics = summarize(signals['t'], signals, omega_nominal=params.Omega0, W0=params.W0,
+                                a=params.a, omega_stick=params.omega_stick,
+                                bounce_W=params.bounce_W, settle_time=params.settle_time,
+                                severity_window=params.severity_window)
+        except AnalysisError as exc:
+            note += f'no metrics: {exc}'
+    else:
+        note += 'no metrics: fewer than 2 samples received'
+    return LiveSummary(metrics=metrics, samples=n, lost=lost, sim_time=sim_time,
+                       wall_time=wall_time,
+                       achieved_rtf=sim_time / wall_time if wall_time and wall_time > 0
+                       else math.nan,
+                       exit_codes=exit_codes, diagnostics=diags[-1] if diags else {}, logs=logs,
+                       interrupted=interrupted, note=note.strip(), signals=signals)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM ends a run like Ctrl-C (children stopped, summary of what arrived)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)

@@ -1,0 +1,68 @@
+"""The controller node drives the simulator node: a schedule step changes the bit's mean speed.
+
+Real nodes in child processes on this test's domain; the controller runs on the simulator's
+/clock (use_sim_time), here at real-time factor 5.
+"""
+import signal
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import TwistStamped
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
+
+from drill_twin.control import RPM
+from drill_twin.live import Monitor, node_command
+from drill_twin.nodes import _ros_io as io
+
+SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
+START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
+T_STEP, DURATION = 10.0, 20.0   # [s] simulated
+
+
+def test_schedule_step_changes_mean_speed(ros_context, child_process, tmp_path):
+    schedule = tmp_path / 'step.yaml'
+    schedule.write_text(f'top_drive_speed:\n  initial_rpm: 120\n  segments:\n'
+                        f'    - step: {{at: {T_STEP}, to_rpm: 80}}\n')
+    sim = child_process(node_command(SIM, params={
+        'real_time_factor': 5.0, 'start_paused': True, 'duration': DURATION}))
+    ctl = child_process(node_command(CONTROLLER, params={
+        'use_sim_time': True, 'schedule_file': str(schedule)}))
+    mon = Monitor({'joint_states': (JointState, io.MONITOR_QOS, None),
+                   'top_drive/command': (TwistStamped, io.COMMAND_QOS, None)},
+                  context=ros_context)
+    rec = mon.records['joint_states']
+    try:
+        # the controller's heartbeat sends the t = 0 command while the simulator is paused
+        assert mon.spin_until(lambda: mon.matched('joint_states')
+                              and mon.records['top_drive/command']
+                              and mon.node.count_subscribers('top_drive/command') >= 2,
+                              START_TIMEOUT)
+        mon.spin_for(0.5)
+        assert mon.call(SetBool, '/sim/pause', SetBool.Request(data=False)).success
+        assert mon.spin_until(lambda: rec and io.seconds_of(rec[-1][1].header.stamp)
+                              >= DURATION - 1e-6, DURATION / 5 + 15)
+        results = [child.stop(signal.SIGINT) for child in (sim, ctl)]
+    finally:
+        mon.close()
+    for code, out in results:
+        assert code == 0, out
+    t = np.array([io.seconds_of(m.header.stamp) for _, m in rec])
+    top = np.array([m.velocity[0] for _, m in rec])
+    phi = np.array([m.position[1] for _, m in rec])
+    before, after = 120 * RPM, 80 * RPM
+    # the simulator follows the command exactly (the top-drive speed is imposed); the step
+    # arrives within 0.5 s of simulated time (0.1 s of wall time at factor 5: a few ticks)
+    np.testing.assert_allclose(top[t < T_STEP], before, rtol=1e-12)
+    np.testing.assert_allclose(top[t > T_STEP + 0.5], after, rtol=1e-12)
+    switch = t[np.argmax(top < 0.5 * (before + after))]
+    assert T_STEP <= switch <= T_STEP + 0.5
+
+    def mean_speed(t1, t2):   # bit angle over the window: the exact mean of omega [rad/s]
+        i, j = np.searchsorted(t, [t1, t2 - 1e-9])
+        return (phi[j] - phi[i]) / (t[j] - t[i])
+    # M2 at these speeds is in stick-slip: the string's twist changes between window ends by
+    # up to ~3 % of the angle turned (a batch run of the core shows 2.9 % and 0.8 %); 6 % covers
+    # that and a step a few ticks late
+    assert mean_speed(2.0, T_STEP) == pytest.approx(before, rel=0.06)
+    assert mean_speed(T_STEP + 3.0, DURATION) == pytest.approx(after, rel=0.06)

@@ -1,0 +1,39 @@
+"""The main job's launcher: simulator + controller as child processes, summary, clean stop."""
+import math
+
+import pytest
+
+from drill_twin.errors import ConfigError
+from drill_twin.live import run_live
+
+
+def test_live_run_summarises_and_stops_cleanly(ros_domain, tmp_path):
+    reports = []
+    duration, rate = 8.0, 100.0   # [s] simulated at factor 4: 2 s of wall time
+    summary = run_live(duration=duration, real_time_factor=4.0, publish_rate=rate,
+                       progress=reports.append, log_dir=tmp_path, domain_id=int(ros_domain))
+    assert summary.exit_codes == {'sim': 0, 'controller': 0}, summary.format()
+    assert not summary.interrupted
+    # reliable QoS and a paused start: every tick from t = 0.01 s to the end arrives
+    assert summary.samples == int(duration * rate) and summary.lost == 0, summary.format()
+    assert summary.sim_time == pytest.approx(duration, abs=1e-6)
+    # factor 4 over 2 s of wall time, measured from the resume call: allow 5 % for start-up
+    assert summary.achieved_rtf == pytest.approx(4.0, rel=0.05)
+    m = summary.metrics
+    assert m is not None, summary.note
+    assert m.window[1] == pytest.approx(duration, abs=1e-6)
+    for value in (m.omega_mean, m.T_mean, m.W_mean, m.d_mean, m.rop_mean):
+        assert math.isfinite(value) and value > 0
+    assert 'ticks_total' in summary.diagnostics   # the simulator's /diagnostics arrived
+    assert reports and reports[-1].t <= duration and reports[-1].format()
+    assert 'omega mean' in summary.format()
+    assert (tmp_path / 'sim.log').read_text()
+
+
+def test_bad_inputs_fail_before_anything_starts(tmp_path):
+    with pytest.raises(ConfigError, match='duration'):
+        run_live(duration=0.0)
+    with pytest.raises(ConfigError, match='model'):
+        run_live(duration=1.0, model='M3')
+    with pytest.raises(ConfigError, match='schedule_file'):
+        run_live(duration=1.0, schedule=tmp_path / 'missing.yaml')

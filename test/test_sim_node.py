@@ -1,0 +1,289 @@
+"""The simulator node in a child process: topics and rates, same physics, real-time factor,
+parameters and commands rejected with reasons, services, and clean exits on SIGINT and SIGTERM.
+
+Each test runs real nodes on its own ROS_DOMAIN_ID with discovery on localhost (conftest.py).
+"""
+import math
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, UInt8
+from std_srvs.srv import SetBool, Trigger
+
+from drill_twin.live import Monitor, node_command
+from drill_twin.model.params import load_params
+from drill_twin.model.simulator import Simulator
+from drill_twin.nodes import _ros_io as io
+from drill_twin.nodes._pacing import SteppingLoop
+
+SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
+_TYPES = {'sensor_msgs/msg/JointState': JointState,
+          'geometry_msgs/msg/WrenchStamped': WrenchStamped, 'std_msgs/msg/Float64': Float64,
+          'std_msgs/msg/UInt8': UInt8, 'rosgraph_msgs/msg/Clock': Clock}
+START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
+
+
+def all_topics(ns=''):
+    """Monitor spec of every simulator output (the table in _ros_io.TOPICS)."""
+    out = {}
+    for name, (type_name, _) in io.TOPICS.items():
+        qos = io.CLOCK_QOS if name == io.CLOCK else io.MONITOR_QOS
+        out[name if name.startswith('/') else f'{ns}/{name}'.lstrip('/')] = (
+            _TYPES[type_name], qos, None)
+    return out
+
+
+def stamp(msg):
+    """Seconds of a stamped message or a Clock [s]."""
+    return io.seconds_of(msg.clock if isinstance(msg, Clock) else msg.header.stamp)
+
+
+def resume(mon, name='/sim/pause'):
+    reply = mon.call(SetBool, name, SetBool.Request(data=False))
+    assert reply is not None and reply.success, reply
+
+
+def set_params(mon, **values):
+    """Set simulator parameters one by one through its service; [(successful, reason)]."""
+    req = SetParameters.Request(parameters=[
+        ParameterMsg(name=k, value=Parameter(k, value=v).get_parameter_value())
+        for k, v in values.items()])
+    reply = mon.call(SetParameters, '/sim/set_parameters', req)
+    assert reply is not None
+    return [(r.successful, r.reason) for r in reply.results]
+
+
+def finite_values(msg):
+    """Every number a state message carries."""
+    if isinstance(msg, JointState):
+        return list(msg.position) + list(msg.velocity) + list(msg.effort)
+    if isinstance(msg, WrenchStamped):
+        w = msg.wrench
+        return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+    if isinstance(msg, Float64):
+        return [msg.data]
+    return [0.0]
+
+
+# -- the stepping loop alone (no ROS) -----------------------------------------------------------
+def test_loop_counts_overruns_and_slips():
+    calls = []
+
+    def advance(period):
+        calls.append(period)
+        if len(calls) % 10 == 0:
+            time.sleep(0.025)   # 2.5 periods late: an overrun, caught up after
+        return len(calls)
+
+    loop = SteppingLoop(advance, lambda payload: None, period=0.01, rtf=1.0, max_catch_up=0.1)
+    loop.start()
+    time.sleep(0.6)
+    loop.set_timing(max_catch_up=0.0)   # now every late tick drops the backlog instead
+    time.sleep(0.4)
+    assert loop.stop()
+    s = loop.stats()
+    # ~100 ticks and ~10 slow ones; a loaded machine may add late ticks of its own, never fewer
+    assert s.overruns_total >= 5 and s.slips_total >= 2, s
+    assert 0.8 < s.achieved_rtf_total <= 1.01, s
+
+
+def test_loop_as_fast_as_possible_and_pause():
+    loop = SteppingLoop(lambda period: period, lambda payload: None, period=0.01, rtf=0.0)
+    loop.start()
+    time.sleep(0.3)
+    loop.set_paused(True)
+    time.sleep(0.05)
+    ticks = loop.stats().ticks_total
+    time.sleep(0.2)
+    assert loop.stats().ticks_total == ticks   # paused: nothing steps
+    assert loop.stop()
+    assert ticks > 300   # > 10x real time even on a loaded machine (a tick costs microseconds)
+
+
+# -- topics, rates, units, real time ------------------------------------------------------------
+RTF_WINDOW = 20.0   # [s] wall, the issue's real-time check
+
+
+def test_topics_rates_units_and_real_time(ros_context, child_process):
+    child = child_process(node_command(SIM, params={'start_paused': True}))
+    topics = all_topics()
+    mon = Monitor(topics, context=ros_context)
+    try:
+        assert mon.spin_until(lambda: all(mon.matched(t) for t in topics), START_TIMEOUT)
+        resume(mon)
+        mon.spin_for(RTF_WINDOW + 1.0)
+        code, out = child.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert code == 0, out
+    p = load_params()
+    # rates: arrivals inside a 19-s wall window well after the start (edges cost 1 message)
+    joint = mon.records['joint_states']
+    w0, w1 = joint[0][0] + 1.0, joint[0][0] + RTF_WINDOW
+    for name, rec in mon.records.items():
+        n = sum(1 for w, _ in rec if w0 <= w < w1)
+        assert n / (w1 - w0) == pytest.approx(100.0, rel=0.05), name   # the issue's 5 %
+        values = [x for _, m in rec for x in finite_values(m)]
+        assert np.all(np.isfinite(values)), name
+    for name in ('joint_states', 'bit/wrench', '/clock'):
+        stamps = np.array([stamp(m) for _, m in mon.records[name]])
+        steps = np.diff(stamps)
+        assert np.all(steps > 0), name                              # stamps increase
+        if name != '/clock':   # best effort: /clock may skip a message, never go back
+            # uniform sampling to the nanosecond the stamps are rounded to
+            np.testing.assert_allclose(steps, 0.01, atol=2e-9, err_msg=name)
+    assert stamp(mon.records['/clock'][-1][1]) > RTF_WINDOW          # /clock advanced
+    # real-time factor 1 over >= 20 s: simulated span over wall span of the arrivals; delivery
+    # latency varies by a few ms, 0.05 % of 20 s, so 0.5 % (the issue's bound) is honest
+    (wa, ma), (wb, mb) = joint[0], joint[-1]
+    assert wb - wa >= RTF_WINDOW - 0.5
+    assert (stamp(mb) - stamp(ma)) / (wb - wa) == pytest.approx(1.0, abs=0.005)
+    # SI units: the top drive turns at Omega0 [rad/s] (prescribed exactly, not rpm), its angle
+    # is Omega0 t [rad] from the untwisted 'paper' start; depth of cut in metres (~d0 = 1 mm)
+    speeds = [m.data for _, m in mon.records['top_drive/speed']]
+    assert np.allclose(speeds, p.Omega0, rtol=1e-12)
+    for _, m in joint[::100]:
+        assert m.name == io.JOINT_NAMES
+        assert m.position[0] == pytest.approx(p.Omega0 * stamp(m), rel=1e-9)
+    d = np.array([m.data for _, m in mon.records['bit/depth_of_cut']])
+    assert 0.2 * p.derived.d0 < d.mean() < 5 * p.derived.d0 and d.max() < 0.05
+    W = np.array([m.data for _, m in mon.records['bit/weight']])
+    assert 0.5 * p.W0 < W.mean() < 1.5 * p.W0
+    rop = np.array([m.data for _, m in mon.records['bit/rop']])
+    assert 0.2 * p.derived.V0 < rop.mean() < 5 * p.derived.V0
+    U = np.array([m.data for _, m in mon.records['bit/position']])
+    assert U[-1] > U[0] >= 0.0
+    for (_, js), (_, wr) in zip(joint[:50], mon.records['bit/wrench'][:50]):
+        assert stamp(js) == stamp(wr)
+        assert (wr.wrench.force.z, wr.wrench.torque.z) == (js.effort[2], js.effort[1])
+    assert {m.data for _, m in mon.records['bit/regime']} <= set(range(8))
+
+
+# -- the same physics as the core; factor 5 ------------------------------------------------------
+def test_same_physics_as_batch_and_factor_five(ros_context, child_process):
+    duration = 15.0   # [s] simulated: 3 s of wall time at factor 5
+    child = child_process(node_command(SIM, params={
+        'model': 'M1', 'real_time_factor': 5.0, 'start_paused': True, 'duration': duration}))
+    mon = Monitor({'joint_states': (JointState, io.MONITOR_QOS, None)}, context=ros_context)
+    try:
+        assert mon.spin_until(lambda: mon.matched('joint_states'), START_TIMEOUT)
+        resume(mon)
+        rec = mon.records['joint_states']
+        assert mon.spin_until(lambda: rec and stamp(rec[-1][1]) >= duration - 1e-6,
+                              duration / 5 + 10)
+        code, out = child.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert code == 0, out
+    t = np.array([stamp(m) for _, m in rec])
+    omega = np.array([m.velocity[1] for _, m in rec])
+    traj = Simulator(load_params(overrides={'model': 'M1'}), start='paper').run(duration, 0.01)
+    idx = np.rint(t / 0.01).astype(int) - 1
+    np.testing.assert_allclose(t, traj.t[idx], rtol=0, atol=1e-9)   # stamps rounded to 1 ns
+    # step(0.01) and run(sample_period=0.01) take the same sub-steps in the same kernel: the
+    # node reproduces the batch run to the last bit (allow 1e-9 rad/s for any reordering)
+    np.testing.assert_allclose(omega, traj['omega'][idx], rtol=0, atol=1e-9)
+    assert len(rec) == int(round(duration / 0.01))   # reliable QoS, nothing lost
+    # factor 5 over 3 s of wall time: a few ms of delivery jitter is ~0.2 %; allow 1 %
+    walls = np.array([w for w, _ in rec])
+    assert (t[-1] - t[0]) / (walls[-1] - walls[0]) == pytest.approx(5.0, rel=0.01)
+
+
+# -- bad parameters and commands, live changes, services -----------------------------------------
+def test_rejections_live_changes_and_services(ros_context, child_process):
+    child = child_process(node_command(SIM))
+    topics = all_topics()
+    mon = Monitor(topics, context=ros_context)
+    joint = mon.records['joint_states']
+    speed_pub = mon.node.create_publisher(TwistStamped, 'top_drive/command', io.COMMAND_QOS)
+    weight_pub = mon.node.create_publisher(Float64, 'bit/weight_command', io.COMMAND_QOS)
+    try:
+        assert mon.spin_until(lambda: len(joint) > 10, START_TIMEOUT)
+        results = set_params(mon, alpha=0.0, W0=1000.0, model='M3', start='nowhere',
+                             publish_rate=5000.0, real_time_factor='fast')
+        keys = ('alpha', 'W0', 'model', 'start', 'publish_rate', 'real_time_factor')
+        for (ok, reason), key in zip(results, keys):
+            assert not ok and reason, key
+        for ok, reason in results[:4]:   # ours name key, value and the allowed range
+            assert 'is invalid; allowed' in reason, reason
+        n = len(joint)
+        assert mon.spin_until(lambda: len(joint) > n + 20, 5.0)   # still publishing
+        assert mon.spin_until(lambda: speed_pub.get_subscription_count() > 0
+                              and weight_pub.get_subscription_count() > 0, 5.0)
+        for bad in (math.nan, math.inf, -math.inf, 1e6):
+            speed_pub.publish(io.speed_command_msg(bad, 0.0))
+        for bad in (math.nan, math.inf, -1.0, 1e12):
+            weight_pub.publish(Float64(data=bad))
+        mon.spin_for(0.3)
+        speed_pub.publish(io.speed_command_msg(10.0, 0.0))
+        weight_pub.publish(Float64(data=160e3))
+        speeds = mon.records['top_drive/speed']
+        assert mon.spin_until(lambda: speeds[-1][1].data == 10.0, 3.0)   # the sim follows
+        # live: W0 and the publish rate apply at once; the model waits for a reset
+        assert set_params(mon, W0=150e3, publish_rate=50.0, model='M1') == [(True, '')] * 3
+        mon.spin_for(0.5)
+        assert stamp(joint[-1][1]) - stamp(joint[-2][1]) == pytest.approx(0.02, abs=1e-6)
+        # pause: nothing new; resume: more
+        assert mon.call(SetBool, '/sim/pause', SetBool.Request(data=True)).success
+        mon.spin_for(0.2)
+        n = len(joint)
+        mon.spin_for(0.6)
+        assert len(joint) == n
+        resume(mon)
+        assert mon.spin_until(lambda: len(joint) > n + 5, 3.0)
+        reply = mon.call(Trigger, '/sim/reset', Trigger.Request())
+        assert reply.success and 'M1' in reply.message, reply
+        assert mon.spin_until(lambda: stamp(joint[-1][1]) < 1.0, 3.0)   # time restarted
+        assert mon.spin_until(lambda: stamp(joint[-1][1]) > 0.3, 3.0)
+        code, out = child.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert code == 0, out
+    for name, rec in mon.records.items():   # nothing non-finite was ever published
+        assert np.all(np.isfinite([x for _, m in rec for x in finite_values(m)])), name
+    assert 'top-drive speed command nan rejected' in out, out
+    assert 'weight on bit command nan rejected' in out, out
+    assert 'parameters rejected: alpha=0.0 is invalid' in out, out
+    assert 'no command for' in out, out   # commands stopped after the last valid one
+    assert 'will apply at the next reset' in out, out
+
+
+# -- SIGINT and SIGTERM end both nodes cleanly ------------------------------------------------
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_signals_end_both_nodes(sig, ros_context, child_process):
+    ns = '/drill'   # with the shipped parameter file: it must load in a namespace
+    params_file = Path(__file__).resolve().parents[1] / 'config' / 'sim_node.yaml'
+    sim = child_process(node_command(SIM, ns, ros_args=['--params-file', str(params_file)]))
+    ctl = child_process(node_command(CONTROLLER, ns, {'use_sim_time': True}))
+    mon = Monitor({f'{ns}/joint_states': (JointState, io.MONITOR_QOS, None),
+                   f'{ns}/top_drive/command': (TwistStamped, io.COMMAND_QOS, None)},
+                  context=ros_context)
+    try:
+        assert mon.spin_until(lambda: len(mon.records[f'{ns}/joint_states']) > 20
+                              and mon.records[f'{ns}/top_drive/command'], START_TIMEOUT)
+    finally:
+        mon.close()
+    start = time.monotonic()
+    sim.proc.send_signal(sig)
+    ctl.proc.send_signal(sig)
+    for child in (sim, ctl):   # one signal each, no escalation: both must end by themselves
+        try:
+            child.proc.wait(timeout=max(0.1, 5.0 - (time.monotonic() - start)))
+        except subprocess.TimeoutExpired:
+            pass
+    elapsed = time.monotonic() - start
+    for child in (sim, ctl):
+        code, out = child.stop()   # already ended: collects the output, sends nothing
+        assert code == 0, out
+        assert 'Traceback' not in out, out
+    assert elapsed < 5.0   # the issue's bound
