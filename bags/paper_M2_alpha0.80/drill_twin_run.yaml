@@ -1,0 +1,45 @@
+run: M2_alpha0.80
+start: paper
+sample_period: 0.01
+source: drill_twin.paper.reproduce (scenario_paper.yaml)
+params:
+  model: M2
+  alpha: 0.8
+  N1: 64
+  N2: 64
+  cutting_scheme: characteristic
+  M1_stiffness: printed
+  dt: 0.0002
+  L1: 1000.0
+  L2: 200.0
+  r_po: 0.0635
+  r_pi: 0.054
+  r_co: 0.0762
+  r_ci: 0.028
+  rho: 7800.0
+  G: 77000000000.0
+  M: 24614.4
+  I: 112.67
+  C: 469.05
+  nb: 4
+  a: 0.108
+  l: 0.0012
+  eps1: 252000000.0
+  eps2: 504000000.0
+  sigma1: 252000000.0
+  sigma2: 504000000.0
+  zeta: 0.38
+  mu: 0.8
+  gamma: 1.0
+  c1: 1.0e-05
+  c2: 0.1
+  c3: 0.001
+  Omega0: 14.42
+  W0: 172000.0
+  dOmega0: 0.1
+  top_drive_speed_max: 60.0
+  W0_max: 1000000.0
+  omega_stick: 0.5
+  bounce_W: 0.01
+  settle_time: 50.0
+  severity_window: 20.0

@@ -1,0 +1,406 @@
+"""The views of one run from its bag (``drill-twin report PATH``): figures and a metrics table.
+
+`load_run` reads a bag recorded live or written by a batch run into uniformly sampled float64
+arrays (SI units, t in seconds of simulated time); `make_report` draws the paper's views of it
+(Figs. 5-9: omega(t) against the nominal speed, a 0-10 s zoom, spectra 0-20 Hz and 0-2 Hz, W and T)
+and writes the metrics of `drill_twin.analysis.metrics.summarize` as Markdown and JSON.
+
+Which parameters produced a bag: the live twin publishes no parameter topic, so a bag says so only
+through the file `drill_twin_run.yaml` that `drill_twin.paper` writes next to its ``metadata.yaml``
+(`write_run_info`). Otherwise the caller passes `Params`, and by default `config/paper.yaml` is
+assumed (and the titles say so).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import yaml
+
+from drill_twin.analysis.metrics import RunMetrics, spectrum, summarize
+from drill_twin.batch import describe, json_ready
+from drill_twin.errors import BagError, ConfigError
+from drill_twin.model.params import Params, load_params
+
+__all__ = ['RUN_FILE', 'REQUIRED', 'RunSignals', 'Report', 'load_run', 'make_report',
+           'metrics_of_run', 'metrics_markdown', 'write_run_info']
+
+RUN_FILE = 'drill_twin_run.yaml'   # provenance file in a bag directory (write_run_info)
+REQUIRED = ('omega', 'T', 'W', 'v', 'd')   # the signals `summarize` needs
+ZOOM = (0.0, 10.0)                 # the zoom of Fig. 7 [s]
+F_MAX, F_MAX_LOW = 20.0, 2.0       # upper ends of the spectra of Figs. 8 and 9 [Hz]
+_UNIFORM_RTOL = 1e-3               # allowed deviation of a time step from the median step [-]
+# JointState joint -> (position, velocity, effort) signal names (nodes/_ros_io.py JOINT_NAMES).
+_JOINTS = {'top_drive': ('theta', 'theta_dot', 'surface_torque'), 'bit': ('phi', 'omega', 'T'),
+           'bit_axial': ('U', 'v', 'W')}
+_Series = tuple[str, np.ndarray, np.ndarray]   # (source, stamps [ns], values)
+_JOINT_TYPE, _FLOAT_TYPE = 'sensor_msgs/msg/JointState', 'std_msgs/msg/Float64'
+# SI units of the metrics fields, for the Markdown table.
+_UNITS = {'window': 's', 'dominant_frequency_hz': 'Hz', 'frequency_resolution_hz': 'Hz',
+          'omega_nominal': 'rad/s', 'omega_min': 'rad/s', 'omega_max': 'rad/s',
+          'omega_mean': 'rad/s', 'severity': '-', 'severity_sliding_mean': '-',
+          'stick_fraction': '-', 'backward_fraction': '-', 'bounce_fraction': '-',
+          'rop_mean': 'm/s', 'mse_mean': 'Pa', 'T_mean': 'N m', 'W_mean': 'N', 'd_mean': 'm'}
+
+
+@dataclass(frozen=True, eq=False)
+class RunSignals:
+    """A run read from a bag: uniformly sampled float64 arrays in SI units.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The bag.
+    t : numpy.ndarray
+        Sample times, simulated time [s].
+    signals : dict of str to numpy.ndarray
+        'omega' [rad/s], 'T' [N m], 'W' [N], 'v' [m/s], 'd' [m] always; 'U' [m], 'phi' [rad],
+        'theta' [rad], 'theta_dot' [rad/s], 'surface_torque' [N m] when the bag has them.
+    sample_period : float
+        Median time step [s].
+    params : Params
+        The parameters of the run (see `params_source`).
+    params_source : str
+        'bag' (its drill_twin_run.yaml), 'caller', or 'assumed: config/paper.yaml'.
+    sources : dict of str to str
+        Signal name -> the topic (and field) it was read from.
+    info : dict
+        The bag's drill_twin_run.yaml content (empty when it has none).
+    """
+
+    path: Path
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    sample_period: float
+    params: Params
+    params_source: str
+    sources: dict[str, str] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.signals[name]
+
+    @property
+    def title(self) -> str:
+        """The model and alpha of the run, e.g. 'M2 (alpha = 1.00, N1 = 64)' [-]."""
+        text = describe(self.params)
+        if self.params_source.startswith('assumed'):
+            return f'{text}, parameters assumed (config/paper.yaml)'
+        return text
+
+
+@dataclass(frozen=True, eq=False)
+class Report:
+    """What `make_report` wrote: file paths by kind, and the metrics of the run."""
+
+    run: RunSignals
+    metrics: RunMetrics
+    paths: dict[str, Path]
+
+    def format(self) -> str:
+        """The run, its metrics table and the files written, for people (no trailing newline)."""
+        head = [f'{self.run.path}: {self.run.title}',
+                f'{self.run.t.size} samples every {self.run.sample_period * 1e3:g} ms, '
+                f't = {self.run.t[0]:.3f} .. {self.run.t[-1]:.3f} s; parameters: '
+                f'{self.run.params_source}']
+        files = ['written: ' + ', '.join(str(p) for p in self.paths.values())]
+        return '\n'.join(head + [self.metrics.format()] + files)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready summary: bag, model, parameter source, metrics (SI), file paths."""
+        return json_ready({'bag': str(self.run.path), 'model': self.run.title,
+                           'params_source': self.run.params_source,
+                           'samples': int(self.run.t.size),
+                           'sample_period': self.run.sample_period,
+                           'metrics': self.metrics.as_dict(),
+                           'files': {k: str(p) for k, p in self.paths.items()}})
+
+
+def write_run_info(bag: str | Path, params: Params, **info: Any) -> Path:
+    """Record in bag directory `bag` the parameters (and e.g. start, run name) that produced it.
+
+    Parameters
+    ----------
+    bag : str or pathlib.Path
+        An existing bag directory.
+    params : Params
+        The run's parameters.
+    **info
+        Further plain values to keep (``start='paper'``, ``sample_period=0.01`` [s], ...).
+
+    Returns
+    -------
+    pathlib.Path
+        The file written, ``<bag>/drill_twin_run.yaml``.
+    """
+    path = Path(bag) / RUN_FILE
+    path.write_text(yaml.safe_dump({**info, 'params': params.as_dict()}, sort_keys=False))
+    return path
+
+
+def _read_run_info(bag: Path) -> dict[str, Any]:
+    path = (bag if bag.is_dir() else bag.parent) / RUN_FILE
+    if not path.is_file():
+        return {}
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise BagError(path, f'is not readable YAML ({str(exc).splitlines()[0]})') from None
+    if not isinstance(raw, dict) or not isinstance(raw.get('params'), dict):
+        raise BagError(path, 'has no params mapping')
+    return raw
+
+
+def _pick_namespace(path: Path, topics: Mapping[str, Any], namespace: str | None) -> str:
+    """The namespace of the twin's topics: '<ns>/joint_states' or '<ns>/bit/angular_speed'."""
+    if namespace is not None:
+        return '/' + namespace.strip('/') if namespace.strip('/') else ''
+    found = sorted({name.rsplit(suffix, 1)[0] for name, info in topics.items()
+                    for suffix, kind in (('/joint_states', _JOINT_TYPE),
+                                         ('/bit/angular_speed', _FLOAT_TYPE))
+                    if name.endswith(suffix) and info.type_name == kind})
+    if not found:
+        raise BagError(path, 'holds no drill_twin bit topics (<ns>/joint_states JointState or '
+                             '<ns>/bit/angular_speed Float64); topics: '
+                             + (', '.join(sorted(topics)) or 'none'))
+    return '/drill' if '/drill' in found else found[0]
+
+
+def _read_joints(reader: Any, path: Path, topic: str) -> dict[str, _Series]:
+    """Signal -> (source, header stamps [ns], values) from a JointState topic."""
+    from drill_twin.bag.ros import deserialize
+
+    stamps, rows, names = [], [], None
+    for rec in reader.records([topic]):
+        msg = deserialize(rec.data, rec.type_name)
+        if names is None:
+            names = list(msg.name)
+        elif list(msg.name) != names:
+            raise BagError(path, f'{topic}: joint names change from {names} to {list(msg.name)}')
+        stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+        rows.append(tuple(msg.position) + tuple(msg.velocity) + tuple(msg.effort))
+    n = len(names or [])
+    if not rows or len({len(r) for r in rows}) != 1 or len(rows[0]) != 3 * n:
+        return {}
+    ns, table = np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=np.float64)
+    return {signal: (f'{topic} {joint} {field}', ns, table[:, part * n + names.index(joint)])
+            for joint, columns in _JOINTS.items() if joint in names
+            for part, (signal, field) in enumerate(zip(columns,
+                                                       ('position', 'velocity', 'effort')))}
+
+
+def _read_scalars(reader: Any, topics: dict[str, str]) -> dict[str, _Series]:
+    """Signal -> (source, log times [ns], values) from Float64 topics (topic -> signal)."""
+    from drill_twin.bag.ros import deserialize
+
+    got: dict[str, tuple[list, list]] = {topic: ([], []) for topic in topics}
+    for rec in reader.records(list(topics)):
+        got[rec.topic][0].append(rec.log_time_ns)
+        got[rec.topic][1].append(deserialize(rec.data, rec.type_name).data)
+    return {topics[topic]: (f'{topic} (log time)', np.asarray(ns, dtype=np.int64),
+                            np.asarray(values, dtype=np.float64))
+            for topic, (ns, values) in got.items() if ns}
+
+
+def _time_base(path: Path, source: str, stamps: np.ndarray) -> tuple[np.ndarray, float]:
+    if stamps.size < 8:
+        raise BagError(path, f'{source}: {stamps.size} samples; at least 8 are needed')
+    steps = np.diff(stamps)
+    if np.any(steps <= 0):
+        i = int(np.argmax(steps <= 0))
+        raise BagError(path, f'{source}: time does not increase at sample {i + 1} '
+                             f'(t = {stamps[i] * 1e-9:.9g} s twice or backwards)')
+    step = float(np.median(steps))
+    dev = np.abs(steps - step)
+    if dev.max() > _UNIFORM_RTOL * step:
+        i = int(np.argmax(dev))
+        raise BagError(path, f'{source}: not uniformly sampled: step {steps[i] * 1e-9:.9g} s at '
+                             f't = {stamps[i] * 1e-9:.9g} s against the usual {step * 1e-9:.9g} '
+                             's (dropped messages?)')
+    return stamps * 1e-9, step * 1e-9
+
+
+def _align(base_ns: np.ndarray, step_ns: float, ns: np.ndarray, values: np.ndarray
+           ) -> np.ndarray | None:
+    """`values` at the base stamps: nearest stamp within half a step, else one per base sample."""
+    i = np.searchsorted(ns, base_ns)
+    lo, hi = np.clip(i - 1, 0, ns.size - 1), np.clip(i, 0, ns.size - 1)
+    near = np.where(np.abs(ns[lo] - base_ns) <= np.abs(ns[hi] - base_ns), lo, hi)
+    if np.all(np.abs(ns[near] - base_ns) <= 0.5 * step_ns):
+        return values[near]
+    if ns.size == base_ns.size:   # e.g. receive times on another clock: one message per tick
+        return values.copy()
+    return None
+
+
+def load_run(path: str | Path, params: Params | None = None,
+             namespace: str | None = None) -> RunSignals:
+    """Read a drill_twin bag (live or batch) into uniformly sampled SI arrays.
+
+    The time base is the header stamp (simulated time) of ``<ns>/joint_states``, else the log
+    time of ``<ns>/bit/angular_speed``; it must be uniform. A signal the JointState lacks (the
+    depth of cut always) comes from its Float64 topic by log time: the nearest stamp within half
+    a step, or else one message per sample when the counts agree.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        Bag directory, its metadata.yaml, or an .mcap file.
+    params : Params, optional
+        The run's parameters; by default the bag's drill_twin_run.yaml, else config/paper.yaml.
+    namespace : str, optional
+        Namespace of the twin's topics; found from the topic names by default ('/drill' when
+        there are several).
+
+    Returns
+    -------
+    RunSignals
+        The arrays, the sampling period [s] and the parameters.
+
+    Raises
+    ------
+    BagError
+        The path is not a readable bag, lacks a needed topic, or is not uniformly sampled.
+    ConfigError
+        The bag's recorded parameters are invalid.
+    """
+    from drill_twin.bag import BagReader
+    from drill_twin.nodes._ros_io import SCALAR_TOPICS
+
+    bag = Path(path)
+    with BagReader(bag) as reader:
+        topics = reader.topics
+        ns = _pick_namespace(bag, topics, namespace)
+        joint = f'{ns}/joint_states'
+        found = {}
+        if joint in topics and topics[joint].type_name == _JOINT_TYPE:
+            found = _read_joints(reader, bag, joint)
+        scalars = {f'{ns}/{topic}': signal for topic, signal in SCALAR_TOPICS.items()
+                   if signal not in found and f'{ns}/{topic}' in topics
+                   and topics[f'{ns}/{topic}'].type_name == _FLOAT_TYPE}
+        found.update(_read_scalars(reader, scalars) if scalars else {})
+    if 'omega' not in found:
+        raise BagError(bag, f'has no bit speed: neither {joint} (joint "bit") nor '
+                            f'{ns}/bit/angular_speed')
+    source, base_ns, omega = found['omega']
+    t, dt = _time_base(bag, source, base_ns)
+    signals, sources = {}, {}
+    for name, (src, ns_, values) in found.items():
+        aligned = _align(base_ns, dt * 1e9, ns_, values)
+        if aligned is not None:
+            signals[name], sources[name] = aligned, src
+    missing = [name for name in REQUIRED if name not in signals]
+    if missing:
+        raise BagError(bag, f'lacks {", ".join(missing)} on the time base of {source} (needed: '
+                            f'{joint} with joints bit and bit_axial, {ns}/bit/depth_of_cut)')
+    info = _read_run_info(bag)
+    if params is not None:
+        chosen, how = params, 'caller'
+    elif info:
+        try:
+            chosen, how = Params.from_dict(info['params']), 'bag'
+        except ConfigError as exc:
+            raise ConfigError(f'{bag / RUN_FILE}: {exc.key}', exc.value, exc.allowed) from None
+    else:
+        chosen, how = load_params(), 'assumed: config/paper.yaml'
+    return RunSignals(path=bag, t=t, signals=signals, sample_period=dt, params=chosen,
+                      params_source=how, sources=sources, info=info)
+
+
+def metrics_of_run(run: RunSignals) -> RunMetrics:
+    """`summarize` of a run read from a bag, with its parameters (t > settle_time, SI units)."""
+    p = run.params
+    return summarize(run.t, run.signals, omega_nominal=p.Omega0, W0=p.W0, a=p.a,
+                     omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
+                     severity_window=p.severity_window)
+
+
+def metrics_markdown(metrics: RunMetrics, title: str) -> str:
+    """A Markdown table of `metrics`: field, value (6 significant digits, SI), unit."""
+    lines = [f'# {title}', '', '| quantity | value | unit |', '|---|---|---|']
+    for key, value in metrics.as_dict().items():
+        if isinstance(value, (tuple, list)):
+            text = ' .. '.join(_g(v) for v in value)
+        else:
+            text = _g(value)
+        lines.append(f'| {key} | {text} | {_UNITS.get(key, "")} |')
+    return '\n'.join(lines) + '\n'
+
+
+def _g(value: float) -> str:
+    return 'undefined' if isinstance(value, float) and math.isnan(value) else f'{value:.6g}'
+
+
+def make_report(path: str | Path, out_dir: str | Path, params: Params | None = None,
+                progress: Callable[[float, float], None] | None = None,
+                namespace: str | None = None) -> Report:
+    """Figures and metrics of one bag, written into `out_dir`.
+
+    Writes ``omega.png`` (omega(t), nominal speed dashed), ``omega_zoom.png`` (0-10 s),
+    ``spectrum.png`` (0-20 Hz), ``spectrum_low.png`` (0-2 Hz), both over t > settle_time,
+    ``forces.png`` (W and T), ``metrics.md`` and ``metrics.json``.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The bag.
+    out_dir : str or pathlib.Path
+        Output directory (created; existing files of these names are replaced).
+    params : Params, optional
+        The run's parameters (see `load_run`).
+    progress : callable, optional
+        ``progress(done, total)`` in steps (reading the bag, each figure, the tables) [-].
+    namespace : str, optional
+        Namespace of the topics (see `load_run`).
+
+    Returns
+    -------
+    Report
+        The run, its metrics and the paths written.
+
+    Raises
+    ------
+    BagError, ConfigError, AnalysisError
+        Unreadable bag, bad parameters, or signals the metrics cannot use (too short a run).
+    """
+    from drill_twin.analysis import plots
+
+    run = load_run(path, params, namespace)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    p, t, om = run.params, run.t, run['omega']
+    metrics = metrics_of_run(run)
+    name = run.path.name if run.path.is_dir() else run.path.stem
+    label = f'{run.title}\nbag {name}'
+    steps = iter(range(1, 8))
+
+    def done(path: Path) -> Path:
+        if progress is not None:
+            progress(next(steps), 7)
+        return path
+
+    paths = {'omega': done(plots.plot_omega(t, om, out / 'omega.png', omega_nominal=p.Omega0,
+                                            title=f'Bit speed ω(t), {label}'))}
+    zoom = (ZOOM[0], min(ZOOM[1], t[-1])) if t[0] < ZOOM[1] else None
+    paths['omega_zoom'] = done(plots.plot_omega(
+        t, om, out / 'omega_zoom.png', omega_nominal=p.Omega0, t_range=zoom,
+        title=f'Bit speed ω(t), 0–{ZOOM[1]:g} s, {label}'))
+    spec = spectrum(t, om, t_start=p.settle_time)
+    for key, f_max in (('spectrum', F_MAX), ('spectrum_low', F_MAX_LOW)):
+        f_max = min(f_max, 0.5 / run.sample_period)   # at most the Nyquist frequency
+        paths[key] = done(plots.plot_spectrum(spec, out / f'{key}.png', f_max=f_max,
+                                              title=f'Spectrum of ω, 0–{f_max:g} Hz, {label}'))
+    paths['forces'] = done(plots.plot_forces(t, run['W'], run['T'], out / 'forces.png',
+                                             title=f'Weight and torque on bit, {label}'))
+    paths['metrics_md'] = out / 'metrics.md'
+    paths['metrics_md'].write_text(metrics_markdown(metrics, f'{name}: {run.title}'))
+    done(paths['metrics_md'])
+    paths['metrics_json'] = out / 'metrics.json'
+    report = Report(run=run, metrics=metrics, paths=paths)
+    doc = {**report.as_dict(), 'sources': run.sources, 'params': p.as_dict()}
+    done(paths['metrics_json']).write_text(json.dumps(json_ready(doc), indent=2))
+    return report

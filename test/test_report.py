@@ -1,0 +1,157 @@
+"""`drill-twin report`: a bag (live or batch) to figures and a metrics table (drill_twin.report)."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drill_twin.analysis.metrics import summarize
+from drill_twin.batch import json_ready, metrics_of, run_batch
+from drill_twin.errors import BagError
+from drill_twin.report import RUN_FILE, load_run, make_report
+
+REFERENCE = Path(__file__).resolve().parents[1] / 'bags' / 'paper_M2_alpha1.00'
+FIGURES = ('omega', 'omega_zoom', 'spectrum', 'spectrum_low', 'forces')
+
+
+@pytest.fixture(scope='module')
+def report(tmp_path_factory):
+    out = tmp_path_factory.mktemp('report')
+    calls = []
+    rep = make_report(REFERENCE, out, progress=lambda done, total: calls.append((done, total)))
+    return rep, out, calls
+
+
+def _direct(run):
+    """The metrics computed directly from the bag's signals, without drill_twin.report."""
+    p = run.params
+    return summarize(run.t, run.signals, omega_nominal=p.Omega0, W0=p.W0, a=p.a,
+                     omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
+                     severity_window=p.severity_window)
+
+
+def test_reference_bag_is_small_and_names_its_run():
+    size = sum(f.stat().st_size for f in REFERENCE.iterdir())
+    assert size < 5e6
+    run = load_run(REFERENCE)
+    assert run.params_source == 'bag' and (run.params.model, run.params.alpha) == ('M2', 1.0)
+    assert run.title.startswith('M2 (alpha = 1.00')
+    assert run.t.size == 10000 and run.sample_period == pytest.approx(0.01, rel=1e-9)
+    assert run.t[-1] == pytest.approx(100.0, abs=1e-6)
+    assert run.sources['omega'].startswith('/drill/joint_states bit velocity')
+    assert run.sources['d'] == '/drill/bit/depth_of_cut (log time)'
+
+
+def test_report_writes_figures_and_tables(report):
+    rep, out, calls = report
+    for key in FIGURES:
+        path = out / f'{key}.png'
+        assert rep.paths[key] == path
+        assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10_000
+    assert (out / 'metrics.md').is_file() and (out / 'metrics.json').is_file()
+    assert calls[-1] == (7, 7) and [c[0] for c in calls] == list(range(1, 8))
+    assert 'M2 (alpha = 1.00' in rep.format()
+    json.dumps(rep.as_dict())
+
+
+def test_metrics_table_equals_summarize_on_the_same_signals(report):
+    rep, out, _ = report
+    direct = json_ready(_direct(load_run(REFERENCE)).as_dict())
+    written = json.loads((out / 'metrics.json').read_text())
+    assert written['metrics'] == direct           # exactly: the same arrays, the same function
+    assert json_ready(rep.metrics.as_dict()) == direct
+    rows = {}
+    for line in (out / 'metrics.md').read_text().splitlines():
+        cells = [c.strip() for c in line.strip('|').split('|')]
+        if len(cells) == 3 and cells[0] in direct:
+            rows[cells[0]] = cells[1]
+    assert set(rows) == set(direct)
+    for key, value in direct.items():
+        if isinstance(value, list):
+            assert rows[key] == ' .. '.join(f'{v:.6g}' for v in value)
+        else:
+            assert rows[key] == ('undefined' if value is None else f'{value:.6g}')
+
+
+def test_bag_metrics_close_to_a_batch_run_at_100_hz():
+    """The bag holds 100 Hz point samples of a chaotic run. A fresh batch run of the same
+    scenario sampled at 100 Hz agrees in its statistics, not point by point (NOTES.md: any
+    change of step or platform parts the trajectories within seconds). Tolerances: the
+    dominant frequency within two bins (2 x 0.02 Hz), mean speed 1 %, stick fraction 0.02,
+    severity 15 % (an extreme-value statistic that scatters +-4 % between equally valid runs,
+    README convergence table)."""
+    run = load_run(REFERENCE)
+    bag = _direct(run)
+    batch = metrics_of(run_batch(run.params, 100.0, sample_period=0.01).trajectory)
+    assert abs(bag.dominant_frequency_hz - batch.dominant_frequency_hz) <= 2 * 0.02
+    assert bag.omega_mean == pytest.approx(batch.omega_mean, rel=0.01)
+    assert abs(bag.stick_fraction - batch.stick_fraction) <= 0.02
+    assert bag.severity == pytest.approx(batch.severity, rel=0.15)
+
+
+def _write_bag(path, t, d_times=None, topics=('joint_states', 'bit/depth_of_cut')):
+    """A small bag of JointState and depth-of-cut messages at times `t` [s]."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from drill_twin.bag import MessageWriter
+    from drill_twin.nodes._ros_io import JOINT_NAMES, stamp_of
+
+    d_times = t if d_times is None else d_times
+    with MessageWriter(path) as bag:
+        bag.add_topic('/drill/joint_states', JointState)
+        bag.add_topic('/drill/bit/depth_of_cut', Float64)
+        for i, (ti, td) in enumerate(zip(t, d_times)):
+            w = 10.0 + np.sin(2 * math.pi * 1.5 * ti)
+            if 'joint_states' in topics:
+                msg = JointState(name=list(JOINT_NAMES))
+                msg.header.stamp = stamp_of(ti)
+                msg.position, msg.velocity = [14.0 * ti, w * ti, 1e-3 * ti], [14.0, w, 1e-3]
+                msg.effort = [5e3, 1e4 + i, 1.7e5]
+                bag.write_message('/drill/joint_states', msg, int(round(ti * 1e9)))
+            if 'bit/depth_of_cut' in topics:
+                bag.write_message('/drill/bit/depth_of_cut', Float64(data=1e-3 + 1e-6 * i),
+                                  int(round(td * 1e9)))
+    return path
+
+
+def test_float64_topics_align_by_log_time_and_params_are_assumed(tmp_path):
+    t = np.arange(1, 201) * 0.01
+    jitter = t + 0.003 * np.cos(np.arange(t.size))   # receive times up to 0.3 steps late/early
+    run = load_run(_write_bag(tmp_path / 'b', t, jitter))
+    np.testing.assert_array_equal(run['d'], 1e-3 + 1e-6 * np.arange(t.size))
+    np.testing.assert_array_equal(run['T'], 1e4 + np.arange(t.size))
+    assert run.params_source.startswith('assumed') and 'assumed' in run.title
+    assert not (tmp_path / 'b' / RUN_FILE).exists()
+
+
+@pytest.mark.parametrize('case, message', [
+    ('missing', 'does not exist'),
+    ('not a bag', 'is not a bag'),
+    ('no drill topics', 'holds no drill_twin bit topics'),
+    ('no depth of cut', 'lacks d'),
+    ('gap', 'not uniformly sampled'),
+])
+def test_bad_bags_give_one_line_bag_errors(tmp_path, case, message):
+    t = np.arange(1, 101) * 0.01
+    if case == 'missing':
+        path = tmp_path / 'nothing'
+    elif case == 'not a bag':
+        path = tmp_path / 'empty'
+        path.mkdir()
+    elif case == 'no drill topics':
+        from std_msgs.msg import String
+
+        from drill_twin.bag import MessageWriter
+        path = tmp_path / 'chatter'
+        with MessageWriter(path) as bag:
+            bag.add_topic('/chatter', String)
+            bag.write_message('/chatter', String(data='hi'), 1)
+    elif case == 'no depth of cut':
+        path = _write_bag(tmp_path / 'b', t, topics=('joint_states',))
+    else:
+        path = _write_bag(tmp_path / 'b', np.delete(t, 50))
+    with pytest.raises(BagError) as info:
+        load_run(path)
+    assert message in str(info.value) and '\n' not in str(info.value)
