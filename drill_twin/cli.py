@@ -173,6 +173,30 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from drill_twin.report import make_report
+
+    params = _params(args) if (args.config or args.set) else None  # else the bag's own
+    report = make_report(args.path, args.out, params=params)
+    if args.json:
+        _print_json(report.as_dict())
+    else:
+        print(report.format())
+    return 0
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from drill_twin.paper import reproduce
+
+    result = reproduce(args.out, args.duration, progress=_Progress('paper', not args.json),
+                       scenario=args.scenario, overwrite=args.overwrite)
+    if args.json:
+        _print_json(result.as_dict())
+    else:
+        print(result.format())
+    return 0
+
+
 def _cmd_bag_info(args: argparse.Namespace) -> int:
     from drill_twin.bag import bag_info
 
@@ -243,6 +267,22 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--duration', type=float, default=60.0, help='simulated time [s] (default 60)')
     sp.add_argument('--rtf', type=float, default=1.0, help='real-time factor (default 1)')
     sp.add_argument('--rate', type=float, default=100.0, help='publish rate [Hz] (default 100)')
+    sp = sub.add_parser('report', help='figures and a metrics table of any bag (live or batch)',
+                        description='figures and a metrics table of any bag (live or batch)')
+    sp.set_defaults(func=_cmd_report)
+    sp.add_argument('path', help='bag directory or .mcap file')
+    sp.add_argument('--out', default='out/report', help='output directory (default out/report)')
+    sp.add_argument('--config', help="parameter file, if the bag does not carry its own")
+    sp.add_argument('--set', action='append', metavar='KEY=VALUE', help='override a parameter')
+    sp.add_argument('--json', action='store_true', help='print JSON instead of text')
+    sp = sub.add_parser('paper', help="reproduce the paper's Simulations 1 and 2 (Figs. 5-9)",
+                        description="reproduce the paper's Simulations 1 and 2 (Figs. 5-9)")
+    sp.set_defaults(func=_cmd_paper)
+    sp.add_argument('--out', default='out/paper', help='output directory (default out/paper)')
+    sp.add_argument('--duration', type=float, help='simulated time per run [s] (default 100)')
+    sp.add_argument('--scenario', help='scenario file (default config/scenario_paper.yaml)')
+    sp.add_argument('--overwrite', action='store_true', help='replace existing bags')
+    sp.add_argument('--json', action='store_true', help='print JSON instead of text')
     bag = sub.add_parser('bag', help='rosbag2 MCAP bags: info, recover',
                          description='rosbag2 MCAP bags: info, recover')
     bag_sub = bag.add_subparsers(dest='bag_command', required=True, metavar='BAG_COMMAND')
