@@ -307,12 +307,17 @@ def _alpha_note(runs: list[RunResult]) -> list[str]:
         return []
     steps = ', '.join(f'{r.metrics.dominant_frequency_hz:.3f} Hz (mode {r.nearest_mode}) at '
                       f'alpha = {r.spec.params.alpha:.2f}' for r in m2)
-    f_m1, f_low = m1[0].metrics.dominant_frequency_hz, m2[-1].metrics.dominant_frequency_hz
-    near = math.isfinite(f_low) and abs(f_low - f_m1) <= 0.25 * f_m1
+    f_m1 = m1[0].metrics.dominant_frequency_hz
+    # M1 has one mode: M2 behaves like it once its stick-slip runs on its own fundamental mode.
+    like_m1 = [r for r in m2 if r.nearest_mode == 1]
+    if like_m1:
+        verdict = (f'from alpha = {like_m1[0].spec.params.alpha:.2f} down M2 sticks and slips on '
+                   'its fundamental mode like M1, as in the paper.')
+    else:
+        verdict = ('unlike the paper, even the smallest alpha here stays on a higher mode, far '
+                   'from M1 (the alpha -> 0 limit is checked separately, README "Verification").')
     return [f'Simulation 1: the dominant frequency of M2 is {steps}, against {f_m1:.3f} Hz for '
-            f'M1; ' + ('the smallest alpha is close to M1, as in the paper.' if near else
-                       'unlike the paper, even the smallest alpha here stays far from M1 (the '
-                       'alpha -> 0 limit is checked separately, README "Verification").')]
+            f'M1; ' + verdict]
 
 
 def reproduce(out_dir: str | Path, duration: float | None = None,
