@@ -40,8 +40,10 @@ class LiveError(DrillTwinError, RuntimeError):
 # -- results ------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class LiveProgress:
-    """The bit now: simulated time t [s] of `duration` [s]; omega [rad/s], T [N m], d [m],
-    W [N], v [m/s]; regime ('cutting' or stick / backward / bounce); wall time since resume [s].
+    """The bit now: simulated time, bit state, regime and wall time.
+
+    Simulated time t [s] of `duration` [s]; omega [rad/s], T [N m], d [m], W [N], v [m/s];
+    regime ('cutting' or stick / backward / bounce); wall time since resume [s].
     """
 
     t: float
@@ -101,7 +103,7 @@ class LiveSummary:
     signals: dict = field(default_factory=dict, repr=False)
 
     def format(self) -> str:
-        """A human-readable report (no trailing newline)."""
+        """Format a human-readable report (no trailing newline)."""
         d = self.diagnostics
         lines = [f'live run: {self.sim_time:.2f} s simulated in {self.wall_time:.2f} s '
                  f'(real-time factor {self.achieved_rtf:.4f}); {self.samples} samples, '
@@ -284,8 +286,11 @@ def _diag_values(msg) -> Optional[dict]:
 
 def _wait_ready(monitor: Monitor, children, joint, depth, cmd, timeout,
                 subscribers: Mapping[str, int]) -> None:
-    """Until every node runs and the graph is connected: topics matched, commands flowing,
-    and each topic of `subscribers` has that many subscribers (a recorder's included)."""
+    """Wait until every node runs and the graph is connected.
+
+    Connected means: topics matched, commands flowing, and each topic of `subscribers` has
+    that many subscribers (a recorder's included).
+    """
     def ready() -> bool:
         dead = [c for c in children if not c.alive()]
         if dead:

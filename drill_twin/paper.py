@@ -250,7 +250,7 @@ def _nearest_mode(natural: np.ndarray, f: float) -> int:
 
 
 def _notes(runs: list[RunResult]) -> tuple[str, ...]:
-    """The honest sentences: where a dominant frequency differs from the paper's, and why."""
+    """Return the honest sentences: where a dominant frequency differs from the paper's, and why."""
     notes = []
     for r in runs:
         ref, m, p = r.spec.reference_hz, r.metrics, r.spec.params
@@ -299,7 +299,7 @@ def _notes(runs: list[RunResult]) -> tuple[str, ...]:
 
 
 def _alpha_note(runs: list[RunResult]) -> list[str]:
-    """Simulation 1 in one sentence: how the dominant frequency moves as alpha falls."""
+    """Describe Simulation 1 in one sentence: how the dominant frequency moves as alpha falls."""
     m2 = sorted((r for r in runs if r.spec.params.model == 'M2'),
                 key=lambda r: -r.spec.params.alpha)
     m1 = [r for r in runs if r.spec.params.model == 'M1']

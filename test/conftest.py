@@ -17,7 +17,7 @@ if 'AMENT_PREFIX_PATH' not in os.environ:
 
 @pytest.fixture
 def ros_domain(monkeypatch):
-    """A fresh ROS_DOMAIN_ID for one test (so concurrent node tests never see each other)."""
+    """Pick a fresh ROS_DOMAIN_ID for one test (so concurrent node tests never see each other)."""
     domain = str(random.Random().randint(101, 232))  # Fast DDS allows 0..232; 1..100 are the runs'
     monkeypatch.setenv('ROS_DOMAIN_ID', domain)
     return domain
@@ -25,7 +25,7 @@ def ros_domain(monkeypatch):
 
 @pytest.fixture
 def ros_context(ros_domain):
-    """An initialised rclpy context of this test's domain; shut down afterwards."""
+    """Provide an initialised rclpy context of this test's domain; shut down afterwards."""
     import rclpy
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(ros_domain))
@@ -67,7 +67,7 @@ class Child:
 
 @pytest.fixture
 def child_process():
-    """Start child node processes with `child_process([...])`; all are stopped at the end."""
+    """Start child node processes by calling the fixture with their argv; all stop at the end."""
     children = []
 
     def start(args, **kwargs):

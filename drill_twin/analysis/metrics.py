@@ -29,7 +29,7 @@ _FLAT_PEAK = 1e-10  # a peak below this fraction of max|x| is numerical noise: n
 
 
 def analysis_window(t: np.ndarray, t_start: float | None) -> slice:
-    """Samples with t > `t_start`; the second half of the run if that leaves less than half.
+    """Select samples with t > `t_start`; the second half of the run if that leaves less than half.
 
     Parameters
     ----------

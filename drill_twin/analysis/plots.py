@@ -50,7 +50,7 @@ def _series(t: object, x: object, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _crop(t: np.ndarray, t_range: tuple[float, float] | None) -> slice:
-    """Samples inside `t_range` [s] plus one on each side, so lines reach the axis edges."""
+    """Select samples inside `t_range` [s] plus one on each side, so lines reach the axis edges."""
     if t_range is None:
         return slice(0, t.size)
     t0 = check.scalar('t_range[0]', t_range[0])

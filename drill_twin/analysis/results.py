@@ -133,7 +133,7 @@ class RunMetrics:
         return asdict(self)
 
     def format(self) -> str:
-        """An aligned, human-readable table: quantity, value, unit (no trailing newline)."""
+        """Format an aligned, human-readable table: quantity, value, unit (no trailing newline)."""
         undefined = 'undefined (mean omega <= 0)'
         rows = [
             ('analysis window', f'{self.window[0]:.3f} .. {self.window[1]:.3f}', 's'),

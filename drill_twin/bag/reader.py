@@ -50,7 +50,7 @@ class TopicInfo:
 
 
 def find_mcap_files(directory: Path) -> List[Path]:
-    """The ``.mcap`` files of a directory, sorted by name."""
+    """Return the ``.mcap`` files of a directory, sorted by name."""
     return sorted(p for p in directory.iterdir() if p.suffix == MCAP_SUFFIX and p.is_file())
 
 
@@ -145,7 +145,7 @@ class _McapFile:
                                f'{channel.message_encoding!r}, not {MESSAGE_ENCODING!r}')
 
     def rosbag2_metadata(self) -> Optional[dict]:
-        """The ``rosbag2`` metadata record as a dict, if present and parseable."""
+        """Return the ``rosbag2`` metadata record as a dict, if present and parseable."""
         try:
             for record in self.reader.iter_metadata():
                 if record.name == ROSBAG2_METADATA_NAME:
@@ -300,14 +300,14 @@ class BagInfo:
     topics: List[TopicInfo]
 
     def as_dict(self) -> dict:
-        """A JSON-serialisable dict (topics without their definition text)."""
+        """Return a JSON-serialisable dict (topics without their definition text)."""
         out = asdict(self)
         for topic in out['topics']:
             topic.pop('definition', None)
         return out
 
     def format(self) -> str:
-        """A text block in the layout of ``ros2 bag info`` (times in UTC)."""
+        """Format a text block in the layout of ``ros2 bag info`` (times in UTC)."""
         rows = [
             ('Files', ', '.join(self.files)),
             ('Bag size', _size(self.size_bytes)),

@@ -46,7 +46,7 @@ def type_name_of(msg_or_class: Any) -> str:
 
 
 def has_header(cls: type) -> bool:
-    """True when the first field of message class ``cls`` is a ``std_msgs/Header``."""
+    """Return True when the first field of message class ``cls`` is a ``std_msgs/Header``."""
     fields = cls.get_fields_and_field_types()
     return bool(fields) and next(iter(fields.values())) in _HEADER_TYPES
 

@@ -1,5 +1,6 @@
-"""Message definitions for ``ros2msg`` schema records and RIHS01 type hashes, from the installed
-``share/<pkg>/msg/<Type>.msg`` and ``.json`` files.
+"""Message definitions for ``ros2msg`` schema records and RIHS01 type hashes.
+
+Both come from the installed ``share/<pkg>/msg/<Type>.msg`` and ``.json`` files.
 
 The full text follows rosbag2 jazzy (``local_message_definition_source.cpp``): the root ``.msg``
 text, then every dependency once, depth first, each level sorted, each block introduced by a line

@@ -315,7 +315,7 @@ class BagWriter:
             raise RuntimeError(f'bag {self.directory} is closed')
 
     def metadata(self) -> dict:
-        """The ``rosbag2_bagfile_information`` content for what was written so far."""
+        """Return the ``rosbag2_bagfile_information`` content for what was written so far."""
         return metadata_dict(self.path.name, list(self._topics.values()), self._counts,
                              self._start_ns or 0, self._end_ns or 0)
 

@@ -72,7 +72,7 @@ class Channel:
     segments: tuple[Segment, ...] = ()
 
     def value(self, t: float) -> float:
-        """The value at simulated time `t` [s] (the initial value for t < first segment)."""
+        """Return the value at simulated time `t` [s] (the initial value for t < first segment)."""
         v = self.initial
         for seg in self.segments:
             if t < seg.start:
@@ -110,7 +110,7 @@ class Schedule:
 
     @classmethod
     def constant(cls, Omega0: float, W0: Optional[float] = None) -> 'Schedule':
-        """The paper's Theta(t) = Omega0 t: constant speed `Omega0` [rad/s] (and `W0` [N])."""
+        """Build the paper's Theta(t) = Omega0 t: constant speed `Omega0` [rad/s] (and `W0` [N])."""
         speed = _number('Omega0', Omega0, 'rad/s')
         weight = None if W0 is None else Channel(_weight('W0', W0))
         return cls(Channel(speed), weight, f'constant {speed:g} rad/s')
@@ -145,7 +145,7 @@ class Schedule:
         """Nothing to forget: a schedule is a pure function of time."""
 
     def update(self, t: float, measurement: Optional[Measurement] = None) -> SurfaceCommand:
-        """The command at simulated time `t` [s]; `measurement` is ignored (open loop)."""
+        """Return the command at simulated time `t` [s]; `measurement` is ignored (open loop)."""
         speed = None if self.top_drive_speed is None else self.top_drive_speed.value(t)
         weight = None if self.W0 is None else self.W0.value(t)
         return SurfaceCommand(speed, weight)

@@ -22,7 +22,7 @@ _STOP_TIMEOUT = 5.0           # [s] per escalation step when stopping a child
 
 # -- child processes ----------------------------------------------------------------------------
 def ros_env(domain_id: Optional[int] = None, discovery: str = 'LOCALHOST') -> dict[str, str]:
-    """The environment for node processes: this one, with the discovery range and domain set."""
+    """Build the environment for node processes: ours, with the discovery range and domain set."""
     env = dict(os.environ)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = discovery
     if domain_id is not None:
@@ -74,7 +74,7 @@ class ChildNode:
         return self.proc.pid
 
     def alive(self) -> bool:
-        """True while the process runs."""
+        """Return True while the process runs."""
         return self.proc.poll() is None
 
     def send(self, sig: int) -> None:
@@ -105,7 +105,7 @@ class ChildNode:
         return self.proc.returncode
 
     def output(self, tail: int = 4000) -> str:
-        """The last `tail` characters of the log."""
+        """Return the last `tail` characters of the log."""
         self._log.flush()
         try:
             return self.log_path.read_text(errors='replace')[-tail:]
@@ -116,7 +116,7 @@ class ChildNode:
 # -- the in-process observer --------------------------------------------------------------------
 @contextlib.contextmanager
 def _discovery_env(discovery: str) -> Iterator[None]:
-    """rcl reads the discovery range at init: set it for this process only while initialising."""
+    """Set the discovery range for this process only while initialising (rcl reads it at init)."""
     old = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = discovery
     try:
@@ -189,7 +189,7 @@ class Monitor:
         return condition()
 
     def matched(self, topic: str) -> bool:
-        """True once the subscription to `topic` has a publisher."""
+        """Return True once the subscription to `topic` has a publisher."""
         return self.subscriptions[topic].get_publisher_count() > 0
 
     def call(self, srv_type, name: str, request, timeout: float = 10.0):

@@ -262,7 +262,7 @@ def _hist_bin(x: float) -> int:
 
 
 def _hist_quantile(hist: np.ndarray, q: float) -> float:
-    """The q-quantile [s] of the jitter histogram: the geometric centre of its bin."""
+    """Return the q-quantile [s] of the jitter histogram: the geometric centre of its bin."""
     total = int(hist.sum())
     if total == 0:
         return math.nan

@@ -56,7 +56,7 @@ class BenchResult:
         return asdict(self)
 
     def format(self) -> str:
-        """A short report with the issue's goals."""
+        """Format a short report with the issue's goals."""
         ok = lambda good: 'ok' if good else 'MISSED'  # noqa: E731
         rtf_goal = abs(self.achieved_rtf - self.target_rtf) <= 0.005 * max(self.target_rtf, 1)
         rows = [

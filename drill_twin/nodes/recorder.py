@@ -181,7 +181,7 @@ class RecorderNode(Node):
 
 
 def _stop_event() -> threading.Event:
-    """An event set by SIGINT or SIGTERM (both end the recording the same, clean way)."""
+    """Return an event set by SIGINT or SIGTERM (both end the recording the same, clean way)."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

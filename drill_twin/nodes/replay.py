@@ -191,7 +191,7 @@ class ReplayNode(Node):
 
 
 def _stop_event() -> threading.Event:
-    """An event set by SIGINT or SIGTERM (both stop the replay the same, clean way)."""
+    """Return an event set by SIGINT or SIGTERM (both stop the replay the same, clean way)."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
