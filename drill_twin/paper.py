@@ -412,7 +412,10 @@ def _figures(out: Path, sc: Scenario, trajs: dict[str, Trajectory]) -> dict[str,
     from drill_twin.analysis import plots
 
     p0 = trajs[sc.simulation1[0]].params
-    paths = {'fig5': _plot_alpha(out / FIGURES['fig5'], [trajs[n] for n in sc.simulation1])}
+    panels = [(_label(trajs[n].params), trajs[n].t, trajs[n]['omega']) for n in sc.simulation1]
+    paths = {'fig5': plots.plot_panels(
+        panels, out / FIGURES['fig5'], omega_nominal=p0.Omega0,
+        title='Simulation 1: bit speed ω(t), M2 as α decreases, and M1')}
     pair = [trajs[n] for n in sc.simulation2]
     curves = [(_label(tr.params), tr.t, tr['omega']) for tr in pair]
     what = ' against '.join(_label(tr.params) for tr in pair)
@@ -430,27 +433,3 @@ def _figures(out: Path, sc: Scenario, trajs: dict[str, Trajectory]) -> dict[str,
             specs, out / FIGURES[key], f_max=f_max, labels=labels,
             title=f'Simulation 2: spectrum of ω, 0–{f_max:g} Hz, {what}')
     return paths
-
-
-def _plot_alpha(path: Path, trajs: list[Trajectory]) -> Path:
-    """Fig. 5: omega(t) of the four runs of Simulation 1, panels (a)-(d), nominal speed dashed."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(8.0, 9.0), layout='constrained')
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(len(trajs), 1, sharex=True, sharey=True)
-    for letter, ax, tr in zip('abcdefgh', axes, trajs):
-        ax.plot(tr.t, tr['omega'], linewidth=0.6, color='tab:blue', antialiased=False)
-        ax.axhline(tr.params.Omega0, color='k', linestyle='--', linewidth=1.0,
-                   label=f'nominal Ω₀ = {tr.params.Omega0:.2f} rad/s')
-        ax.set_title(f'({letter}) {_label(tr.params)}', loc='left', fontsize='medium')
-        ax.set_ylabel('ω [rad/s]')
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc='upper right', fontsize='small')
-    axes[-1].set_xlabel('t [s]')
-    axes[-1].set_xlim(0.0, trajs[0].t[-1])
-    fig.suptitle('Simulation 1: bit speed ω(t), M2 as α decreases, and M1')
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    return path

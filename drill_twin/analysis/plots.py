@@ -20,7 +20,7 @@ from drill_twin.analysis import _validate as check
 from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.results import Spectrum
 
-__all__ = ['plot_omega', 'plot_spectrum', 'plot_compare', 'plot_forces']
+__all__ = ['plot_omega', 'plot_spectrum', 'plot_compare', 'plot_forces', 'plot_panels']
 
 _SIZE = (8.0, 4.5)    # figure size [in]
 _DPI = 120            # raster resolution [dots/in]
@@ -240,4 +240,43 @@ def plot_forces(t: np.ndarray, W: np.ndarray, T: np.ndarray, path: str | Path, t
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
     _limits(bottom, tt, t_range)
+    return _save(fig, path)
+
+
+def plot_panels(panels: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str | Path, *,
+                omega_nominal: float, title: str) -> Path:
+    """Draw bit speeds in stacked panels (a), (b), ... on shared axes, like the paper's Fig. 5.
+
+    Parameters
+    ----------
+    panels : sequence of (label, t, omega)
+        One panel each: its label, sample times [s] and bit speed [rad/s].
+    path : str or pathlib.Path
+        Output file.
+    omega_nominal : float
+        Nominal bit speed, drawn dashed in every panel [rad/s].
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    if not panels:
+        raise AnalysisError('panels', 'is empty; give at least one (label, t, omega)')
+    fig, axes = _figure(len(panels), size=(_SIZE[0], 2.25 * len(panels)))
+    for letter, ax, (label, t, omega) in zip('abcdefghijklmnopqrstuvwxyz', axes, panels):
+        tt, om = _series(t, omega, 'omega')
+        ax.plot(tt, om, linewidth=0.6, color='tab:blue', antialiased=False)  # dense: small PNG
+        _nominal(ax, omega_nominal)
+        ax.set_title(f'({letter}) {label}', loc='left', fontsize='medium')
+        ax.set_ylabel(_LABEL_OMEGA)
+        ax.grid(True, alpha=0.3)
+    for ax in axes[1:]:
+        ax.sharey(axes[0])
+    axes[0].legend(loc='upper right', fontsize='small')
+    axes[-1].set_xlabel(_LABEL_T)
+    axes[-1].set_xlim(0.0, max(float(np.max(p[1])) for p in panels))
+    fig.suptitle(title)
     return _save(fig, path)
