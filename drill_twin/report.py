@@ -5,10 +5,11 @@ arrays (SI units, t in seconds of simulated time); `make_report` draws the paper
 (Figs. 5-9: omega(t) against the nominal speed, a 0-10 s zoom, spectra 0-20 Hz and 0-2 Hz, W and T)
 and writes the metrics of `drill_twin.analysis.metrics.summarize` as Markdown and JSON.
 
-Which parameters produced a bag: the live twin publishes no parameter topic, so a bag says so only
-through the file `drill_twin_run.yaml` that `drill_twin.paper` writes next to its ``metadata.yaml``
-(`write_run_info`). Otherwise the caller passes `Params`, and by default `config/paper.yaml` is
-assumed (and the titles say so).
+Which parameters produced a bag: the caller's `Params` when given; else the bag's ``<ns>/params``
+topic (the simulator publishes its `Params.as_dict()` as YAML there, latched, and batch bags carry
+it too; the last message wins); else the file `drill_twin_run.yaml` that `drill_twin.paper` writes
+next to its ``metadata.yaml`` (`write_run_info`); else `config/paper.yaml` is assumed (and the
+titles say so).
 """
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ _JOINTS = {'top_drive': ('theta', 'theta_dot', 'surface_torque'), 'bit': ('phi',
            'bit_axial': ('U', 'v', 'W')}
 _Series = tuple[str, np.ndarray, np.ndarray]   # (source, stamps [ns], values)
 _JOINT_TYPE, _FLOAT_TYPE = 'sensor_msgs/msg/JointState', 'std_msgs/msg/Float64'
+_STRING_TYPE = 'std_msgs/msg/String'
 # SI units of the metrics fields, for the Markdown table.
 _UNITS = {'window': 's', 'dominant_frequency_hz': 'Hz', 'frequency_resolution_hz': 'Hz',
           'omega_nominal': 'rad/s', 'omega_min': 'rad/s', 'omega_max': 'rad/s',
@@ -65,9 +67,11 @@ class RunSignals:
     params : Params
         The parameters of the run (see `params_source`).
     params_source : str
-        'bag' (its drill_twin_run.yaml), 'caller', or 'assumed: config/paper.yaml'.
+        'bag' (its params topic, else its drill_twin_run.yaml), 'caller', or
+        'assumed: config/paper.yaml'.
     sources : dict of str to str
-        Signal name -> the topic (and field) it was read from.
+        Signal name -> the topic (and field) it was read from; 'params' -> the topic or file
+        the parameters came from, when from the bag.
     info : dict
         The bag's drill_twin_run.yaml content (empty when it has none).
     """
@@ -102,7 +106,7 @@ class Report:
     paths: dict[str, Path]
 
     def format(self) -> str:
-        """The run, its metrics table and the files written, for people (no trailing newline)."""
+        """Format the run, its metrics table and the files written (no trailing newline)."""
         head = [f'{self.run.path}: {self.run.title}',
                 f'{self.run.t.size} samples every {self.run.sample_period * 1e3:g} ms, '
                 f't = {self.run.t[0]:.3f} .. {self.run.t[-1]:.3f} s; parameters: '
@@ -155,8 +159,29 @@ def _read_run_info(bag: Path) -> dict[str, Any]:
     return raw
 
 
+def _read_params_topic(reader: Any, path: Path, topic: str) -> Params | None:
+    """Read `Params` from the last message on String topic `topic` (None without any)."""
+    from drill_twin.bag.ros import deserialize
+
+    text = None
+    for rec in reader.records([topic]):
+        text = deserialize(rec.data, rec.type_name).data
+    if text is None:
+        return None
+    try:
+        raw = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise BagError(path, f'{topic}: not readable YAML ({str(exc).splitlines()[0]})') from None
+    if not isinstance(raw, dict):
+        raise BagError(path, f'{topic}: not a mapping of parameter keys')
+    try:
+        return Params.from_dict(raw)
+    except ConfigError as exc:
+        raise ConfigError(f'{path} {topic}: {exc.key}', exc.value, exc.allowed) from None
+
+
 def _pick_namespace(path: Path, topics: Mapping[str, Any], namespace: str | None) -> str:
-    """The namespace of the twin's topics: '<ns>/joint_states' or '<ns>/bit/angular_speed'."""
+    """Find the namespace of the twin's topics: '<ns>/joint_states' or '<ns>/bit/angular_speed'."""
     if namespace is not None:
         return '/' + namespace.strip('/') if namespace.strip('/') else ''
     found = sorted({name.rsplit(suffix, 1)[0] for name, info in topics.items()
@@ -251,7 +276,8 @@ def load_run(path: str | Path, params: Params | None = None,
     path : str or pathlib.Path
         Bag directory, its metadata.yaml, or an .mcap file.
     params : Params, optional
-        The run's parameters; by default the bag's drill_twin_run.yaml, else config/paper.yaml.
+        The run's parameters; by default the bag's ``<ns>/params`` topic (its last message), else
+        its drill_twin_run.yaml, else config/paper.yaml.
     namespace : str, optional
         Namespace of the twin's topics; found from the topic names by default ('/drill' when
         there are several).
@@ -266,7 +292,7 @@ def load_run(path: str | Path, params: Params | None = None,
     BagError
         The path is not a readable bag, lacks a needed topic, or is not uniformly sampled.
     ConfigError
-        The bag's recorded parameters are invalid.
+        The bag's recorded parameters (params topic or drill_twin_run.yaml) are invalid.
     """
     from drill_twin.bag import BagReader
     from drill_twin.nodes._ros_io import SCALAR_TOPICS
@@ -283,6 +309,11 @@ def load_run(path: str | Path, params: Params | None = None,
                    if signal not in found and f'{ns}/{topic}' in topics
                    and topics[f'{ns}/{topic}'].type_name == _FLOAT_TYPE}
         found.update(_read_scalars(reader, scalars) if scalars else {})
+        params_topic = f'{ns}/params'
+        from_topic = None
+        if (params is None and params_topic in topics
+                and topics[params_topic].type_name == _STRING_TYPE):
+            from_topic = _read_params_topic(reader, bag, params_topic)
     if 'omega' not in found:
         raise BagError(bag, f'has no bit speed: neither {joint} (joint "bit") nor '
                             f'{ns}/bit/angular_speed')
@@ -300,11 +331,15 @@ def load_run(path: str | Path, params: Params | None = None,
     info = _read_run_info(bag)
     if params is not None:
         chosen, how = params, 'caller'
+    elif from_topic is not None:
+        chosen, how = from_topic, 'bag'
+        sources['params'] = params_topic
     elif info:
         try:
             chosen, how = Params.from_dict(info['params']), 'bag'
         except ConfigError as exc:
             raise ConfigError(f'{bag / RUN_FILE}: {exc.key}', exc.value, exc.allowed) from None
+        sources['params'] = str((bag if bag.is_dir() else bag.parent) / RUN_FILE)
     else:
         chosen, how = load_params(), 'assumed: config/paper.yaml'
     return RunSignals(path=bag, t=t, signals=signals, sample_period=dt, params=chosen,
@@ -320,7 +355,7 @@ def metrics_of_run(run: RunSignals) -> RunMetrics:
 
 
 def metrics_markdown(metrics: RunMetrics, title: str) -> str:
-    """A Markdown table of `metrics`: field, value (6 significant digits, SI), unit."""
+    """Format `metrics` as a Markdown table: field, value (6 significant digits, SI), unit."""
     lines = [f'# {title}', '', '| quantity | value | unit |', '|---|---|---|']
     for key, value in metrics.as_dict().items():
         if isinstance(value, (tuple, list)):

@@ -1,11 +1,28 @@
-"""Batch runs written in-process: the live topics and messages, every sample, readable anywhere."""
+"""Batch runs written in-process: the live topics, QoS and messages, every sample, readable.
+
+The simulator node and the batch writer build their messages with the same pure functions
+(nodes/_ros_io.py); one test publishes through the node's publishers and compares the bytes a
+subscriber receives with the bytes in a batch bag.
+"""
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import yaml
+from conftest import spin_until
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 
+from drill_twin.analysis.metrics import sliding_severity
 from drill_twin.bag import BagReader, deserialize
 from drill_twin.bag.batch import write_trajectory_bag
+from drill_twin.bag.qos import qos_to_dict
 from drill_twin.errors import BagError
+from drill_twin.model.kernel import OUTPUTS
+from drill_twin.model.params import Params
+from drill_twin.model.simulator import BitState
+from drill_twin.nodes import _ros_io as io
 
 
 @pytest.fixture(scope='module')
@@ -15,16 +32,32 @@ def trajectory():
     return run_batch(load_params(None, {'model': 'M1'}), 0.5, 'paper', 1e-2).trajectory
 
 
+def _state(traj, i):
+    """Sample `i` of `traj` as the BitState the batch writer builds."""
+    return BitState(**{key: float(traj[key][i]) for key in OUTPUTS},
+                    **{key: bool(flag[i]) for key, flag in traj.flags().items()})
+
+
 def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
-    from drill_twin.nodes._ros_io import TOPICS
     bag = write_trajectory_bag(trajectory, tmp_path / 'batch')
     n = len(trajectory.t)
     with BagReader(bag) as reader:
         topics = {name: (t.type_name, t.message_count) for name, t in reader.topics.items()}
+        qos = {name: t.qos for name, t in reader.topics.items()}
         records = list(reader)
-    assert topics == {f'/drill/{name}': (typ, n) for name, (typ, _) in TOPICS.items()
+    # every topic the node publishes but /clock; a 0.5 s run fills no 20 s metrics window
+    counts = {**{name: n for name in io.STATE_TOPICS}, io.PARAMS: 1,
+              **{name: 0 for name in io.METRICS_TOPICS}}
+    assert topics == {f'/drill/{name}': (typ, counts[name]) for name, (typ, _) in io.TOPICS.items()
                       if name != '/clock'}
+    for name, (_, offered) in io.PUBLICATIONS.items():   # the QoS the live publishers offer
+        if name != '/clock':
+            assert qos[f'/drill/{name}'] == [qos_to_dict(offered)], name
+    assert qos['/drill/params'][0]['durability'] == 'transient_local'
     t_ns = [int(round(t * 1e9)) for t in trajectory.t]
+    assert records[0].topic == '/drill/params' and records[0].log_time_ns == t_ns[0]
+    params = yaml.safe_load(deserialize(records[0].data, records[0].type_name).data)
+    assert Params.from_dict(params) == trajectory.params
     wrench = [r for r in records if r.topic == '/drill/bit/wrench']
     assert [r.log_time_ns for r in wrench] == t_ns
     msgs = [deserialize(r.data, r.type_name) for r in wrench]
@@ -40,4 +73,59 @@ def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
         write_trajectory_bag(trajectory, bag)
     assert write_trajectory_bag(trajectory, bag, overwrite=True, namespace='') == bag
     with BagReader(bag) as reader:
-        assert '/bit/wrench' in reader.topics
+        assert '/bit/wrench' in reader.topics and '/params' in reader.topics
+
+
+def test_batch_bag_carries_the_windowed_metrics(tmp_path, trajectory):
+    """A 0.2 s window every 0.1 s: due at 0.3, 0.4, 0.5 s (the window fills at 0.21 s), with the
+    values of the analysis functions on the same samples."""
+    traj = replace(trajectory, params=trajectory.params.replace(severity_window=0.2))
+    bag = write_trajectory_bag(traj, tmp_path / 'metrics', metrics_period=0.1)
+    with BagReader(bag) as reader:
+        got = {topic: [(r.log_time_ns, deserialize(r.data, r.type_name).data)
+                       for r in reader.records([f'/drill/{topic}'])]
+               for topic in io.METRICS_TOPICS}
+    due = [int(round(t * 1e9)) for t in (0.3, 0.4, 0.5)]
+    for topic, rows in got.items():
+        assert [ns for ns, _ in rows] == due, topic
+    idx = [int(np.argmin(np.abs(traj.t - ns * 1e-9))) for ns in due]
+    ssi = sliding_severity(traj.t, traj['omega'], 0.2)
+    np.testing.assert_allclose([v for _, v in got['bit/severity']], ssi[idx], rtol=1e-12)
+    flags = traj.flags()
+    for i, k in enumerate(idx):   # the 21 samples [t - 0.2, t]
+        window = slice(k - 20, k + 1)
+        assert got['bit/stick_fraction'][i][1] == pytest.approx(flags['stick'][window].mean())
+        assert got['bit/bounce_fraction'][i][1] == pytest.approx(flags['bounce'][window].mean())
+        assert got['bit/angular_speed_mean'][i][1] == pytest.approx(
+            traj['omega'][window].mean(), rel=1e-12)
+        assert got['bit/rop_mean'][i][1] == pytest.approx(traj['v'][window].mean(), rel=1e-12)
+
+
+def test_live_publishers_send_the_bytes_of_the_batch_bag(tmp_path, trajectory, ros_context):
+    """One code path: what StatePublisher puts on the wire is what write_trajectory_bag writes."""
+    bag = write_trajectory_bag(trajectory, tmp_path / 'batch')
+    with BagReader(bag) as reader:
+        first = {}
+        for r in reader:
+            first.setdefault(r.topic, r.data)
+    node = Node('sim', namespace='/drill', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    got = {}
+    try:
+        publisher = io.StatePublisher(node)
+        topics = [t for t in io.PUBLICATIONS if t in io.STATE_TOPICS or t == io.PARAMS]
+        for topic in topics:
+            cls, qos = io.PUBLICATIONS[topic]
+            node.create_subscription(cls, topic, lambda data, info, topic=topic:
+                                     got.setdefault(topic, data), qos, raw=True)
+        assert spin_until(executor, lambda: all(
+            node.count_publishers(t) and node.count_subscribers(t) for t in topics), 10.0)
+        publisher.publish_params(trajectory.params)
+        publisher.publish(_state(trajectory, 0))
+        assert spin_until(executor, lambda: len(got) == len(topics), 10.0), sorted(got)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    for topic in topics:
+        assert got[topic] == first[f'/drill/{topic}'], topic

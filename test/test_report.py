@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from drill_twin.analysis.metrics import summarize
 from drill_twin.batch import json_ready, metrics_of, run_batch
@@ -90,16 +91,20 @@ def test_bag_metrics_close_to_a_batch_run_at_100_hz():
     assert bag.severity == pytest.approx(batch.severity, rel=0.15)
 
 
-def _write_bag(path, t, d_times=None, topics=('joint_states', 'bit/depth_of_cut')):
-    """A small bag of JointState and depth-of-cut messages at times `t` [s]."""
+def _write_bag(path, t, d_times=None, topics=('joint_states', 'bit/depth_of_cut'), params=None):
+    """A small bag of JointState and depth-of-cut messages at times `t` [s] (and `params`, a
+    YAML text, on the params topic)."""
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64
+    from std_msgs.msg import Float64, String
 
     from drill_twin.bag import MessageWriter
-    from drill_twin.nodes._ros_io import JOINT_NAMES, stamp_of
+    from drill_twin.nodes._ros_io import JOINT_NAMES, PARAMS_QOS, stamp_of
 
     d_times = t if d_times is None else d_times
     with MessageWriter(path) as bag:
+        if params is not None:
+            bag.add_topic('/drill/params', String, PARAMS_QOS)
+            bag.write_message('/drill/params', String(data=params), 0)
         bag.add_topic('/drill/joint_states', JointState)
         bag.add_topic('/drill/bit/depth_of_cut', Float64)
         for i, (ti, td) in enumerate(zip(t, d_times)):
@@ -124,6 +129,43 @@ def test_float64_topics_align_by_log_time_and_params_are_assumed(tmp_path):
     np.testing.assert_array_equal(run['T'], 1e4 + np.arange(t.size))
     assert run.params_source.startswith('assumed') and 'assumed' in run.title
     assert not (tmp_path / 'b' / RUN_FILE).exists()
+
+
+def test_params_come_from_the_bags_params_topic_first(tmp_path):
+    """A bag with a params topic (every batch bag, and live recordings) names its parameters
+    there, before its drill_twin_run.yaml; the caller's Params still win."""
+    from drill_twin.bag.batch import write_trajectory_bag
+    from drill_twin.model.params import load_params
+    from drill_twin.report import write_run_info
+
+    params = load_params(None, {'model': 'M1', 'W0': 150e3})
+    traj = run_batch(params, 0.2, sample_period=0.01).trajectory
+    bag = write_trajectory_bag(traj, tmp_path / 'batch')
+    write_run_info(bag, load_params(), run='stale')   # disagrees with the topic: not used
+    run = load_run(bag)
+    assert (run.params, run.params_source) == (params, 'bag')
+    assert run.sources['params'] == '/drill/params' and 'M1' in run.title
+    assert run.info['run'] == 'stale'   # the file's other provenance is still read
+    assert load_run(bag, params=load_params()).params_source == 'caller'
+    (bag / RUN_FILE).unlink()
+    assert load_run(bag).params == params
+
+
+@pytest.mark.parametrize('text, error, message', [
+    ('alpha', 'config', r'/drill/params: alpha=2.0 is invalid'),
+    ('[1, 2]', 'bag', '/drill/params: not a mapping'),
+    ('a: [', 'bag', '/drill/params: not readable YAML'),
+])
+def test_bad_params_topic_is_a_one_line_error(tmp_path, text, error, message):
+    from drill_twin.errors import ConfigError
+    from drill_twin.model.params import load_params
+
+    if text == 'alpha':
+        text = yaml.safe_dump(dict(load_params().as_dict(), alpha=2.0))
+    path = _write_bag(tmp_path / 'b', np.arange(1, 101) * 0.01, params=text)
+    with pytest.raises(ConfigError if error == 'config' else BagError, match=message) as info:
+        load_run(path)
+    assert '\n' not in str(info.value)
 
 
 @pytest.mark.parametrize('case, message', [

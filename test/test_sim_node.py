@@ -1,5 +1,6 @@
 """The simulator node in a child process: topics and rates, same physics, real-time factor,
-parameters and commands rejected with reasons, services, and clean exits on SIGINT and SIGTERM.
+windowed stick-slip metrics, latched parameters, parameters and commands rejected with reasons,
+services, and clean exits on SIGINT and SIGTERM.
 
 Each test runs real nodes on its own ROS_DOMAIN_ID with discovery on localhost (conftest.py).
 """
@@ -11,36 +12,40 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, UInt8
+from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
+from drill_twin.analysis.metrics import sliding_severity
 from drill_twin.live import Monitor, node_command
-from drill_twin.model.params import load_params
+from drill_twin.model.params import Params, load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes import _ros_io as io
 from drill_twin.nodes._pacing import SteppingLoop
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
-_TYPES = {'sensor_msgs/msg/JointState': JointState,
-          'geometry_msgs/msg/WrenchStamped': WrenchStamped, 'std_msgs/msg/Float64': Float64,
-          'std_msgs/msg/UInt8': UInt8, 'rosgraph_msgs/msg/Clock': Clock}
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
 
 
 def all_topics(ns=''):
-    """Monitor spec of every simulator output (the table in _ros_io.TOPICS)."""
+    """Monitor spec of every per-state output and /clock (_ros_io.STATE_TOPICS, CLOCK)."""
     out = {}
-    for name, (type_name, _) in io.TOPICS.items():
+    for name in [*io.STATE_TOPICS, io.CLOCK]:
+        cls = io.PUBLICATIONS[name][0]
         qos = io.CLOCK_QOS if name == io.CLOCK else io.MONITOR_QOS
-        out[name if name.startswith('/') else f'{ns}/{name}'.lstrip('/')] = (
-            _TYPES[type_name], qos, None)
+        out[name if name.startswith('/') else f'{ns}/{name}'.lstrip('/')] = (cls, qos, None)
     return out
+
+
+def params_of(msg):
+    """The Params of a ``params`` message (YAML text)."""
+    return Params.from_dict(yaml.safe_load(msg.data))
 
 
 def stamp(msg):
@@ -169,17 +174,27 @@ def test_topics_rates_units_and_real_time(ros_context, child_process):
     assert {m.data for _, m in mon.records['bit/regime']} <= set(range(8))
 
 
-# -- the same physics as the core; factor 5 ------------------------------------------------------
-def test_same_physics_as_batch_and_factor_five(ros_context, child_process):
-    duration = 15.0   # [s] simulated: 3 s of wall time at factor 5
+# -- the same physics as the core; factor 5; windowed metrics; latched parameters -----------------
+def test_same_physics_as_batch_and_factor_five(ros_context, child_process, tmp_path):
+    duration, window = 15.0, 5.0   # [s] simulated: 3 s of wall time at factor 5
+    config = tmp_path / 'config.yaml'   # a 5 s severity window: metrics at t = 6, 7, ... 15 s
+    config.write_text(yaml.safe_dump(dict(load_params().as_dict(), severity_window=window)))
     child = child_process(node_command(SIM, params={
-        'model': 'M1', 'real_time_factor': 5.0, 'start_paused': True, 'duration': duration}))
-    mon = Monitor({'joint_states': (JointState, io.MONITOR_QOS, None)}, context=ros_context)
+        'config_file': str(config), 'model': 'M1', 'real_time_factor': 5.0,
+        'start_paused': True, 'duration': duration}))
+    topics = {'joint_states': (JointState, io.MONITOR_QOS, None),
+              'params': (io.PUBLICATIONS['params'][0], io.PARAMS_QOS, params_of),
+              **{name: (Float64, io.MONITOR_QOS, lambda m: m.data) for name in io.METRICS_TOPICS}}
+    mon = Monitor(topics, context=ros_context)
+    due = np.arange(window + 1.0, duration + 0.5)
     try:
-        assert mon.spin_until(lambda: mon.matched('joint_states'), START_TIMEOUT)
+        # joined after the node published its parameters: TRANSIENT_LOCAL delivers them
+        assert mon.spin_until(lambda: all(mon.matched(t) for t in topics)
+                              and mon.records['params'], START_TIMEOUT)
         resume(mon)
         rec = mon.records['joint_states']
-        assert mon.spin_until(lambda: rec and stamp(rec[-1][1]) >= duration - 1e-6,
+        assert mon.spin_until(lambda: rec and stamp(rec[-1][1]) >= duration - 1e-6
+                              and all(len(mon.records[t]) >= due.size for t in io.METRICS_TOPICS),
                               duration / 5 + 10)
         code, out = child.stop(signal.SIGINT)
     finally:
@@ -187,7 +202,9 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process):
     assert code == 0, out
     t = np.array([stamp(m) for _, m in rec])
     omega = np.array([m.velocity[1] for _, m in rec])
-    traj = Simulator(load_params(overrides={'model': 'M1'}), start='paper').run(duration, 0.01)
+    params = load_params(config, {'model': 'M1'})
+    assert [p for _, p in mon.records['params']] == [params]   # once; nothing was reset
+    traj = Simulator(params, start='paper').run(duration, 0.01)
     idx = np.rint(t / 0.01).astype(int) - 1
     np.testing.assert_allclose(t, traj.t[idx], rtol=0, atol=1e-9)   # stamps rounded to 1 ns
     # step(0.01) and run(sample_period=0.01) take the same sub-steps in the same kernel: the
@@ -197,12 +214,25 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process):
     # factor 5 over 3 s of wall time: a few ms of delivery jitter is ~0.2 %; allow 1 %
     walls = np.array([w for w, _ in rec])
     assert (t[-1] - t[0]) / (walls[-1] - walls[0]) == pytest.approx(5.0, rel=0.01)
+    # the windowed metrics, once per simulated second from a full window on, are those of the
+    # analysis functions over the batch run's [t - 5, t] (the same samples to 1e-9 rad/s)
+    metrics = {name: np.array([v for _, v in mon.records[name]]) for name in io.METRICS_TOPICS}
+    assert {name: v.size for name, v in metrics.items()} == {n: due.size for n in metrics}
+    k = np.rint(due / 0.01).astype(int) - 1
+    ssi = sliding_severity(traj.t, traj['omega'], window)
+    np.testing.assert_allclose(metrics['bit/severity'], ssi[k], rtol=1e-6)
+    stick = traj.flags()['stick']
+    for name, series in (('bit/stick_fraction', stick), ('bit/angular_speed_mean', traj['omega']),
+                         ('bit/rop_mean', traj['v'])):
+        expected = [series[i - 500:i + 1].mean() for i in k]   # the 501 samples [t - 5, t]
+        np.testing.assert_allclose(metrics[name], expected, rtol=1e-6, atol=1e-9, err_msg=name)
+    assert np.all(np.isfinite(np.concatenate(list(metrics.values()))))
 
 
 # -- bad parameters and commands, live changes, services -----------------------------------------
 def test_rejections_live_changes_and_services(ros_context, child_process):
     child = child_process(node_command(SIM))
-    topics = all_topics()
+    topics = dict(all_topics(), params=(io.PUBLICATIONS['params'][0], io.PARAMS_QOS, params_of))
     mon = Monitor(topics, context=ros_context)
     joint = mon.records['joint_states']
     speed_pub = mon.node.create_publisher(TwistStamped, 'top_drive/command', io.COMMAND_QOS)
@@ -245,6 +275,11 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
         assert reply.success and 'M1' in reply.message, reply
         assert mon.spin_until(lambda: stamp(joint[-1][1]) < 1.0, 3.0)   # time restarted
         assert mon.spin_until(lambda: stamp(joint[-1][1]) > 0.3, 3.0)
+        # the parameters travel again after the reset: the new model, the same rest
+        assert mon.spin_until(lambda: len(mon.records['params']) == 2, 3.0)
+        before, after = (p for _, p in mon.records['params'])
+        assert (before.model, after.model) == ('M2', 'M1')
+        assert after == before.replace(model='M1', W0=150e3)
         code, out = child.stop(signal.SIGINT)
     finally:
         mon.close()

@@ -4,6 +4,13 @@ An adapter, no physics: a stepping thread (`_pacing.SteppingLoop`, absolute dead
 the model by one publish period per tick and publishes the state (`_ros_io.StatePublisher`) and
 /clock; the main thread spins a SingleThreadedExecutor for parameters, services and the surface
 command. The two share the simulator under a lock. Topics, parameters and services: README.
+
+Besides the state (definitions and message builders: `_ros_io`), every ``metrics_period`` [s]
+of simulated time the stick-slip metrics over the last ``severity_window`` seconds (`Params`):
+``bit/severity``, ``bit/stick_fraction``, ``bit/backward_fraction``, ``bit/bounce_fraction`` [-],
+``bit/angular_speed_mean`` [rad/s], ``bit/rop_mean`` [m/s] (Float64; the stepping thread keeps the
+window, `_ros_io.MetricsWindow`: O(1) per tick); and, latched (TRANSIENT_LOCAL, depth 1), the
+running `Params.as_dict()` as YAML on ``params`` (String), at start-up and after every reset.
 """
 from __future__ import annotations
 
@@ -81,6 +88,8 @@ def _descriptors(base: Params) -> dict[str, tuple[object, ParameterDescriptor]]:
                                      'live', 0.0, 60.0)),
         'start_paused': (False, ParameterDescriptor(
             description='start paused (resume with the pause service)', read_only=True)),
+        'metrics_period': (1.0, _float('windowed stick-slip metrics (bit/severity ...), every '
+                                       'this much simulated time [s]; live', 0.01, 3600.0)),
         'stats_period': (1.0, ParameterDescriptor(
             description='/diagnostics period [s wall]', read_only=True,
             floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0, step=0.0)])),
@@ -111,6 +120,8 @@ class SimNode(Node):
         self._warned: dict[str, tuple[float, int]] = {}   # kind -> (last warning, suppressed)
         self._state = 'running'       # running | finished | failed: <reason>
         self._io = io.StatePublisher(self)
+        self._metrics = io.MetricsWindow(params.severity_window, self._cfg['metrics_period'])
+        self._io.publish_params(self._sim.params)
         self.create_subscription(TwistStamped, io.SPEED_COMMAND, self._speed_callback,
                                  io.COMMAND_QOS)
         self.create_subscription(Float64, io.WEIGHT_COMMAND, self._weight_callback,
@@ -191,6 +202,10 @@ class SimNode(Node):
             with self._sim_lock:
                 self._state = f'failed: {exc}'
             self.get_logger().error(str(exc))
+            return
+        metrics = self._metrics.push(state)   # empties itself when time goes back (a reset)
+        if metrics is not None:
+            self._io.publish_metrics(metrics)
 
     def _loop_error(self, exc: BaseException) -> None:
         if not self.context.ok():   # shutting down: publishing on a dead context fails
@@ -256,6 +271,8 @@ class SimNode(Node):
         except (ConfigError, ModelError) as exc:
             response.success, response.message = False, str(exc)
             return response
+        self._metrics.window = params.severity_window
+        self._io.publish_params(params)
         self._io.publish_clock(0.0)
         self._loop.wake()
         response.success, response.message = True, 'reset to t = 0: ' + self._describe(params)
@@ -298,6 +315,8 @@ class SimNode(Node):
         """Apply accepted values: timing and W0/Omega0 at once, the model at the next reset."""
         changed = {p.name: p.value for p in parameters if p.name in self._cfg}
         self._cfg.update(changed)
+        if 'metrics_period' in changed:
+            self._metrics.period = changed['metrics_period']
         if any(name in changed for name in _TIMING):
             self._loop.set_timing(period=1.0 / self._cfg['publish_rate'],
                                   rtf=self._cfg['real_time_factor'],
