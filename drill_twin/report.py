@@ -35,6 +35,7 @@ REQUIRED = ('omega', 'T', 'W', 'v', 'd')   # the signals `summarize` needs
 ZOOM = (0.0, 10.0)                 # the zoom of Fig. 7 [s]
 F_MAX, F_MAX_LOW = 20.0, 2.0       # upper ends of the spectra of Figs. 8 and 9 [Hz]
 _UNIFORM_RTOL = 1e-3               # allowed deviation of a time step from the median step [-]
+_MAX_LAG = 3                     # receive times may lag the state stamps by this many steps
 # JointState joint -> (position, velocity, effort) signal names (nodes/_ros_io.py JOINT_NAMES).
 _JOINTS = {'top_drive': ('theta', 'theta_dot', 'surface_torque'), 'bit': ('phi', 'omega', 'T'),
            'bit_axial': ('U', 'v', 'W')}
@@ -251,7 +252,12 @@ def _time_base(path: Path, source: str, stamps: np.ndarray) -> tuple[np.ndarray,
 
 def _align(base_ns: np.ndarray, step_ns: float, ns: np.ndarray, values: np.ndarray
            ) -> np.ndarray | None:
-    """`values` at the base stamps: nearest stamp within half a step, else one per base sample."""
+    """Put `values` on the base stamps (NaN where a tick has no value), or None if they do not fit.
+
+    Log times within half a step of the stamps match directly. Otherwise the log times are receive
+    times: one message per tick, lagging (or, on a stale /clock, leading) the stamps by up to
+    `_MAX_LAG` steps, and possibly starting late or ending early (a recorder that joined mid-run).
+    """
     i = np.searchsorted(ns, base_ns)
     lo, hi = np.clip(i - 1, 0, ns.size - 1), np.clip(i, 0, ns.size - 1)
     near = np.where(np.abs(ns[lo] - base_ns) <= np.abs(ns[hi] - base_ns), lo, hi)
@@ -259,7 +265,18 @@ def _align(base_ns: np.ndarray, step_ns: float, ns: np.ndarray, values: np.ndarr
         return values[near]
     if ns.size == base_ns.size:   # e.g. receive times on another clock: one message per tick
         return values.copy()
-    return None
+    n = ns.size
+    if n == 0 or n > base_ns.size:
+        return None
+    guess = int(round((ns[0] - base_ns[0]) / step_ns))
+    starts = range(max(0, guess - _MAX_LAG), min(base_ns.size - n, guess + _MAX_LAG) + 1)
+    fits = [(float(np.median(np.abs(ns - base_ns[s:s + n]))), s) for s in starts]
+    if not fits or min(fits)[0] > _MAX_LAG * step_ns:
+        return None
+    start = min(fits)[1]
+    out = np.full(base_ns.size, np.nan)
+    out[start:start + n] = values
+    return out
 
 
 def load_run(path: str | Path, params: Params | None = None,
@@ -324,6 +341,13 @@ def load_run(path: str | Path, params: Params | None = None,
         aligned = _align(base_ns, dt * 1e9, ns_, values)
         if aligned is not None:
             signals[name], sources[name] = aligned, src
+    # Keep the ticks every signal covers (a recorder that joined mid-run misses some at the ends).
+    covered = np.logical_and.reduce([np.isfinite(x) for x in signals.values()])
+    if covered.any() and not covered.all():
+        first, last = np.flatnonzero(covered)[[0, -1]]
+        if covered[first:last + 1].all():
+            t = t[first:last + 1]
+            signals = {name: x[first:last + 1] for name, x in signals.items()}
     missing = [name for name in REQUIRED if name not in signals]
     if missing:
         raise BagError(bag, f'lacks {", ".join(missing)} on the time base of {source} (needed: '

@@ -197,3 +197,34 @@ def test_bad_bags_give_one_line_bag_errors(tmp_path, case, message):
     with pytest.raises(BagError) as info:
         load_run(path)
     assert message in str(info.value) and '\n' not in str(info.value)
+
+
+def test_a_recorder_that_joined_mid_run_still_aligns(tmp_path):
+    """A live recorder logs un-stamped messages at its /clock time: mostly the tick's own time,
+    sometimes one tick early (a /clock not yet received). With d missing for 3 ticks at the start
+    and 2 at the end (subscriptions that came up later), the run keeps the common ticks and every
+    d lands on its own tick (by order, not by the nearest time)."""
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from drill_twin.bag import MessageWriter
+    from drill_twin.nodes._ros_io import JOINT_NAMES, stamp_of
+
+    t = np.arange(1, 101) * 0.01
+    with MessageWriter(tmp_path / 'mid') as bag:
+        bag.add_topic('/drill/joint_states', JointState)
+        bag.add_topic('/drill/bit/depth_of_cut', Float64)
+        for i, ti in enumerate(t):
+            msg = JointState(name=list(JOINT_NAMES))
+            msg.header.stamp = stamp_of(ti)
+            msg.position, msg.velocity = [0.0, 0.0, 0.0], [14.0, 14.0, 1e-3]
+            msg.effort = [0.0, 1e4 + i, 1.7e5]
+            bag.write_message('/drill/joint_states', msg, int(round(ti * 1e9)))
+            if 3 <= i < t.size - 2:
+                stale = 0.01 if i % 7 == 0 else 0.0
+                bag.write_message('/drill/bit/depth_of_cut', Float64(data=1e-3 + 1e-6 * i),
+                                  int(round((ti - stale) * 1e9)))
+    run = load_run(tmp_path / 'mid')
+    np.testing.assert_allclose(run.t, t[3:-2])
+    np.testing.assert_array_equal(run['d'], 1e-3 + 1e-6 * np.arange(3, t.size - 2))
+    np.testing.assert_array_equal(run['T'], 1e4 + np.arange(3, t.size - 2))
