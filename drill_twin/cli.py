@@ -246,7 +246,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--overwrite', action='store_true', help='replace an existing bag')
     sp = add('bench', 'speed of M1 and M2 and their statistics against a 4x finer step', _cmd_bench)
     sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
-    sp.add_argument('--runs', type=int, default=6, help='perturbed runs per step size')
+    sp.add_argument('--runs', type=int, default=12, help='perturbed runs per step size')
     sp.add_argument('--interpreted', action='store_true',
                     help='also time the kernel without numba (slow: 0.2 s simulated)')
     sp = add('convergence', 'statistics of the paper scenario against dt, N2 and the cutting '

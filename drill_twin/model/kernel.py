@@ -36,14 +36,17 @@ _MAX_ITER = 200
 
 
 @njit
-def _solve_v(M, v0, W0, d, omega, dt, law):
-    """Axial speed v [m/s] solving M (v - v0) = dt (W0 - W(d, omega, v)); W increases with v."""
+def _solve_v(M, v0, W0, d, omega, dt, law, guess):
+    """Axial speed v [m/s] solving M (v - v0) = dt (W0 - W(d, omega, v)); W increases with v.
+
+    Newton from `guess` [m/s], kept inside a bracket that bisection shrinks when Newton leaves it.
+    """
     # Bracket: W lies between the cutting force (no wearflat contact) and cutting + full contact.
     W_lo, _, _, _, _, _ = contact(d, omega, -1.0e3, law)
     W_hi, _, _, _, _, _ = contact(d, omega, 1.0e3, law)
     lo = v0 + dt * (W0 - W_hi) / M
     hi = v0 + dt * (W0 - W_lo) / M
-    v = min(max(v0, lo), hi)
+    v = min(max(guess, lo), hi)
     for _ in range(_MAX_ITER):
         W, T, W_om, W_v, T_om, T_v = contact(d, omega, v, law)
         f = M * (v - v0) - dt * (W0 - W)
@@ -81,7 +84,7 @@ def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
     om = min(max(omega0, lo), hi)
     v = v0
     for _ in range(_MAX_ITER):
-        v = _solve_v(M, v0, W0, d, om, dt, law)
+        v = _solve_v(M, v0, W0, d, om, dt, law, v)
         W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
         f = m * (om - omega0) - dt * (F_el - T)
         if f == 0.0:
@@ -101,7 +104,7 @@ def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
             om = 0.5 * (lo + hi)
         if hi - lo <= _TOL * max(abs(om), _OMEGA_SCALE):
             break
-    v = _solve_v(M, v0, W0, d, om, dt, law)
+    v = _solve_v(M, v0, W0, d, om, dt, law, v)
     W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
     return om, v, W, T
 
