@@ -35,14 +35,18 @@ from __future__ import annotations
 
 import collections
 import math
+import signal
+import sys
+import threading
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, Callable, Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 import numpy as np
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile,
@@ -52,12 +56,15 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String, UInt8
 import yaml
 
+from drill_twin.errors import ConfigError
+
 __all__ = ['OUTPUT_QOS', 'COMMAND_QOS', 'MONITOR_QOS', 'CLOCK_QOS', 'PARAMS_QOS', 'JOINT_NAMES',
            'SCALAR_TOPICS', 'METRICS_TOPICS', 'PARAMS', 'REGIME_STICK', 'REGIME_BACKWARD',
            'REGIME_BOUNCE', 'STATE_TOPICS', 'TOPICS', 'PUBLICATIONS', 'StatePublisher',
            'WindowMetrics', 'MetricsWindow', 'state_messages', 'metrics_messages',
-           'params_message', 'stamp_of', 'seconds_of', 'regime_flags', 'speed_command_msg',
-           'weight_command_msg', 'diagnostics_msg', 'spin_node']
+           'params_message', 'stamp_of', 'seconds_of', 'regime_code', 'speed_command_msg',
+           'weight_command_msg', 'diagnostics_msg', 'spin_node', 'run_node',
+           'signal_stop_event']
 
 # QoS (ros2-mcap.md section 6.3): outputs serve reliable and best-effort subscribers.
 OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
@@ -151,7 +158,7 @@ def seconds_of(stamp: Time) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def regime_flags(state) -> int:
+def regime_code(state) -> int:
     """Return the bit/regime value of a `BitState`: stick 1 | backward 2 | bounce 4."""
     return ((REGIME_STICK if state.stick else 0) | (REGIME_BACKWARD if state.backward else 0)
             | (REGIME_BOUNCE if state.bounce else 0))
@@ -187,7 +194,7 @@ def state_messages(state) -> list[tuple[str, Any]]:
     return ([(JOINT_STATES, joint), (WRENCH, wrench)]
             + [(topic, Float64(data=getattr(state, field)))
                for topic, field in SCALAR_TOPICS.items()]
-            + [(REGIME, UInt8(data=regime_flags(state)))])
+            + [(REGIME, UInt8(data=regime_code(state)))])
 
 
 @dataclass(frozen=True)
@@ -379,3 +386,31 @@ def spin_node(node: Node) -> None:
     except RuntimeError:
         if node.context.ok():
             raise
+
+
+def run_node(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = None) -> None:
+    """Run a node to the end: init rclpy, build it, spin until SIGINT or SIGTERM, tear down.
+
+    A bad configuration (ConfigError, ParameterException) while building is one line on stderr
+    and exit code 2; a normal end is exit code 0.
+    """
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except (ConfigError, ParameterException) as exc:
+        print(f'{label}: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        spin_node(node)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def signal_stop_event() -> threading.Event:
+    """Return an event that SIGINT and SIGTERM set (for nodes that finish work before exiting)."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop

@@ -9,21 +9,17 @@ the law is reset and the command sent at once.
 """
 from __future__ import annotations
 
-import sys
 import time
 from typing import Optional
 
-import rclpy
 from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
 from drill_twin.control import ControlLaw, Schedule, SurfaceCommand, load_schedule
-from drill_twin.errors import ConfigError
 from drill_twin.model.params import load_params
 from drill_twin.nodes import _ros_io as io
 
@@ -124,18 +120,7 @@ class ControllerNode(Node):
 
 def main(args: Optional[list[str]] = None) -> None:
     """Entry point ``controller``: run until SIGINT or SIGTERM (exit code 0)."""
-    rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except (ConfigError, ParameterException) as exc:
-        print(f'controller: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        io.spin_node(node)
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    io.run_node('controller', ControllerNode, args)
 
 
 if __name__ == '__main__':

@@ -13,9 +13,7 @@ SIGTERM stop taking new work, drain what is queued, finish the bag and exit 0; t
 at least once a second, so SIGKILL loses about a second at most (``drill-twin bag recover``).
 """
 import functools
-import signal
 import sys
-import threading
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -32,6 +30,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from . import _ros_io as io
 from ..bag.constants import COMPRESSIONS, DEFAULT_COMPRESSION, EXCLUDED_TOPICS
 from ..bag.qos import qos_to_yaml
 from ..bag.ros import has_header, header_stamp_ns, message_class
@@ -180,18 +179,10 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
-def _stop_event() -> threading.Event:
-    """Return an event set by SIGINT or SIGTERM (both end the recording the same, clean way)."""
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    return stop
-
-
 def main(args=None) -> int:
     """Run the recorder until SIGINT/SIGTERM; 0 on a clean finish, 1 if the bag was refused."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = _stop_event()
+    stop = io.signal_stop_event()
     try:
         node = RecorderNode()
     except (BagError, ValueError, ParameterException, NameValidationException) as err:

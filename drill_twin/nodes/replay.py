@@ -9,7 +9,6 @@ from the bag's log times (``clock_rate`` ticks per wall second, plus one at ever
 nodes with ``use_sim_time:=true`` follow the bag. Without ``loop`` the node exits 0 at the end of
 the bag; SIGINT and SIGTERM stop it cleanly (exit 0). A bad bag gives a one-line error, exit 1.
 """
-import signal
 import sys
 import threading
 import time
@@ -28,6 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from . import _ros_io as io
 from ..bag.constants import CLOCK_TOPIC
 from ..bag.reader import BagReader
 from ..bag.ros import message_class, qos_profile_from_dict
@@ -190,19 +190,11 @@ class ReplayNode(Node):
         super().destroy_node()
 
 
-def _stop_event() -> threading.Event:
-    """Return an event set by SIGINT or SIGTERM (both stop the replay the same, clean way)."""
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    return stop
-
-
 def main(args=None) -> int:
     """Play a bag; 0 at its end or on SIGINT/SIGTERM, 1 on a bad bag or argument."""
     argv = list(sys.argv if args is None else args)
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = _stop_event()
+    stop = io.signal_stop_event()
     positional = remove_ros_args(argv)[1:]
     try:
         node = ReplayNode(positional[0] if positional else '')

@@ -20,13 +20,11 @@ import threading
 import time
 from typing import Optional
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
@@ -157,8 +155,13 @@ class SimNode(Node):
         return (f'{p.model}, alpha={p.alpha:g}, N1={p.N1}, N2={p.N2}, start={self._sim.start}, '
                 f'Omega0={p.Omega0:g} rad/s, W0={p.W0:g} N')
 
+    def destroy_node(self) -> None:
+        """Stop the stepping thread (`close`), then destroy the node."""
+        self.close()
+        super().destroy_node()
+
     def close(self) -> None:
-        """Stop and join the stepping thread; log the totals (call before `destroy_node`)."""
+        """Stop and join the stepping thread; log the totals (`destroy_node` calls it)."""
         if not self._loop.stop(timeout=3.0):
             self.get_logger().error('the stepping thread did not stop within 3 s')
         s = self._loop.stats()
@@ -378,19 +381,7 @@ def main(args: Optional[list[str]] = None) -> None:
     # The stepping thread waits for the GIL when it wakes; by default the main thread keeps it
     # up to 5 ms. A shorter switch interval bounds that wait (the publish jitter) near 1 ms.
     sys.setswitchinterval(_SWITCH_INTERVAL)
-    rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except (ConfigError, ParameterException) as exc:
-        print(f'sim: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(2)
-    try:
-        io.spin_node(node)
-    finally:
-        node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
+    io.run_node('sim', SimNode, args)
 
 
 if __name__ == '__main__':
