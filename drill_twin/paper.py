@@ -15,13 +15,12 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-import yaml
 
 from drill_twin.analysis.metrics import RunMetrics, spectrum
 from drill_twin.batch import describe, json_ready, run_batch
 from drill_twin.errors import BagError, ConfigError
 from drill_twin.model.modal import natural_frequencies
-from drill_twin.model.params import Params, default_config_path, load_params
+from drill_twin.model.params import Params, default_config_path, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Trajectory
 from drill_twin.model.stability import axial_chatter_root
 from drill_twin.report import write_run_info
@@ -202,13 +201,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         Unreadable file, unknown or missing key, or a bad value (the message names it).
     """
     path = Path(path) if path is not None else default_scenario_path()
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError('scenario', str(path), f'a readable YAML file ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError('scenario', str(path), f'valid YAML ({str(exc).splitlines()[0]})') \
-            from None
+    raw = read_yaml(path, 'scenario')
     if not isinstance(raw, dict):
         raise ConfigError('scenario', str(path), 'a YAML mapping')
     for key in set(raw) - _KEYS:

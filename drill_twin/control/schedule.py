@@ -23,10 +23,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
-import yaml
 
 from drill_twin.control.base import Measurement, SurfaceCommand
 from drill_twin.errors import ConfigError
+from drill_twin.model.params import read_yaml
 
 __all__ = ['Segment', 'Channel', 'Schedule', 'load_schedule', 'RPM']
 
@@ -164,15 +164,7 @@ def load_schedule(path: str | Path) -> Schedule:
         The file is missing or not YAML, or a value is invalid (the message names the key).
     """
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError('schedule_file', str(path), f'a readable YAML file ({exc.strerror})') \
-            from None
-    except yaml.YAMLError as exc:
-        raise ConfigError('schedule_file', str(path),
-                          f'valid YAML ({str(exc).splitlines()[0]})') from None
-    return Schedule.from_dict(raw, source=str(path))
+    return Schedule.from_dict(read_yaml(path, 'schedule_file'), source=str(path))
 
 
 # -- parsing ------------------------------------------------------------------------------------

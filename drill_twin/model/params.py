@@ -14,7 +14,8 @@ import yaml
 
 from drill_twin.errors import ConfigError
 
-__all__ = ['Params', 'Derived', 'load_params', 'default_config_path', 'parse_overrides']
+__all__ = ['Params', 'Derived', 'load_params', 'default_config_path', 'parse_overrides',
+           'read_yaml']
 
 _POSITIVE = 'a finite number > 0'
 _CHOICES = {
@@ -218,6 +219,16 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def read_yaml(path: str | Path, key: str) -> Any:
+    """Read a YAML file; a missing, unreadable or malformed file is a ConfigError naming `key`."""
+    try:
+        return yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ConfigError(key, str(path), f'a readable YAML file ({exc.strerror})') from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(key, str(path), f'valid YAML ({str(exc).splitlines()[0]})') from None
+
+
 def load_params(path: str | Path | None = None,
                 overrides: Mapping[str, Any] | None = None) -> Params:
     """Read a YAML config (default `config/paper.yaml`), apply overrides, validate.
@@ -228,12 +239,7 @@ def load_params(path: str | Path | None = None,
         The file is missing or not YAML, a key is unknown or missing, or a value is out of range.
     """
     path = Path(path) if path is not None else default_config_path()
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError('config', str(path), f'a readable YAML file ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError('config', str(path), f'valid YAML ({str(exc).splitlines()[0]})') from None
+    raw = read_yaml(path, 'config')
     if not isinstance(raw, dict):
         raise ConfigError('config', str(path), 'a YAML mapping of parameter keys')
     return Params.from_dict({**raw, **dict(overrides or {})})
