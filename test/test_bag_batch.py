@@ -12,6 +12,7 @@ import yaml
 from conftest import spin_until
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
 
 from drill_twin.analysis.metrics import sliding_severity
@@ -102,7 +103,11 @@ def test_batch_bag_carries_the_windowed_metrics(tmp_path, trajectory):
 
 
 def test_live_publishers_send_the_bytes_of_the_batch_bag(tmp_path, trajectory, ros_context):
-    """One code path: what StatePublisher puts on the wire is what write_trajectory_bag writes."""
+    """One code path: what StatePublisher puts on the wire is what write_trajectory_bag writes.
+
+    Compared as messages, field by field: the wire bytes of Fast DDS carry uninitialised CDR
+    padding (e.g. after a header's frame_id), so equal messages need not be equal bytes.
+    """
     bag = write_trajectory_bag(trajectory, tmp_path / 'batch')
     with BagReader(bag) as reader:
         first = {}
@@ -128,4 +133,8 @@ def test_live_publishers_send_the_bytes_of_the_batch_bag(tmp_path, trajectory, r
         executor.shutdown()
         node.destroy_node()
     for topic in topics:
-        assert got[topic] == first[f'/drill/{topic}'], topic
+        cls = io.PUBLICATIONS[topic][0]
+        live, batch = deserialize_message(got[topic], cls), deserialize_message(
+            first[f'/drill/{topic}'], cls)
+        assert live == batch, topic
+        assert len(got[topic]) == len(first[f'/drill/{topic}']), topic
