@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from drill_twin.batch import run_batch
+from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator
 
@@ -51,6 +52,8 @@ def _ensemble(p: Params, duration: float, runs: int) -> tuple:
 
 def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4) -> ModelBench:
     """Benchmark `p.model` in the paper scenario (compiles the kernel first, untimed)."""
+    if runs < 2:
+        raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
     Simulator(p).run(0.01)  # compile and warm up
     first, stats = _ensemble(p, duration, runs)
     fine_p = p.replace(dt=p.dt / refine)
@@ -85,6 +88,8 @@ def convergence(p: Params, duration: float = 100.0, runs: int = 3,
                 dts: tuple[float, ...] = (4e-4, 2e-4, 1e-4, 5e-5),
                 n2s: tuple[int, ...] = (32, 64, 128, 256)) -> list[ConvergenceRow]:
     """Statistics of the paper scenario against the step dt, N2 and the cutting scheme."""
+    if runs < 2:
+        raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
     settings = [(f'dt = {dt:g} s', p.replace(dt=dt)) for dt in dts]
     settings += [(f'N2 = {n2}', p.replace(N2=n2)) for n2 in n2s]
     settings += [(f'N2 = {n2}, upwind', p.replace(N2=n2, cutting_scheme='upwind'))
@@ -93,7 +98,7 @@ def convergence(p: Params, duration: float = 100.0, runs: int = 3,
     for label, q in settings:
         _, stats = _ensemble(q, duration, runs)
         rows.append(ConvergenceRow(label, dict(zip(STATISTICS, stats.mean(axis=0).tolist())),
-                                   dict(zip(STATISTICS, stats.std(axis=0).tolist()))))
+                                   dict(zip(STATISTICS, stats.std(axis=0, ddof=1).tolist()))))
     return rows
 
 

@@ -99,7 +99,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     models = [args.model] if args.model else ['M1', 'M2']
     benches = []
     for model in models:
-        if not args.json:
+        if not args.json and sys.stderr.isatty():   # progress, like the bars: terminals only
             print(f'benchmarking {model} ...', file=sys.stderr, flush=True)
         benches.append(bench_model(p.replace(model=model), args.duration, args.runs))
     interpreted = {m: interpreted_speed(m) for m in models} if args.interpreted else None
@@ -174,9 +174,15 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from drill_twin.report import make_report
+    from drill_twin.model.params import parse_overrides
+    from drill_twin.report import load_run, make_report
 
-    params = _params(args) if (args.config or args.set) else None  # else the bag's own
+    if args.config:
+        params = _params(args)
+    elif args.set:   # the bag's own parameters, with the overrides
+        params = load_run(args.path).params.replace(**parse_overrides(args.set))
+    else:
+        params = None
     report = make_report(args.path, args.out, params=params)
     if args.json:
         _print_json(report.as_dict())

@@ -188,8 +188,14 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     from drill_twin.errors import ConfigError
     from drill_twin.control import load_schedule
     from drill_twin.model.params import load_params
+    from drill_twin.nodes.sim import PUBLISH_RATE_RANGE, REAL_TIME_FACTOR_RANGE
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError('duration', duration, 'a finite time > 0 s')
+    for key, value, (low, high), unit in (
+            ('real_time_factor', real_time_factor, REAL_TIME_FACTOR_RANGE, ''),
+            ('publish_rate', publish_rate, PUBLISH_RATE_RANGE, ' Hz')):
+        if not (math.isfinite(value) and low <= value <= high):
+            raise ConfigError(key, value, f'a number in [{low:g}, {high:g}]{unit}')
     overrides = dict(sim_params or {})
     if model is not None:
         overrides['model'] = model

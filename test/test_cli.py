@@ -43,9 +43,15 @@ def test_simulate_writes_series_metrics_and_plot(tmp_path):
     (['modes', 'no/such/file.yaml'], "config='no/such/file.yaml' is invalid"),
     (['simulate', '--duration', '-1'], 'duration=-1.0 is invalid'),
     (['modes', '--set', 'N1'], "--set='N1' is invalid; allowed: KEY=VALUE"),
+    (['modes', '--count', '0'], 'count=0 is invalid; allowed: an integer >= 1'),
+    (['bench', '--runs', '1'], 'runs=1 is invalid'),
+    (['simulate', '--duration', '1', '--sample-period', '10'], 'sample_period=10.0 is invalid'),
+    (['simulate', '--duration', '1e9', '--sample-period', '1e-9'], 'do not fit in memory'),
+    (['live', '--rtf', '-1'], 'real_time_factor=-1.0 is invalid'),
+    (['report', 'no/such/bag'], 'no/such/bag'),
 ])
-def test_bad_input_is_one_line_and_exit_code_2(args, message):
-    out = drill_twin(*args)
+def test_bad_input_is_one_line_and_exit_code_2(args, message, tmp_path):
+    out = drill_twin(*args, cwd=tmp_path)
     assert out.returncode == 2
     assert message in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr

@@ -13,6 +13,7 @@ import numpy as np
 from scipy.linalg import eigh_tridiagonal
 from scipy.optimize import brentq
 
+from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
 from drill_twin.model.torsion import build_chain
 
@@ -25,6 +26,8 @@ def natural_frequencies(p: Params, count: int | None = None) -> np.ndarray:
     Solves K q = w^2 M q for nodes 1..n (node 0 held) with M the diagonal node inertias, in the
     symmetric form M^-1/2 K M^-1/2 (tridiagonal).
     """
+    if count is not None and count < 1:
+        raise ConfigError('count', count, 'an integer >= 1')
     chain = build_chain(p)
     k = np.append(chain.stiffness[1:], 0.0)   # k[e-1] joins nodes e-1 and e; past the bit: nothing
     m = chain.mass[1:]

@@ -170,8 +170,6 @@ def _validate(p: Params) -> None:
         raise ConfigError('W0', p.W0, f'> sigma1 a l nb = {w_contact:.1f} N: below it the '
                           'wearflats carry all the weight and the bit cannot cut (nominal depth '
                           'of cut d0 <= 0)')
-    if p.N1 < 2 and p.model == 'M2':
-        raise ConfigError('N1', p.N1, 'an integer >= 2')
 
 
 def _derive(p: Params) -> Derived:

@@ -18,7 +18,8 @@ from drill_twin.model.cutting import SCHEMES, depth_of_cut, initial_surface, sur
 from drill_twin.model.params import Params
 from drill_twin.model.torsion import build_chain
 
-__all__ = ['Command', 'BitState', 'Trajectory', 'Simulator', 'regime_flags', 'STARTS']
+__all__ = ['Command', 'BitState', 'Trajectory', 'Simulator', 'check_command', 'regime_flags',
+           'STARTS']
 
 STARTS = ('paper', 'nominal')
 _STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability limit
@@ -51,6 +52,22 @@ class BitState:
     stick: bool            # |omega| <= omega_stick
     backward: bool         # omega < -omega_stick
     bounce: bool           # W < bounce_W * W0: the bit is off bottom
+
+
+def check_command(p: Params, top_drive_speed: float, W0: float) -> Command:
+    """Validate a surface command against the limits of `p`; raise ConfigError if it is absurd.
+
+    The speed must be finite with |speed| <= top_drive_speed_max [rad/s]; the weight on bit finite
+    in [0, W0_max] [N] (below sigma1 a l nb the bit just does not cut: allowed for a command).
+    """
+    speed, weight = float(top_drive_speed), float(W0)
+    limit, w_limit = p.top_drive_speed_max, p.W0_max
+    if not (math.isfinite(speed) and abs(speed) <= limit):
+        raise ConfigError('top_drive_speed', speed, f'a speed in [-{limit:g}, {limit:g}] rad/s '
+                          '(top_drive_speed_max)')
+    if not (math.isfinite(weight) and 0.0 <= weight <= w_limit):
+        raise ConfigError('W0', weight, f'a weight in [0, {w_limit:g}] N (W0_max)')
+    return Command(speed, weight)
 
 
 def regime_flags(omega, W, *, omega_stick: float, W0: float, bounce_W: float):
@@ -156,15 +173,9 @@ class Simulator:
 
     def set_command(self, top_drive_speed: float | None = None, W0: float | None = None) -> None:
         """Change the top-drive speed [rad/s] and/or the weight on bit [N] from now on."""
-        speed = self._command.top_drive_speed if top_drive_speed is None else float(top_drive_speed)
-        weight = self._command.W0 if W0 is None else float(W0)
-        limit, w_limit = self.params.top_drive_speed_max, self.params.W0_max
-        if not (math.isfinite(speed) and abs(speed) <= limit):
-            raise ConfigError('top_drive_speed', speed, f'a speed in [-{limit:g}, {limit:g}] rad/s '
-                              '(top_drive_speed_max)')
-        if not (math.isfinite(weight) and 0.0 <= weight <= w_limit):
-            raise ConfigError('W0', weight, f'a weight in [0, {w_limit:g}] N (W0_max)')
-        self._command = Command(speed, weight)
+        speed = self._command.top_drive_speed if top_drive_speed is None else top_drive_speed
+        weight = self._command.W0 if W0 is None else W0
+        self._command = check_command(self.params, speed, weight)
 
     # -- stepping -------------------------------------------------------------------------------
     def _advance(self, n_steps: int, dt: float, out: np.ndarray | None = None,
@@ -221,7 +232,14 @@ class Simulator:
         per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
         dt = sample_period / per_sample
         samples = int(round(duration / sample_period))
-        data = np.empty((samples, len(kernel.OUTPUTS)))
+        if samples < 1:
+            raise ConfigError('sample_period', sample_period, f'<= duration = {duration:g} s')
+        try:
+            data = np.empty((samples, len(kernel.OUTPUTS)))
+        except (MemoryError, ValueError):
+            raise ConfigError('duration', duration, f'fewer samples than {samples:.3g} (one every '
+                              f'{sample_period:g} s do not fit in memory): shorten the run or '
+                              'sample less often') from None
         chunk = max(1, int(_CHUNK / sample_period))
         for start in range(0, samples, chunk):
             rows = data[start:start + chunk]

@@ -13,6 +13,7 @@ import math
 import numpy as np
 from scipy.optimize import fsolve
 
+from drill_twin.errors import DrillTwinError
 from drill_twin.model.params import Params
 
 __all__ = ['axial_chatter_root', 'measured_growth_rate']
@@ -30,7 +31,7 @@ def axial_chatter_root(p: Params) -> complex:
 
     x, _, ok, msg = fsolve(residual, [1.0, math.sqrt(K / p.M)], full_output=True, xtol=1e-12)
     if ok != 1:
-        raise ArithmeticError(f'the chatter root did not converge: {msg}')
+        raise DrillTwinError(f'the axial chatter root did not converge: {msg}')
     return complex(x[0], x[1])
 
 

@@ -32,11 +32,11 @@ from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model.params import Params, load_params
-from drill_twin.model.simulator import STARTS, Simulator
+from drill_twin.model.simulator import STARTS, Simulator, check_command
 from drill_twin.nodes import _ros_io as io
 from drill_twin.nodes._pacing import SteppingLoop
 
-__all__ = ['SimNode', 'main']
+__all__ = ['SimNode', 'main', 'REAL_TIME_FACTOR_RANGE', 'PUBLISH_RATE_RANGE']
 
 STRUCTURAL = ('model', 'alpha', 'N1', 'N2', 'start', 'top_drive_speed_max', 'W0_max')  # at reset
 _MODEL_KEYS = ('model', 'alpha', 'N1', 'N2', 'Omega0', 'W0', 'top_drive_speed_max',
@@ -44,6 +44,10 @@ _MODEL_KEYS = ('model', 'alpha', 'N1', 'N2', 'Omega0', 'W0', 'top_drive_speed_ma
 _TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
 _WARN_EVERY = 1.0   # [s] wall: rejected commands are logged at most this often
 _SWITCH_INTERVAL = 5e-4   # [s] the interpreter's GIL switch interval in the sim process
+
+
+REAL_TIME_FACTOR_RANGE = (0.0, 1000.0)   # [-]; 0 = as fast as possible
+PUBLISH_RATE_RANGE = (1.0, 1000.0)       # [Hz] of simulated time
 
 
 def _float(text: str, low: float, high: float) -> ParameterDescriptor:
@@ -71,9 +75,9 @@ def _descriptors(base: Params) -> dict[str, tuple[object, ParameterDescriptor]]:
         'W0': (base.W0, _float('weight on bit held while no command arrives [N]; live',
                                0.0, 1.0e8)),
         'real_time_factor': (1.0, _float('1 real time, 2 twice as fast, 0 as fast as possible '
-                                         '[-]; live', 0.0, 1000.0)),
+                                         '[-]; live', *REAL_TIME_FACTOR_RANGE)),
         'publish_rate': (100.0, _float('state topics and /clock, per simulated second [Hz]; '
-                                       'live', 1.0, 1000.0)),
+                                       'live', *PUBLISH_RATE_RANGE)),
         'duration': (0.0, _float('stop stepping at this simulated time, 0 = never [s]; live',
                                  0.0, 1.0e9)),
         'command_timeout': (1.0, _float('warn once when no command arrived for this long [s '
@@ -217,17 +221,19 @@ class SimNode(Node):
 
     # -- commands -------------------------------------------------------------------------------
     def _speed_callback(self, msg: TwistStamped) -> None:
-        speed, limit = msg.twist.angular.z, self._sim.params.top_drive_speed_max
-        if not (math.isfinite(speed) and abs(speed) <= limit):
-            return self._reject('top-drive speed', speed, f'a finite speed within +-{limit:g} '
-                                'rad/s (top_drive_speed_max)')
+        speed = msg.twist.angular.z
+        try:
+            check_command(self._sim.params, speed, 0.0)
+        except ConfigError as exc:
+            return self._reject('top-drive speed', speed, exc.allowed)
         self._accept('speed', speed)
 
     def _weight_callback(self, msg: Float64) -> None:
-        weight, limit = msg.data, self._sim.params.W0_max
-        if not (math.isfinite(weight) and 0.0 <= weight <= limit):
-            return self._reject('weight on bit', weight, f'a finite weight in [0, {limit:g}] N '
-                                '(W0_max)')
+        weight = msg.data
+        try:
+            check_command(self._sim.params, 0.0, weight)
+        except ConfigError as exc:
+            return self._reject('weight on bit', weight, exc.allowed)
         self._accept('W0', weight)
 
     def _reject(self, what: str, value: float, allowed: str) -> None:
