@@ -26,7 +26,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from drill_twin.control.base import Measurement, SurfaceCommand
 from drill_twin.errors import ConfigError
-from drill_twin.model.params import read_yaml
+from drill_twin.model.params import read_yaml, yaml_number
 
 __all__ = ['Segment', 'Channel', 'Schedule', 'load_schedule', 'RPM']
 
@@ -263,11 +263,7 @@ def _weight(key: str, value: Any) -> float:
 
 
 def _number(key: str, value: Any, unit: str) -> float:
-    if isinstance(value, str):  # YAML 1.1 reads 1.0e5 (no exponent sign) as a string
-        try:
-            value = float(value)
-        except ValueError:
-            pass
+    value = yaml_number(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ConfigError(key, value, f'a finite number [{unit}]')
     return float(value)

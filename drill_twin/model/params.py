@@ -15,7 +15,7 @@ import yaml
 from drill_twin.errors import ConfigError
 
 __all__ = ['Params', 'Derived', 'load_params', 'default_config_path', 'parse_overrides',
-           'read_yaml']
+           'read_yaml', 'yaml_number']
 
 _POSITIVE = 'a finite number > 0'
 _CHOICES = {
@@ -122,11 +122,7 @@ def _coerce(key: str, value: Any, type_name: str) -> Any:
             raise ConfigError(key, value, 'an integer')
         return int(value)
     if type_name == 'float':
-        if isinstance(value, str):  # YAML 1.1 reads 77.0e9 (no exponent sign) as a string
-            try:
-                value = float(value)
-            except ValueError:
-                pass
+        value = yaml_number(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(key, value, _POSITIVE if key != 'alpha' else 'a number in (0, 1]')
         return float(value)
@@ -215,6 +211,19 @@ def parse_overrides(items: list[str] | None) -> dict[str, Any]:
         except yaml.YAMLError:
             raise ConfigError(key.strip(), text, 'a number or a word') from None
     return out
+
+
+def yaml_number(value: Any) -> Any:
+    """Return `value` as a float if it is a numeric string, else unchanged.
+
+    YAML 1.1 (PyYAML) reads 77.0e9, without a sign in the exponent, as the string '77.0e9'.
+    """
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
 
 
 def read_yaml(path: str | Path, key: str) -> Any:
