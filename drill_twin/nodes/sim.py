@@ -203,12 +203,20 @@ class SimNode(Node):
                 return None
 
     def _emit(self, state) -> None:
-        try:
-            self._io.publish(state)
-        except ValueError as exc:   # a non-finite state is never published
-            with self._sim_lock:
+        # Publish under the simulator's lock: a reset between `_advance` and here made this state
+        # stale (it is ahead of the simulator's time), and it must not follow the reset's /clock.
+        with self._sim_lock:
+            if state.t > self._sim.t:
+                return
+            try:
+                self._io.publish(state)
+            except ValueError as exc:   # a non-finite state is never published
                 self._state = f'failed: {exc}'
-            self.get_logger().error(str(exc))
+                failed = exc
+            else:
+                failed = None
+        if failed is not None:
+            self.get_logger().error(str(failed))
             return
         metrics = self._metrics.push(state)   # empties itself when time goes back (a reset)
         if metrics is not None:
