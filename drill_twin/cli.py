@@ -128,8 +128,9 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
 def _cmd_live(args: argparse.Namespace) -> int:
     import yaml
 
-    from drill_twin.live import run_live
+    from drill_twin.live import check_run, run_live
 
+    check_run(args.duration, args.rtf, args.rate)
     stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
     record = None if args.no_record else (args.record or stem)
     config = Path(f'{record or stem}_params.yaml')   # the run's parameters, kept beside its bag

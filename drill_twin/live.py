@@ -27,7 +27,7 @@ from drill_twin.errors import DrillTwinError
 from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
 
 __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
-           'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
+           'check_run', 'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
 
 DEFAULT_NAMESPACE = '/drill'
 _PROGRESS_PERIOD = 1.0        # [s] wall between progress reports
@@ -129,6 +129,19 @@ def _ms(text: Optional[str]) -> str:
 
 
 # -- the main job -------------------------------------------------------------------------------
+def check_run(duration: float, real_time_factor: float, publish_rate: float) -> None:
+    """Refuse a duration [s], real-time factor [-] or publish rate [Hz] the sim would refuse."""
+    from drill_twin.errors import ConfigError
+    from drill_twin.nodes.sim import PUBLISH_RATE_RANGE, REAL_TIME_FACTOR_RANGE
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError('duration', duration, 'a finite time > 0 s')
+    for key, value, (low, high), unit in (
+            ('real_time_factor', real_time_factor, REAL_TIME_FACTOR_RANGE, ''),
+            ('publish_rate', publish_rate, PUBLISH_RATE_RANGE, ' Hz')):
+        if not (math.isfinite(value) and low <= value <= high):
+            raise ConfigError(key, value, f'a number in [{low:g}, {high:g}]{unit}')
+
+
 def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
              schedule: Optional[str | Path] = None, model: Optional[str] = None,
              real_time_factor: float = 1.0, publish_rate: float = 100.0,
@@ -185,17 +198,9 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     LiveError
         A node exited early, or the graph did not come up within `startup_timeout`.
     """
-    from drill_twin.errors import ConfigError
     from drill_twin.control import load_schedule
     from drill_twin.model.params import load_params
-    from drill_twin.nodes.sim import PUBLISH_RATE_RANGE, REAL_TIME_FACTOR_RANGE
-    if not (math.isfinite(duration) and duration > 0):
-        raise ConfigError('duration', duration, 'a finite time > 0 s')
-    for key, value, (low, high), unit in (
-            ('real_time_factor', real_time_factor, REAL_TIME_FACTOR_RANGE, ''),
-            ('publish_rate', publish_rate, PUBLISH_RATE_RANGE, ' Hz')):
-        if not (math.isfinite(value) and low <= value <= high):
-            raise ConfigError(key, value, f'a number in [{low:g}, {high:g}]{unit}')
+    check_run(duration, real_time_factor, publish_rate)
     overrides = dict(sim_params or {})
     if model is not None:
         overrides['model'] = model
