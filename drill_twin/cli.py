@@ -176,7 +176,8 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from drill_twin.model.params import parse_overrides
-    from drill_twin.report import load_run, make_report
+    from drill_twin.bag.runs import load_run
+    from drill_twin.report import make_report
 
     if args.config:
         params = _params(args)

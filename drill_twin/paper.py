@@ -23,7 +23,7 @@ from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, default_config_path, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Trajectory
 from drill_twin.model.stability import axial_chatter_root
-from drill_twin.report import write_run_info
+from drill_twin.bag.runs import write_run_info
 
 __all__ = ['RunSpec', 'Scenario', 'RunResult', 'PaperResult', 'default_scenario_path',
            'load_scenario', 'reproduce', 'FIGURES']
