@@ -67,3 +67,33 @@ def test_the_installed_command_runs(colcon_install, monkeypatch):
     out = subprocess.run([str(ros2_run_resolve('drill_twin', 'drill-twin')), 'modes', '--json'],
                          capture_output=True, text=True, env=env, timeout=120, check=True)
     assert json.loads(out.stdout)['frequencies_hz'][0] == pytest.approx(0.4534, abs=1e-4)
+
+
+def test_the_installed_sim_runs_and_publishes(colcon_install, monkeypatch, ros_context,
+                                              child_process):
+    """`ros2 run drill_twin sim`, as ros2cli would start it from a colcon install, drills."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from std_msgs.msg import Float64
+
+    from conftest import spin_until
+
+    prefix = colcon_install / 'drill_twin'
+    monkeypatch.setenv('AMENT_PREFIX_PATH', f'{prefix}{os.pathsep}{sys.prefix}')
+    site = next((prefix / 'lib').glob('python3*/site-packages'))
+    env = {**os.environ, 'PYTHONPATH': f'{site}{os.pathsep}{os.environ.get("PYTHONPATH", "")}'}
+    sim = child_process([str(ros2_run_resolve('drill_twin', 'sim')), '--ros-args', '-p',
+                         'model:=M1'], env=env)
+    node = Node('listener', context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    speeds = []
+    node.create_subscription(Float64, 'bit/angular_speed', lambda m: speeds.append(m.data), 10)
+    try:
+        assert spin_until(executor, lambda: len(speeds) >= 20, 30.0), sim.stop()[1]
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+    code, out = sim.stop()
+    assert code == 0, out
+    assert all(abs(w) < 100.0 for w in speeds)   # finite bit speeds [rad/s] of a drilling M1
