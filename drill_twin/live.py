@@ -111,7 +111,8 @@ class LiveSummary:
         if d:
             lines.append(f'simulator: {d.get("overruns_total", "?")} overruns in '
                          f'{d.get("ticks_total", "?")} ticks, publish jitter p99 '
-                         f'{_ms(d.get("jitter_p99_total"))} ms, CPU {d.get("cpu_percent", "?")} %')
+                         f'{_scaled(d.get("jitter_p99_total"), 1e3, 3)} ms, CPU '
+                         f'{_scaled(d.get("cpu_percent"), 1.0, 1)} %')
         lines.append('nodes stopped: ' + ', '.join(f'{k} exit {v}' for k, v in
                                                    self.exit_codes.items()))
         if self.metrics is not None:
@@ -121,9 +122,10 @@ class LiveSummary:
         return '\n'.join(lines)
 
 
-def _ms(text: Optional[str]) -> str:
+def _scaled(text: Optional[str], factor: float, digits: int) -> str:
+    """Format a diagnostics value (a string) times `factor`, or '?' if it is not a number."""
     try:
-        return f'{1e3 * float(text):.3f}'
+        return f'{factor * float(text):.{digits}f}'
     except (TypeError, ValueError):
         return '?'
 
