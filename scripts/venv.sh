@@ -9,11 +9,12 @@ if [ ! -x "$venv/bin/python" ]; then
     "$python" -m venv "$venv"
 fi
 stamp="$venv/.drill_twin-stamp"
-want="$(cat "$root/requirements.txt" "$root/requirements-test.txt" "$root/setup.py" | sha256sum | cut -c1-16)"
+want="$(cat "$root"/requirements*.txt "$root/setup.py" | sha256sum | cut -c1-16)"
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     echo "drill_twin: installing pinned requirements into $venv" >&2
     "$venv/bin/python" -m pip install -q --disable-pip-version-check \
-        -r "$root/requirements.txt" -r "$root/requirements-test.txt" 2>&1 | grep -v "^WARNING: Location" >&2 || true
+        -r "$root/requirements-ros.txt" -r "$root/requirements.txt" \
+        -r "$root/requirements-test.txt" 2>&1 | grep -v "^WARNING: Location" >&2 || true
     "$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation \
         -e "$root" 2>&1 | grep -v "^WARNING: Location" >&2 || true
     "$venv/bin/python" -c "import drill_twin, rclpy, numba" || { echo "drill_twin: install failed" >&2; exit 1; }
