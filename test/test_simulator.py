@@ -144,3 +144,25 @@ def test_a_state_that_stops_being_finite_ends_the_run_saying_when():
     sim._om[5] = math.nan   # no public input can do this: the commands and parameters are checked
     with pytest.raises(ModelError, match=r'stopped at t = 0\.1\d+ s: omega is no longer finite'):
         sim.run(1.0)
+
+
+@pytest.mark.parametrize('model', ['M1', 'M2'])
+def test_off_bottom_the_string_rings_at_its_natural_frequencies(model):
+    """W0 = 0 lifts the bit off the rock (W = T = 0): the pre-twisted string then vibrates freely,
+    and the time-domain kernel must ring at the frequencies of the linearised chain (modal)."""
+    from drill_twin.analysis.metrics import dominant_frequency, spectrum
+
+    p = params(model)
+    sim = Simulator(p, start='nominal')
+    sim.set_command(W0=0.0)
+    traj = sim.run(120.0, 1e-3)
+    late = traj.t > 5.0
+    assert np.all(traj['W'][late] == 0.0) and np.all(traj['T'][late] == 0.0)
+    modes = natural_frequencies(p, 5)
+    f1 = dominant_frequency(traj.t, traj['omega'], t_start=10.0).frequency
+    assert f1 == pytest.approx(modes[0], rel=2e-3)   # refined peak of a 110 s window: ~1e-4
+    if model == 'M2':   # the higher modes show as spectral peaks, each within a bin of its mode
+        s = spectrum(traj.t, traj['omega'], t_start=10.0)
+        for f in modes[1:]:
+            band = np.abs(s.freq - f) < 0.05 * f
+            assert abs(s.freq[band][np.argmax(s.amplitude[band])] - f) <= 1.5 * s.resolution
