@@ -22,13 +22,16 @@ import math
 from drill_twin.model._jit import njit
 from drill_twin.model.bit_rock import A, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2, contact
 from drill_twin.model.cutting import advance_surface, depth_of_cut
+from drill_twin.model.signals import COLUMNS, column
 
-__all__ = ['OUTPUTS', 'AXIAL', 'advance', 'solve_bit']
+__all__ = ['OUTPUTS', 'advance', 'solve_bit', 'store_row']
 
-# Columns of the output rows the kernel writes.
-OUTPUTS = ('t', 'omega', 'T', 'd', 'W', 'v', 'U', 'phi', 'theta', 'theta_dot', 'surface_torque')
-# Layout of the axial/bit scalar state vector: time, bit position and speed, last d, W, T.
-AXIAL = ('t', 'U', 'v', 'd', 'W', 'T')
+OUTPUTS = COLUMNS  # columns of the output rows (`signals.SIGNALS`)
+# Column indices: module constants, so numba compiles them in.
+_C_T, _C_OMEGA, _C_TORQUE, _C_D = column('t'), column('omega'), column('T'), column('d')
+_C_W, _C_V, _C_U, _C_PHI = column('W'), column('v'), column('U'), column('phi')
+_C_THETA, _C_THETA_DOT = column('theta'), column('theta_dot')
+_C_SURFACE, _C_W0 = column('surface_torque'), column('W0')
 _TOL = 1e-13        # relative convergence of the Newton iterations
 _V_SCALE = 1e-3     # [m/s] absolute floor of the axial-speed tolerance scale
 _OMEGA_SCALE = 1.0  # [rad/s] absolute floor of the bit-speed tolerance scale
@@ -110,6 +113,15 @@ def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
 
 
 @njit
+def store_row(out, row, t, omega, T, d, W, v, U, phi, theta, theta_dot, surface_torque, W0):
+    """Write one output row (the columns of `signals.SIGNALS`, SI units) into out[row]."""
+    out[row, _C_T], out[row, _C_OMEGA], out[row, _C_TORQUE], out[row, _C_D] = t, omega, T, d
+    out[row, _C_W], out[row, _C_V], out[row, _C_U], out[row, _C_PHI] = W, v, U, phi
+    out[row, _C_THETA], out[row, _C_THETA_DOT] = theta, theta_dot
+    out[row, _C_SURFACE], out[row, _C_W0] = surface_torque, W0
+
+
+@njit
 def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot, W0, dt,
             n_steps, out_every, out):
     """Advance the state n_steps steps of dt [s] in place; a row of `out` every out_every steps.
@@ -121,7 +133,7 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
     mass, kel : ndarray
         Node inertias [kg m^2] and element stiffnesses [N m/rad] (`torsion.Chain`).
     ax : ndarray
-        Scalar state, layout `AXIAL`: t [s], U [m], v [m/s], then the last d [m], W [N], T [N m].
+        Scalar state: t [s], U [m], v [m/s], then the last d [m], W [N], T [N m].
     surf, cut : ndarray
         Rock surface state (`cutting`).
     law : ndarray
@@ -170,10 +182,8 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
         advance_surface(scheme, surf, cut, sector, phi_bit_old, phi[n], U, U_new)
         U, v = U_new, v_new
         if out_every > 0 and (step + 1) % out_every == 0 and row < out.shape[0]:
-            out[row, 0], out[row, 1], out[row, 2], out[row, 3] = t, om[n], T, d
-            out[row, 4], out[row, 5], out[row, 6], out[row, 7] = W, v, U, phi[n]
-            out[row, 8], out[row, 9] = phi[0], theta_dot
-            out[row, 10] = kel[1] * (phi[0] - phi[1])
+            store_row(out, row, t, om[n], T, d, W, v, U, phi[n], phi[0], theta_dot,
+                      kel[1] * (phi[0] - phi[1]), W0)
             row += 1
     ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U, v, d, W, T
     return n_steps
