@@ -24,10 +24,10 @@ setup(
     entry_points={
         'console_scripts': [
             'drill-twin = drill_twin.cli:main',
-            'sim = drill_twin.nodes.sim:main',
-            'controller = drill_twin.nodes.controller:main',
-            'recorder = drill_twin.nodes.recorder:main',
-            'replay = drill_twin.nodes.replay:main',
+            'sim = drill_twin.nodes.entry:sim',
+            'controller = drill_twin.nodes.entry:controller',
+            'recorder = drill_twin.nodes.entry:recorder',
+            'replay = drill_twin.nodes.entry:replay',
         ],
     },
 )

@@ -13,10 +13,10 @@ from typing import Callable
 
 import numpy as np
 
-from drill_twin.analysis.metrics import RunMetrics, summarize
-from drill_twin.model.kernel import OUTPUTS
+from drill_twin.analysis.metrics import RunMetrics, summarize_run
 from drill_twin.model.params import Params
-from drill_twin.model.simulator import UNITS, Simulator, Trajectory
+from drill_twin.model.signals import csv_header
+from drill_twin.model.simulator import Simulator, Trajectory
 
 __all__ = ['BatchResult', 'run_batch', 'metrics_of', 'write_outputs', 'describe', 'json_ready']
 
@@ -37,10 +37,7 @@ class BatchResult:
 
 def metrics_of(traj: Trajectory) -> RunMetrics:
     """Compute the run metrics of a trajectory over t > settle_time (or its second half)."""
-    p = traj.params
-    return summarize(traj.t, traj.signals(), omega_nominal=p.Omega0, W0=p.W0, a=p.a,
-                     omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
-                     severity_window=p.severity_window)
+    return summarize_run(traj.t, traj.signals(), traj.params)
 
 
 def run_batch(params: Params, duration: float, start: str = 'paper', sample_period: float = 1e-3,
@@ -84,8 +81,8 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str) -> dict[s
     out.mkdir(parents=True, exist_ok=True)
     traj, p = result.trajectory, result.trajectory.params
     paths = {'csv': out / f'{stem}.csv', 'json': out / f'{stem}.json', 'png': out / f'{stem}.png'}
-    header = ','.join(f'{name} [{UNITS[name]}]' for name in OUTPUTS)
-    np.savetxt(paths['csv'], traj.data, delimiter=',', header=header, comments='', fmt='%.10g')
+    np.savetxt(paths['csv'], traj.data, delimiter=',', header=csv_header(), comments='',
+               fmt='%.10g')
     report = {'metrics': result.metrics.as_dict(), 'params': p.as_dict(), 'start': traj.start}
     paths['json'].write_text(json.dumps(json_ready(report), indent=2))
     plot_omega(traj.t, traj['omega'], paths['png'], omega_nominal=p.Omega0,

@@ -77,7 +77,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     stem = args.name or f'simulate_{p.model}_{args.start}'
     paths = write_outputs(result, args.out, stem)
     if args.bag:
-        from drill_twin.bag.batch import write_trajectory_bag
+        from drill_twin.recording import write_trajectory_bag
         paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite)
     if args.json:
         _print_json({'model': p.model, 'start': args.start, 'duration': args.duration,
@@ -176,7 +176,7 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from drill_twin.model.params import parse_overrides
-    from drill_twin.bag.runs import load_run
+    from drill_twin.runs import load_run
     from drill_twin.report import make_report
 
     if args.config:

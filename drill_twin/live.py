@@ -24,12 +24,15 @@ from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
 import numpy as np
 
 from drill_twin.errors import DrillTwinError
+from drill_twin.interface.messages import joint_values
+from drill_twin.interface.topics import NAMESPACE
+from drill_twin.model.signals import JOINTS
 from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
 
 __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
            'check_run', 'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
 
-DEFAULT_NAMESPACE = '/drill'
+DEFAULT_NAMESPACE = NAMESPACE
 _PROGRESS_PERIOD = 1.0        # [s] wall between progress reports
 
 
@@ -134,14 +137,12 @@ def _scaled(text: Optional[str], factor: float, digits: int) -> str:
 def check_run(duration: float, real_time_factor: float, publish_rate: float) -> None:
     """Refuse a duration [s], real-time factor [-] or publish rate [Hz] the sim would refuse."""
     from drill_twin.errors import ConfigError
-    from drill_twin.nodes.sim import PUBLISH_RATE_RANGE, REAL_TIME_FACTOR_RANGE
+    from drill_twin.interface.sim_params import SIM_NODE_SPECS
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError('duration', duration, 'a finite time > 0 s')
-    for key, value, (low, high), unit in (
-            ('real_time_factor', real_time_factor, REAL_TIME_FACTOR_RANGE, ''),
-            ('publish_rate', publish_rate, PUBLISH_RATE_RANGE, ' Hz')):
-        if not (math.isfinite(value) and low <= value <= high):
-            raise ConfigError(key, value, f'a number in [{low:g}, {high:g}]{unit}')
+    SIM_NODE_SPECS['duration'][1].check('duration', duration)
+    SIM_NODE_SPECS['real_time_factor'][1].check('real_time_factor', real_time_factor)
+    SIM_NODE_SPECS['publish_rate'][1].check('publish_rate', publish_rate)
 
 
 def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
@@ -201,15 +202,18 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         A node exited early, or the graph did not come up within `startup_timeout`.
     """
     from drill_twin.control import load_schedule
-    from drill_twin.model.params import load_params
+    from drill_twin.interface.sim_params import SIM_NODE_SPECS
+    from drill_twin.model.params import SPECS, load_params
     check_run(duration, real_time_factor, publish_rate)
     overrides = dict(sim_params or {})
     if model is not None:
         overrides['model'] = model
-    params = load_params(config, {k: v for k, v in overrides.items()
-                                  if k in ('model', 'alpha', 'N1', 'N2', 'Omega0', 'W0')})
+    params = load_params(config, {k: v for k, v in overrides.items() if k in SPECS})
+    for key, value in overrides.items():
+        if key in SIM_NODE_SPECS:
+            SIM_NODE_SPECS[key][1].check(key, value)
     if schedule is not None:
-        load_schedule(schedule)   # validate before starting anything
+        load_schedule(schedule).check_limits(params)   # validate before starting anything
     if domain_id is None:
         domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='drill_twin_live_'))
@@ -240,14 +244,16 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
     from std_msgs.msg import Float64
     from std_srvs.srv import SetBool
 
-    from drill_twin.nodes import _ros_io as io
+    from drill_twin.interface import qos, topics
 
     ns = namespace.rstrip('/')
     joint, depth, cmd = f'{ns}/joint_states', f'{ns}/bit/depth_of_cut', f'{ns}/top_drive/command'
+    setpoint = f'{ns}/bit/weight_setpoint'
     monitor = Monitor({
-        joint: (JointState, io.MONITOR_QOS, _joint_row),
-        depth: (Float64, io.MONITOR_QOS, lambda m: m.data),
-        cmd: (TwistStamped, io.COMMAND_QOS, lambda m: m.twist.angular.z),
+        joint: (JointState, qos.MONITOR_QOS, _joint_row),
+        depth: (Float64, qos.MONITOR_QOS, lambda m: m.data),
+        setpoint: (Float64, qos.MONITOR_QOS, lambda m: m.data),
+        cmd: (TwistStamped, qos.COMMAND_QOS, lambda m: m.twist.angular.z),
         '/diagnostics': (DiagnosticArray, 10, _diag_values),
     }, domain_id=domain_id, discovery=discovery)
     env = ros_env(domain_id, discovery)
@@ -258,7 +264,7 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
         try:
             recording = any(name == 'recorder' for name, _, _ in specs)
             expected = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth) else 1)
-                        for t in io.TOPICS if recording and not t.startswith('/')}
+                        for t in topics.TOPICS if recording and not t.startswith('/')}
             _wait_ready(monitor, children, joint, depth, cmd, startup_timeout, expected)
             reply = monitor.call(SetBool, f'{ns}/sim/pause', SetBool.Request(data=False))
             if reply is None or not reply.success:
@@ -283,11 +289,13 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
         monitor.close()
 
 
+_JOINT_ROW = ('t',) + tuple(JOINTS.values())   # the columns of a received joint_states row
+
+
 def _joint_row(msg) -> tuple:
-    p, v, e = msg.position, msg.velocity, msg.effort
+    values = joint_values(msg)
     t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-    # t, omega, T, W, v, U, phi, theta, theta_dot, surface_torque
-    return (t, v[1], e[1], e[2], v[2], p[2], p[1], p[0], v[0], e[0])
+    return (t,) + tuple(values.get(name, math.nan) for name in _JOINT_ROW[1:])
 
 
 def _diag_values(msg) -> Optional[dict]:
@@ -336,26 +344,32 @@ def _watch(monitor, children, joint, depth, duration, params, rtf, rate, progres
         if progress is not None and rows and time.monotonic() >= next_report:
             next_report += _PROGRESS_PERIOD
             depths = monitor.records[depth]
-            progress(_progress(rows[-1][1], depths[-1][1] if depths else math.nan, duration,
-                               params, time.monotonic() - t_resume))
+            weights = monitor.records[depth.replace('depth_of_cut', 'weight_setpoint')]
+            progress(_progress(rows[-1][1], depths[-1][1] if depths else math.nan,
+                               weights[-1][1] if weights else params.W0, duration, params,
+                               time.monotonic() - t_resume))
 
 
-def _progress(row, d, duration, params, wall) -> LiveProgress:
-    t, omega, T, W, v = row[:5]
-    flags = [name for name, on in (
-        ('stick', abs(omega) <= params.omega_stick), ('backward', omega < -params.omega_stick),
-        ('bounce', W < params.bounce_W * params.W0)) if on]
-    return LiveProgress(t=t, duration=duration, omega=omega, T=T, d=d, W=W, v=v,
-                        regime=' '.join(flags) or 'cutting', wall=wall)
+def _progress(row, d, W0, duration, params, wall) -> LiveProgress:
+    from drill_twin.analysis.regimes import regime_flags
+    x = dict(zip(_JOINT_ROW, row))
+    flags = regime_flags(x['omega'], x['W'], W0, omega_stick=params.omega_stick,
+                         bounce_W=params.bounce_W)
+    names = [name for name, on in zip(('stick', 'backward', 'bounce'), flags) if on]
+    return LiveProgress(t=x['t'], duration=duration, omega=x['omega'], T=x['T'], d=d, W=x['W'],
+                        v=x['v'], regime=' '.join(names) or 'cutting', wall=wall)
 
 
 def _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrupted,
              logs) -> LiveSummary:
     from drill_twin.analysis.errors import AnalysisError
-    from drill_twin.analysis.metrics import summarize
-    rows = np.array([r for _, r in monitor.records[joint]], dtype=float).reshape(-1, 10)
+    from drill_twin.analysis.metrics import summarize_run
+    rows = np.array([r for _, r in monitor.records[joint]], dtype=float).reshape(
+        -1, len(_JOINT_ROW))
     walls = np.array([w for w, _ in monitor.records[joint]])
     depths = np.array([d for _, d in monitor.records[depth]], dtype=float)
+    weights = np.array([w for _, w in
+                        monitor.records[depth.replace('depth_of_cut', 'weight_setpoint')]])
     diags = [d for _, d in monitor.records['/diagnostics'] if d]
     n = len(rows)
     note, metrics, lost, signals = '', None, 0, {}
@@ -370,15 +384,13 @@ def _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrup
         t = rows[:, 0]
         grid = t[0] + np.arange(int(round((t[-1] - t[0]) * rate)) + 1) / rate
         lost = len(grid) - n
-        names = ('t', 'omega', 'T', 'W', 'v', 'U', 'phi', 'theta', 'theta_dot', 'surface_torque')
         signals = {k: np.interp(grid, t, rows[:, i]) if lost else rows[:, i]
-                   for i, k in enumerate(names)}
+                   for i, k in enumerate(_JOINT_ROW)}
         signals['d'] = np.interp(grid, t, depths) if lost else depths
+        if len(weights) >= n:   # the set-point in force, joined by order like the depth of cut
+            signals['W0'] = np.interp(grid, t, weights[:n]) if lost else weights[:n]
         try:
-            metrics = summarize(signals['t'], signals, omega_nominal=params.Omega0, W0=params.W0,
-                                a=params.a, omega_stick=params.omega_stick,
-                                bounce_W=params.bounce_W, settle_time=params.settle_time,
-                                severity_window=params.severity_window)
+            metrics = summarize_run(signals['t'], signals, params)
         except AnalysisError as exc:
             note += f'no metrics: {exc}'
     else:

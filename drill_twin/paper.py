@@ -23,7 +23,7 @@ from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, default_config_path, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Trajectory
 from drill_twin.model.stability import axial_chatter_root
-from drill_twin.bag.runs import write_run_info
+from drill_twin.runs import write_run_info
 
 __all__ = ['RunSpec', 'Scenario', 'RunResult', 'PaperResult', 'default_scenario_path',
            'load_scenario', 'reproduce', 'FIGURES']
@@ -349,7 +349,7 @@ def reproduce(out_dir: str | Path, duration: float | None = None,
     BagError
         A bag exists and `overwrite` is false, or a bag cannot be written.
     """
-    from drill_twin.bag import write_trajectory_bag
+    from drill_twin.recording import write_trajectory_bag
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     duration = sc.duration if duration is None else _number('duration', duration)

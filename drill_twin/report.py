@@ -1,8 +1,8 @@
 """The views of one run from its bag (``drill-twin report PATH``): figures and a metrics table.
 
-`make_report` reads the bag with `drill_twin.bag.runs.load_run`, draws the paper's views of it
+`make_report` reads the bag with `drill_twin.runs.load_run`, draws the paper's views of it
 (Figs. 5-9: omega(t) against the nominal speed, a 0-10 s zoom, spectra 0-20 Hz and 0-2 Hz, W and T)
-and writes the metrics of `drill_twin.analysis.metrics.summarize` as Markdown and JSON.
+and writes the metrics of `drill_twin.analysis.metrics.summarize_run` as Markdown and JSON.
 """
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from drill_twin.analysis.metrics import RunMetrics, spectrum, summarize
-from drill_twin.bag.runs import RUN_FILE, REQUIRED, RunSignals, load_run, write_run_info
+from drill_twin.analysis.metrics import RunMetrics, spectrum, summarize_run
+from drill_twin.runs import RUN_FILE, REQUIRED, RunSignals, load_run, write_run_info
 from drill_twin.batch import json_ready
 from drill_twin.model.params import Params
 
@@ -59,10 +59,7 @@ class Report:
 
 def metrics_of_run(run: RunSignals) -> RunMetrics:
     """`summarize` of a run read from a bag, with its parameters (t > settle_time, SI units)."""
-    p = run.params
-    return summarize(run.t, run.signals, omega_nominal=p.Omega0, W0=p.W0, a=p.a,
-                     omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
-                     severity_window=p.severity_window)
+    return summarize_run(run.t, run.signals, run.params)
 
 
 def metrics_markdown(metrics: RunMetrics, title: str) -> str:

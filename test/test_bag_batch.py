@@ -1,7 +1,7 @@
 """Batch runs written in-process: the live topics, QoS and messages, every sample, readable.
 
 The simulator node and the batch writer build their messages with the same pure functions
-(nodes/_ros_io.py); one test publishes through the node's publishers and compares the bytes a
+(drill_twin.interface.messages); one test publishes through the node's publishers and compares the bytes a
 subscriber receives with the bytes in a batch bag.
 """
 from dataclasses import replace
@@ -17,13 +17,14 @@ from rosbags.highlevel import AnyReader
 
 from drill_twin.analysis.metrics import sliding_severity
 from drill_twin.bag import BagReader, deserialize
-from drill_twin.bag.batch import write_trajectory_bag
+from drill_twin.analysis.regimes import regime_flags
 from drill_twin.bag.qos import qos_to_dict
 from drill_twin.errors import BagError
-from drill_twin.model.kernel import OUTPUTS
+from drill_twin.interface import messages as msgs, topics as T
 from drill_twin.model.params import Params
-from drill_twin.model.simulator import BitState
-from drill_twin.nodes import _ros_io as io
+from drill_twin.model.signals import COLUMNS, BitState
+from drill_twin.nodes.publishers import StatePublisher
+from drill_twin.recording import write_trajectory_bag
 
 
 @pytest.fixture(scope='module')
@@ -35,8 +36,7 @@ def trajectory():
 
 def _state(traj, i):
     """Sample `i` of `traj` as the BitState the batch writer builds."""
-    return BitState(**{key: float(traj[key][i]) for key in OUTPUTS},
-                    **{key: bool(flag[i]) for key, flag in traj.flags().items()})
+    return BitState(*(float(traj[key][i]) for key in COLUMNS))
 
 
 def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
@@ -47,11 +47,11 @@ def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
         qos = {name: t.qos for name, t in reader.topics.items()}
         records = list(reader)
     # every topic the node publishes but /clock; a 0.5 s run fills no 20 s metrics window
-    counts = {**{name: n for name in io.STATE_TOPICS}, io.PARAMS: 1,
-              **{name: 0 for name in io.METRICS_TOPICS}}
-    assert topics == {f'/drill/{name}': (typ, counts[name]) for name, (typ, _) in io.TOPICS.items()
+    counts = {**{name: n for name in T.STATE_TOPICS}, T.PARAMS: 1,
+              **{name: 0 for name in T.METRICS_TOPICS}}
+    assert topics == {f'/drill/{name}': (topic.type_name, counts[name]) for name, topic in T.TOPICS.items()
                       if name != '/clock'}
-    for name, (_, offered) in io.PUBLICATIONS.items():   # the QoS the live publishers offer
+    for name, (_, offered) in msgs.PUBLICATIONS.items():   # the QoS the live publishers offer
         if name != '/clock':
             assert qos[f'/drill/{name}'] == [qos_to_dict(offered)], name
     assert qos['/drill/params'][0]['durability'] == 'transient_local'
@@ -61,9 +61,9 @@ def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
     assert Params.from_dict(params) == trajectory.params
     wrench = [r for r in records if r.topic == '/drill/bit/wrench']
     assert [r.log_time_ns for r in wrench] == t_ns
-    msgs = [deserialize(r.data, r.type_name) for r in wrench]
-    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs] == t_ns
-    np.testing.assert_array_equal([m.wrench.torque.z for m in msgs], trajectory['T'])  # lossless
+    wrenches = [deserialize(r.data, r.type_name) for r in wrench]
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in wrenches] == t_ns
+    np.testing.assert_array_equal([m.wrench.torque.z for m in wrenches], trajectory['T'])
     omega = [deserialize(r.data, r.type_name).data for r in records
              if r.topic == '/drill/bit/angular_speed']
     np.testing.assert_array_equal(omega, trajectory['omega'])
@@ -85,14 +85,16 @@ def test_batch_bag_carries_the_windowed_metrics(tmp_path, trajectory):
     with BagReader(bag) as reader:
         got = {topic: [(r.log_time_ns, deserialize(r.data, r.type_name).data)
                        for r in reader.records([f'/drill/{topic}'])]
-               for topic in io.METRICS_TOPICS}
+               for topic in T.METRICS_TOPICS}
     due = [int(round(t * 1e9)) for t in (0.3, 0.4, 0.5)]
     for topic, rows in got.items():
         assert [ns for ns, _ in rows] == due, topic
     idx = [int(np.argmin(np.abs(traj.t - ns * 1e-9))) for ns in due]
     ssi = sliding_severity(traj.t, traj['omega'], 0.2)
     np.testing.assert_allclose([v for _, v in got['bit/severity']], ssi[idx], rtol=1e-12)
-    flags = traj.flags()
+    p = traj.params
+    flags = dict(zip(('stick', 'backward', 'bounce'), regime_flags(
+        traj['omega'], traj['W'], traj['W0'], omega_stick=p.omega_stick, bounce_W=p.bounce_W)))
     for i, k in enumerate(idx):   # the 21 samples [t - 0.2, t]
         window = slice(k - 20, k + 1)
         assert got['bit/stick_fraction'][i][1] == pytest.approx(flags['stick'][window].mean())
@@ -118,22 +120,22 @@ def test_live_publishers_send_the_bytes_of_the_batch_bag(tmp_path, trajectory, r
     executor.add_node(node)
     got = {}
     try:
-        publisher = io.StatePublisher(node)
-        topics = [t for t in io.PUBLICATIONS if t in io.STATE_TOPICS or t == io.PARAMS]
+        publisher = StatePublisher(node)
+        topics = [t for t in msgs.PUBLICATIONS if t in T.STATE_TOPICS or t == T.PARAMS]
         for topic in topics:
-            cls, qos = io.PUBLICATIONS[topic]
+            cls, qos = msgs.PUBLICATIONS[topic]
             node.create_subscription(cls, topic, lambda data, info, topic=topic:
                                      got.setdefault(topic, data), qos, raw=True)
         assert spin_until(executor, lambda: all(
             node.count_publishers(t) and node.count_subscribers(t) for t in topics), 10.0)
         publisher.publish_params(trajectory.params)
-        publisher.publish(_state(trajectory, 0))
+        publisher.publish(_state(trajectory, 0), trajectory.params)
         assert spin_until(executor, lambda: len(got) == len(topics), 10.0), sorted(got)
     finally:
         executor.shutdown()
         node.destroy_node()
     for topic in topics:
-        cls = io.PUBLICATIONS[topic][0]
+        cls = msgs.PUBLICATIONS[topic][0]
         live, batch = deserialize_message(got[topic], cls), deserialize_message(
             first[f'/drill/{topic}'], cls)
         assert live == batch, topic

@@ -38,7 +38,13 @@ def test_simulate_writes_series_metrics_and_plot(tmp_path):
 
 
 @pytest.mark.parametrize('args, message', [
-    (['modes', '--set', 'alpha=2'], 'alpha=2.0 is invalid; allowed: a number in (0, 1]'),
+    (['modes', '--set', 'alpha=2'], 'alpha=2.0 is invalid; allowed: a number in [0.01, 1]'),
+    (['modes', '--set', 'N1=100000000'], 'N1=100000000 is invalid; allowed: an integer in [2, 4096]'),
+    (['modes', '--set', 'N1=.nan'], 'N1=nan is invalid; allowed: a finite number'),
+    (['simulate', '--duration', '1', '--set', 'dt=1e-12'], 'dt=1e-12 is invalid'),
+    (['simulate', '--duration', '1', '--set', 'alpha=1e-300'], 'alpha=1e-300 is invalid'),
+    (['simulate', '--duration', '1', '--set', 'M=1e-6'], 'M=1e-06 is invalid'),
+    (['simulate', '--duration', '1e7', '--set', 'dt=1e-6'], 'at most 1e+10 physics steps'),
     (['modes', '--set', 'W0=1e5'], 'the bit cannot cut'),
     (['modes', 'no/such/file.yaml'], "config='no/such/file.yaml' is invalid"),
     (['simulate', '--duration', '-1'], 'duration=-1.0 is invalid'),
@@ -46,7 +52,7 @@ def test_simulate_writes_series_metrics_and_plot(tmp_path):
     (['modes', '--count', '0'], 'count=0 is invalid; allowed: an integer >= 1'),
     (['bench', '--runs', '1'], 'runs=1 is invalid'),
     (['simulate', '--duration', '1', '--sample-period', '10'], 'sample_period=10.0 is invalid'),
-    (['simulate', '--duration', '1e9', '--sample-period', '1e-9'], 'do not fit in memory'),
+    (['simulate', '--duration', '2e6', '--sample-period', '2e-4'], 'do not fit in memory'),
     (['live', '--rtf', '-1'], 'real_time_factor=-1.0 is invalid'),
     (['report', 'no/such/bag'], 'no/such/bag'),
 ])

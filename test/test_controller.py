@@ -13,7 +13,8 @@ from std_srvs.srv import SetBool
 
 from drill_twin.control import RPM
 from drill_twin.live import Monitor, node_command
-from drill_twin.nodes import _ros_io as io
+from drill_twin.interface import messages as msgs, qos as Q, topics as T
+from drill_twin.model.signals import JOINT_NAMES
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
@@ -28,8 +29,8 @@ def test_schedule_step_changes_mean_speed(ros_context, child_process, tmp_path):
         'real_time_factor': 5.0, 'start_paused': True, 'duration': DURATION}))
     ctl = child_process(node_command(CONTROLLER, params={
         'use_sim_time': True, 'schedule_file': str(schedule)}))
-    mon = Monitor({'joint_states': (JointState, io.MONITOR_QOS, None),
-                   'top_drive/command': (TwistStamped, io.COMMAND_QOS, None)},
+    mon = Monitor({'joint_states': (JointState, Q.MONITOR_QOS, None),
+                   'top_drive/command': (TwistStamped, Q.COMMAND_QOS, None)},
                   context=ros_context)
     rec = mon.records['joint_states']
     try:
@@ -40,14 +41,14 @@ def test_schedule_step_changes_mean_speed(ros_context, child_process, tmp_path):
                               START_TIMEOUT)
         mon.spin_for(0.5)
         assert mon.call(SetBool, '/sim/pause', SetBool.Request(data=False)).success
-        assert mon.spin_until(lambda: rec and io.seconds_of(rec[-1][1].header.stamp)
+        assert mon.spin_until(lambda: rec and msgs.seconds_of(rec[-1][1].header.stamp)
                               >= DURATION - 1e-6, DURATION / 5 + 15)
         results = [child.stop(signal.SIGINT) for child in (sim, ctl)]
     finally:
         mon.close()
     for code, out in results:
         assert code == 0, out
-    t = np.array([io.seconds_of(m.header.stamp) for _, m in rec])
+    t = np.array([msgs.seconds_of(m.header.stamp) for _, m in rec])
     top = np.array([m.velocity[0] for _, m in rec])
     phi = np.array([m.position[1] for _, m in rec])
     before, after = 120 * RPM, 80 * RPM

@@ -98,7 +98,9 @@ def _write_bag(path, t, d_times=None, topics=('joint_states', 'bit/depth_of_cut'
     from std_msgs.msg import Float64, String
 
     from drill_twin.bag import MessageWriter
-    from drill_twin.nodes._ros_io import JOINT_NAMES, PARAMS_QOS, stamp_of
+    from drill_twin.interface.messages import stamp_of
+    from drill_twin.interface.qos import PARAMS_QOS
+    from drill_twin.model.signals import JOINT_NAMES
 
     d_times = t if d_times is None else d_times
     with MessageWriter(path) as bag:
@@ -134,7 +136,7 @@ def test_float64_topics_align_by_log_time_and_params_are_assumed(tmp_path):
 def test_params_come_from_the_bags_params_topic_first(tmp_path):
     """A bag with a params topic (every batch bag, and live recordings) names its parameters
     there, before its drill_twin_run.yaml; the caller's Params still win."""
-    from drill_twin.bag.batch import write_trajectory_bag
+    from drill_twin.recording import write_trajectory_bag
     from drill_twin.model.params import load_params
     from drill_twin.report import write_run_info
 
@@ -208,7 +210,8 @@ def test_a_recorder_that_joined_mid_run_still_aligns(tmp_path):
     from std_msgs.msg import Float64
 
     from drill_twin.bag import MessageWriter
-    from drill_twin.nodes._ros_io import JOINT_NAMES, stamp_of
+    from drill_twin.interface.messages import stamp_of
+    from drill_twin.model.signals import JOINT_NAMES
 
     t = np.arange(1, 101) * 0.01
     with MessageWriter(tmp_path / 'mid') as bag:

@@ -1,4 +1,4 @@
-"""The simulator's windowed stick-slip metrics (nodes/_ros_io.MetricsWindow), without ROS.
+"""The simulator's windowed stick-slip metrics (analysis.window.MetricsWindow), without ROS.
 
 They must equal the analysis functions on the same samples (one definition of SSI and of the
 regimes), fill before they publish, restart after a reset and never give a non-finite value.
@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 from drill_twin.analysis.metrics import regime_fractions, sliding_severity
-from drill_twin.model.kernel import OUTPUTS
+from drill_twin.analysis.window import MetricsWindow
+from drill_twin.interface.messages import metrics_messages
+from drill_twin.interface.topics import METRICS_TOPICS
 from drill_twin.model.params import load_params
-from drill_twin.model.simulator import BitState, Simulator
-from drill_twin.nodes._ros_io import METRICS_TOPICS, MetricsWindow, metrics_messages
+from drill_twin.model.signals import BitState
+from drill_twin.model.simulator import Simulator
 
 WINDOW, PERIOD, DT = 2.0, 0.5, 0.01   # [s]
 
@@ -25,14 +27,12 @@ def trajectory():
 
 
 def _states(traj):
-    flags = traj.flags()
-    for i in range(len(traj.t)):
-        yield BitState(**{key: float(traj[key][i]) for key in OUTPUTS},
-                       **{key: bool(flag[i]) for key, flag in flags.items()})
+    for row in traj.data:
+        yield BitState(*(float(x) for x in row))
 
 
 def test_window_equals_the_analysis_functions(trajectory):
-    window = MetricsWindow(WINDOW, PERIOD)
+    window = MetricsWindow.of(trajectory.params.replace(severity_window=WINDOW), PERIOD)
     got = [m for m in map(window.push, _states(trajectory)) if m is not None]
     # full at t = 2.01 s (201 samples [t - 2, t]); due on the 0.5 s grid: 2.5, 3.0 ... 12.0
     np.testing.assert_allclose([m.t for m in got], np.arange(2.5, 12.01, PERIOD), atol=1e-9)
@@ -57,7 +57,7 @@ def test_window_equals_the_analysis_functions(trajectory):
 
 def test_reset_restarts_the_window_and_nan_is_never_published(trajectory):
     states = list(_states(trajectory))[:400]   # 0.01 .. 4.00 s
-    window = MetricsWindow(WINDOW, PERIOD)
+    window = MetricsWindow.of(trajectory.params.replace(severity_window=WINDOW), PERIOD)
     first = [m for m in map(window.push, states) if m is not None]
     assert len(first) == 4   # 2.5, 3.0, 3.5, 4.0
     # time goes back (a reset): nothing until the new window is full again

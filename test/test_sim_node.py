@@ -23,10 +23,12 @@ from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.analysis.metrics import sliding_severity
+from drill_twin.analysis.regimes import regime_flags
 from drill_twin.live import Monitor, node_command
 from drill_twin.model.params import Params, load_params
 from drill_twin.model.simulator import Simulator
-from drill_twin.nodes import _ros_io as io
+from drill_twin.interface import messages as msgs, qos as Q, topics as T
+from drill_twin.model.signals import JOINT_NAMES
 from drill_twin.nodes._pacing import SteppingLoop
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
@@ -34,11 +36,11 @@ START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loa
 
 
 def all_topics(ns=''):
-    """Monitor spec of every per-state output and /clock (_ros_io.STATE_TOPICS, CLOCK)."""
+    """Monitor spec of every per-state output and /clock (_ros_T.STATE_TOPICS, CLOCK)."""
     out = {}
-    for name in [*io.STATE_TOPICS, io.CLOCK]:
-        cls = io.PUBLICATIONS[name][0]
-        qos = io.CLOCK_QOS if name == io.CLOCK else io.MONITOR_QOS
+    for name in [*T.STATE_TOPICS, T.CLOCK]:
+        cls = msgs.PUBLICATIONS[name][0]
+        qos = Q.CLOCK_QOS if name == T.CLOCK else Q.MONITOR_QOS
         out[name if name.startswith('/') else f'{ns}/{name}'.lstrip('/')] = (cls, qos, None)
     return out
 
@@ -50,7 +52,7 @@ def params_of(msg):
 
 def stamp(msg):
     """Seconds of a stamped message or a Clock [s]."""
-    return io.seconds_of(msg.clock if isinstance(msg, Clock) else msg.header.stamp)
+    return msgs.seconds_of(msg.clock if isinstance(msg, Clock) else msg.header.stamp)
 
 
 def resume(mon, name='/sim/pause'):
@@ -158,7 +160,7 @@ def test_topics_rates_units_and_real_time(ros_context, child_process):
     speeds = [m.data for _, m in mon.records['top_drive/speed']]
     assert np.allclose(speeds, p.Omega0, rtol=1e-12)
     for _, m in joint[::100]:
-        assert m.name == io.JOINT_NAMES
+        assert m.name == list(JOINT_NAMES)
         assert m.position[0] == pytest.approx(p.Omega0 * stamp(m), rel=1e-9)
     d = np.array([m.data for _, m in mon.records['bit/depth_of_cut']])
     assert 0.2 * p.derived.d0 < d.mean() < 5 * p.derived.d0 and d.max() < 0.05
@@ -182,9 +184,9 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process, tmp_p
     child = child_process(node_command(SIM, params={
         'config_file': str(config), 'model': 'M1', 'real_time_factor': 5.0,
         'start_paused': True, 'duration': duration}))
-    topics = {'joint_states': (JointState, io.MONITOR_QOS, None),
-              'params': (io.PUBLICATIONS['params'][0], io.PARAMS_QOS, params_of),
-              **{name: (Float64, io.MONITOR_QOS, lambda m: m.data) for name in io.METRICS_TOPICS}}
+    topics = {'joint_states': (JointState, Q.MONITOR_QOS, None),
+              'params': (msgs.PUBLICATIONS['params'][0], Q.PARAMS_QOS, params_of),
+              **{name: (Float64, Q.MONITOR_QOS, lambda m: m.data) for name in T.METRICS_TOPICS}}
     mon = Monitor(topics, context=ros_context)
     due = np.arange(window + 1.0, duration + 0.5)
     try:
@@ -194,7 +196,7 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process, tmp_p
         resume(mon)
         rec = mon.records['joint_states']
         assert mon.spin_until(lambda: rec and stamp(rec[-1][1]) >= duration - 1e-6
-                              and all(len(mon.records[t]) >= due.size for t in io.METRICS_TOPICS),
+                              and all(len(mon.records[t]) >= due.size for t in T.METRICS_TOPICS),
                               duration / 5 + 10)
         code, out = child.stop(signal.SIGINT)
     finally:
@@ -216,12 +218,13 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process, tmp_p
     assert (t[-1] - t[0]) / (walls[-1] - walls[0]) == pytest.approx(5.0, rel=0.01)
     # the windowed metrics, once per simulated second from a full window on, are those of the
     # analysis functions over the batch run's [t - 5, t] (the same samples to 1e-9 rad/s)
-    metrics = {name: np.array([v for _, v in mon.records[name]]) for name in io.METRICS_TOPICS}
+    metrics = {name: np.array([v for _, v in mon.records[name]]) for name in T.METRICS_TOPICS}
     assert {name: v.size for name, v in metrics.items()} == {n: due.size for n in metrics}
     k = np.rint(due / 0.01).astype(int) - 1
     ssi = sliding_severity(traj.t, traj['omega'], window)
     np.testing.assert_allclose(metrics['bit/severity'], ssi[k], rtol=1e-6)
-    stick = traj.flags()['stick']
+    stick = regime_flags(traj['omega'], traj['W'], traj['W0'], omega_stick=traj.params.omega_stick,
+                         bounce_W=traj.params.bounce_W)[0]
     for name, series in (('bit/stick_fraction', stick), ('bit/angular_speed_mean', traj['omega']),
                          ('bit/rop_mean', traj['v'])):
         expected = [series[i - 500:i + 1].mean() for i in k]   # the 501 samples [t - 5, t]
@@ -232,11 +235,11 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process, tmp_p
 # -- bad parameters and commands, live changes, services -----------------------------------------
 def test_rejections_live_changes_and_services(ros_context, child_process):
     child = child_process(node_command(SIM))
-    topics = dict(all_topics(), params=(io.PUBLICATIONS['params'][0], io.PARAMS_QOS, params_of))
+    topics = dict(all_topics(), params=(msgs.PUBLICATIONS['params'][0], Q.PARAMS_QOS, params_of))
     mon = Monitor(topics, context=ros_context)
     joint = mon.records['joint_states']
-    speed_pub = mon.node.create_publisher(TwistStamped, 'top_drive/command', io.COMMAND_QOS)
-    weight_pub = mon.node.create_publisher(Float64, 'bit/weight_command', io.COMMAND_QOS)
+    speed_pub = mon.node.create_publisher(TwistStamped, 'top_drive/command', Q.COMMAND_QOS)
+    weight_pub = mon.node.create_publisher(Float64, 'bit/weight_command', Q.COMMAND_QOS)
     try:
         assert mon.spin_until(lambda: len(joint) > 10, START_TIMEOUT)
         results = set_params(mon, alpha=0.0, W0=1000.0, model='M3', start='nowhere',
@@ -251,11 +254,11 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
         assert mon.spin_until(lambda: speed_pub.get_subscription_count() > 0
                               and weight_pub.get_subscription_count() > 0, 5.0)
         for bad in (math.nan, math.inf, -math.inf, 1e6):
-            speed_pub.publish(io.speed_command_msg(bad, 0.0))
+            speed_pub.publish(msgs.speed_command_msg(bad, 0.0))
         for bad in (math.nan, math.inf, -1.0, 1e12):
             weight_pub.publish(Float64(data=bad))
         mon.spin_for(0.3)
-        speed_pub.publish(io.speed_command_msg(10.0, 0.0))
+        speed_pub.publish(msgs.speed_command_msg(10.0, 0.0))
         weight_pub.publish(Float64(data=160e3))
         speeds = mon.records['top_drive/speed']
         assert mon.spin_until(lambda: speeds[-1][1].data == 10.0, 3.0)   # the sim follows
@@ -300,8 +303,8 @@ def test_signals_end_both_nodes(sig, ros_context, child_process):
     params_file = Path(__file__).resolve().parents[1] / 'config' / 'sim_node.yaml'
     sim = child_process(node_command(SIM, ns, ros_args=['--params-file', str(params_file)]))
     ctl = child_process(node_command(CONTROLLER, ns, {'use_sim_time': True}))
-    mon = Monitor({f'{ns}/joint_states': (JointState, io.MONITOR_QOS, None),
-                   f'{ns}/top_drive/command': (TwistStamped, io.COMMAND_QOS, None)},
+    mon = Monitor({f'{ns}/joint_states': (JointState, Q.MONITOR_QOS, None),
+                   f'{ns}/top_drive/command': (TwistStamped, Q.COMMAND_QOS, None)},
                   context=ros_context)
     try:
         assert mon.spin_until(lambda: len(mon.records[f'{ns}/joint_states']) > 20

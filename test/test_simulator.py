@@ -133,9 +133,11 @@ def test_bad_commands_and_durations_are_rejected():
 
 
 def test_a_step_too_long_for_the_cutting_ends_the_run_saying_when():
-    sim = Simulator(params('M1', dt=0.5))   # stable for M1's spring, but 7 rad of bit turn per step
-    with pytest.raises(ModelError, match=r'stopped at t = \d+\.500000 s: omega = .* blade sector'):
-        sim.run(5.0, 0.5)
+    # 16 blades (a sector of 0.39 rad) at 50 rad/s with the largest step allowed, 10 ms: the bit
+    # turns 0.5 rad per step
+    sim = Simulator(params('M1', dt=0.01, nb=16, W0=600e3, Omega0=50.0))
+    with pytest.raises(ModelError, match=r'stopped at t = 0\.010000 s: omega = .* blade sector'):
+        sim.run(5.0, 0.01)
 
 
 def test_a_state_that_stops_being_finite_ends_the_run_saying_when():

@@ -5,9 +5,10 @@
 from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.metrics import (analysis_window, dominant_frequency,
                                          mechanical_specific_energy, regime_fractions, severity,
-                                         sliding_severity, spectrum, summarize)
+                                         sliding_severity, spectrum, summarize,
+                                         summarize_run)
 from drill_twin.analysis.results import DominantFrequency, RegimeFractions, RunMetrics, Spectrum
 
 __all__ = ['AnalysisError', 'Spectrum', 'DominantFrequency', 'RegimeFractions', 'RunMetrics',
            'analysis_window', 'spectrum', 'dominant_frequency', 'severity', 'sliding_severity',
-           'regime_fractions', 'mechanical_specific_energy', 'summarize']
+           'regime_fractions', 'mechanical_specific_energy', 'summarize', 'summarize_run']

@@ -18,13 +18,13 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 from drill_twin.analysis import _validate as check
 from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.results import DominantFrequency, RegimeFractions, RunMetrics, Spectrum
-from drill_twin.model.simulator import regime_flags
+from drill_twin.analysis.regimes import regime_flags
 
 __all__ = ['AnalysisError', 'Spectrum', 'DominantFrequency', 'RegimeFractions', 'RunMetrics',
            'analysis_window', 'spectrum', 'dominant_frequency', 'severity', 'sliding_severity',
-           'regime_fractions', 'mechanical_specific_energy', 'summarize']
+           'regime_fractions', 'mechanical_specific_energy', 'summarize', 'summarize_run']
 
-_SIGNALS = ('omega', 'T', 'W', 'v', 'd')
+_SIGNALS = ('omega', 'T', 'W', 'v', 'd')   # needed by `summarize` ('W0' optional)
 _FLAT_PEAK = 1e-10  # a peak below this fraction of max|x| is numerical noise: no dominant frequency
 
 
@@ -220,7 +220,7 @@ def sliding_severity(t: np.ndarray, omega: np.ndarray, window: float = 20.0) -> 
 
 
 def regime_fractions(t: np.ndarray, omega: np.ndarray, W: np.ndarray, *, omega_stick: float,
-                     W0: float, bounce_W: float) -> RegimeFractions:
+                     W0: float | np.ndarray, bounce_W: float) -> RegimeFractions:
     """Fractions of time the bit is stuck, rotating backward and off bottom.
 
     Parameters
@@ -233,8 +233,8 @@ def regime_fractions(t: np.ndarray, omega: np.ndarray, W: np.ndarray, *, omega_s
         Weight on bit [N].
     omega_stick : float
         Stuck while |omega| <= omega_stick; backward while omega < -omega_stick [rad/s].
-    W0 : float
-        Nominal weight on bit [N].
+    W0 : float or numpy.ndarray
+        Weight-on-bit set-point in force, one value or one per sample [N].
     bounce_W : float
         Off bottom while W < bounce_W * W0 [-].
 
@@ -247,7 +247,8 @@ def regime_fractions(t: np.ndarray, omega: np.ndarray, W: np.ndarray, *, omega_s
     w = check.signal('omega', omega, tt.size, tt)
     weight = check.signal('W', W, tt.size, tt)
     omega_stick = check.scalar('omega_stick', omega_stick, low=0.0)
-    W0 = check.scalar('W0', W0, low=0.0, low_open=True)
+    W0 = (check.signal('W0', W0, tt.size, tt) if np.ndim(W0)
+          else check.scalar('W0', W0, low=0.0))
     bounce_W = check.scalar('bounce_W', bounce_W, low=0.0, high=1.0, high_open=True)
     stick, backward, bounce = regime_flags(w, weight, omega_stick=omega_stick, W0=W0,
                                            bounce_W=bounce_W)
@@ -309,7 +310,7 @@ def summarize(t: np.ndarray, signals: Mapping[str, np.ndarray], *, omega_nominal
     omega_nominal : float
         Nominal (imposed) speed Omega0, kept for reference [rad/s].
     W0 : float
-        Nominal weight on bit [N].
+        Weight-on-bit set-point, used where `signals` has no 'W0' (the set-point in force) [N].
     a : float
         Bit radius [m].
     omega_stick : float
@@ -347,6 +348,8 @@ def summarize(t: np.ndarray, signals: Mapping[str, np.ndarray], *, omega_nominal
     w = {key: x[sel] for key, x in sig.items()}
     om = w['omega']
     peak = dominant_frequency(tw, om, t_start=-math.inf)
+    if 'W0' in signals:
+        W0 = check.signal('W0', signals['W0'], tt.size, tt)[sel]
     regimes = regime_fractions(tw, om, w['W'], omega_stick=omega_stick, W0=W0, bounce_W=bounce_W)
     sliding = sliding_severity(tw, om, severity_window)
     finite = sliding[np.isfinite(sliding)]
@@ -363,3 +366,15 @@ def summarize(t: np.ndarray, signals: Mapping[str, np.ndarray], *, omega_nominal
         rop_mean=float(w['v'].mean()),
         mse_mean=mechanical_specific_energy(w['W'], w['T'], om, w['v'], a),
         T_mean=float(w['T'].mean()), W_mean=float(w['W'].mean()), d_mean=float(w['d'].mean()))
+
+
+def summarize_run(t: np.ndarray, signals: Mapping[str, np.ndarray], params) -> RunMetrics:
+    """`summarize` with the thresholds and windows of a `Params` (the one call apps make).
+
+    `signals` holds the simulator's outputs by name (`drill_twin.model.signals`); its 'W0' column,
+    the set-point in force, defines bit bounce (else `params.W0`).
+    """
+    p = params
+    return summarize(t, signals, omega_nominal=p.Omega0, W0=p.W0, a=p.a,
+                     omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
+                     severity_window=p.severity_window)

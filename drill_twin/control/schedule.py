@@ -26,7 +26,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from drill_twin.control.base import Measurement, SurfaceCommand
 from drill_twin.errors import ConfigError
-from drill_twin.model.params import read_yaml, yaml_number
+from drill_twin.model.params import check_command, read_yaml, yaml_number
 
 __all__ = ['Segment', 'Channel', 'Schedule', 'load_schedule', 'RPM']
 
@@ -140,6 +140,25 @@ class Schedule:
     def end(self) -> float:
         """When the last segment of any channel ends [s]; the command is constant afterwards."""
         return max([c.end for c in (self.top_drive_speed, self.W0) if c is not None] + [0.0])
+
+    def check_limits(self, params) -> None:
+        """Refuse a schedule that would ask what the simulator refuses (`check_command` limits).
+
+        The channels are piecewise linear, so their extremes are the initial values and the
+        segment targets; the message names the first value out of range.
+        """
+        for name, channel in (('top_drive_speed', self.top_drive_speed), ('W0', self.W0)):
+            if channel is None:
+                continue
+            values = [('initial', channel.initial)] + [
+                (f'segments[{i}]', seg.target) for i, seg in enumerate(channel.segments)
+                if seg.target is not None]
+            for where, value in values:
+                try:
+                    check_command(params, value if name == 'top_drive_speed' else 0.0,
+                                  value if name == 'W0' else 0.0)
+                except ConfigError as exc:
+                    raise ConfigError(f'{name}.{where}', value, exc.allowed) from None
 
     def reset(self) -> None:
         """Nothing to forget: a schedule is a pure function of time."""

@@ -123,8 +123,11 @@ def store_row(out, row, t, omega, T, d, W, v, U, phi, theta, theta_dot, surface_
 
 @njit
 def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot, W0, dt,
-            n_steps, out_every, out):
+            n_steps, out_every, out, last):
     """Advance the state n_steps steps of dt [s] in place; a row of `out` every out_every steps.
+
+    The outputs of the state reached (after the last step taken) go into `last`, shape
+    (1, len(OUTPUTS)), also when no step is taken (n_steps = 0) or the run stops early.
 
     Parameters
     ----------
@@ -148,6 +151,8 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
         Commanded top-drive speed [rad/s] and weight on bit [N], held over the call.
     out : ndarray
         (n_steps // out_every, len(OUTPUTS)) rows; may have zero rows.
+    last : ndarray
+        (1, len(OUTPUTS)): the outputs of the state reached.
 
     Returns
     -------
@@ -178,6 +183,8 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
         if not (math.isfinite(om_b) and math.isfinite(v_new) and math.isfinite(U_new)
                 and math.isfinite(T) and math.isfinite(W) and abs(dt * om_b) < sector):
             ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U_new, v_new, d, W, T
+            store_row(last, 0, t, om_b, T, d, W, v_new, U_new, phi[n], phi[0], theta_dot,
+                      kel[1] * (phi[0] - phi[1]), W0)
             return step
         advance_surface(scheme, surf, cut, sector, phi_bit_old, phi[n], U, U_new)
         U, v = U_new, v_new
@@ -186,4 +193,6 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
                       kel[1] * (phi[0] - phi[1]), W0)
             row += 1
     ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U, v, d, W, T
+    store_row(last, 0, t, om[n], T, d, W, v, U, phi[n], phi[0], om[0], kel[1] * (phi[0] - phi[1]),
+              W0)
     return n_steps

@@ -1,4 +1,12 @@
-"""Typed drill-string parameters from YAML, validated once, with derived quantities computed once.
+"""Typed drill-string parameters, declared once: type, unit, range, live or structural, description.
+
+Each field of `Params` carries its `Spec` (dataclass field metadata). Everything else derives from
+it: validation of YAML configs and ``--set`` overrides (`Params.from_dict`), the ROS parameter
+descriptors of the sim node, the live/structural key lists (`LIVE_KEYS`, `STRUCTURAL_KEYS`), the
+``--set`` help (`describe_keys`) and the README's parameter table. The surface-command limits are
+declared here too (`check_command`). A value is accepted or refused with the same reason
+everywhere. Rules that join two fields (an inner radius below the outer one, W0 above the weight
+the wearflats carry) are in `_cross_check`.
 
 The keys are the paper's symbols (Table 1) plus W0 and nb (NOTES.md). SI units throughout.
 """
@@ -8,21 +16,93 @@ import math
 import sys
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 import yaml
 
 from drill_twin.errors import ConfigError
 
-__all__ = ['Params', 'Derived', 'load_params', 'default_config_path', 'parse_overrides',
-           'read_yaml', 'yaml_number']
+__all__ = ['Spec', 'Params', 'Derived', 'Command', 'SPECS', 'LIVE_KEYS', 'STRUCTURAL_KEYS',
+           'check_command', 'describe_keys', 'load_params', 'default_config_path',
+           'parse_overrides', 'read_yaml', 'yaml_number']
 
-_POSITIVE = 'a finite number > 0'
-_CHOICES = {
-    'model': ('M1', 'M2'),
-    'cutting_scheme': ('characteristic', 'upwind'),
-    'M1_stiffness': ('printed', 'series'),
-}
+
+@dataclass(frozen=True)
+class Spec:
+    """How one parameter is declared: kind, unit, range, when it applies, what it means.
+
+    Attributes
+    ----------
+    kind : {'float', 'int', 'choice'}
+    unit : str
+        SI unit ('-' for none).
+    description : str
+        One line.
+    low, high : float or None
+        Range ends (None: unbounded; every float here is bounded).
+    low_open, high_open : bool
+        Whether the end itself is excluded.
+    choices : tuple of str
+        The allowed words of a 'choice'.
+    live : bool
+        Applies at once on a running simulator (the held command); otherwise at the next reset.
+    """
+
+    kind: str
+    unit: str
+    description: str
+    low: Optional[float] = None
+    high: Optional[float] = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    live: bool = False
+
+    def allowed(self) -> str:
+        """The allowed values in words, e.g. 'a number in (0, 1] -'."""
+        if self.kind == 'choice':
+            return ' | '.join(self.choices)
+        what = 'an integer' if self.kind == 'int' else 'a number'
+        unit = '' if self.unit == '-' else ' ' + self.unit
+        return (f'{what} in {"(" if self.low_open else "["}{self.low:g}, {self.high:g}'
+                f'{")" if self.high_open else "]"}{unit}')
+
+    def check(self, key: str, value: Any) -> Any:
+        """Return `value` coerced to the kind (int, float or str); ConfigError if refused."""
+        if self.kind == 'choice':
+            if not isinstance(value, str) or value not in self.choices:
+                raise ConfigError(key, value, self.allowed())
+            return value
+        value = yaml_number(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(key, value, self.allowed())
+        if not math.isfinite(value):
+            raise ConfigError(key, value, 'a finite number: ' + self.allowed())
+        if self.kind == 'int':
+            if value != int(value):
+                raise ConfigError(key, value, self.allowed())
+            value = int(value)
+        else:
+            value = float(value)
+        below = value < self.low or (self.low_open and value == self.low)
+        above = value > self.high or (self.high_open and value == self.high)
+        if below or above:
+            raise ConfigError(key, value, self.allowed())
+        return value
+
+
+def _num(unit: str, description: str, low: float, high: float, *, low_open: bool = False,
+         high_open: bool = False, live: bool = False) -> Any:
+    return field(metadata={'spec': Spec('float', unit, description, low, high, low_open,
+                                        high_open, live=live)})
+
+
+def _int(unit: str, description: str, low: int, high: int) -> Any:
+    return field(metadata={'spec': Spec('int', unit, description, low, high)})
+
+
+def _word(description: str, *choices: str) -> Any:
+    return field(metadata={'spec': Spec('choice', '', description, choices=choices)})
 
 
 @dataclass(frozen=True)
@@ -47,65 +127,89 @@ class Derived:
 
 @dataclass(frozen=True)
 class Params:
-    """Drill-string, bit, rock and numerics parameters (the keys of `config/paper.yaml`)."""
+    """Drill-string, bit, rock and numerics parameters (the keys of `config/paper.yaml`).
 
-    model: str
-    alpha: float
-    N1: int
-    N2: int
-    cutting_scheme: str
-    M1_stiffness: str
-    dt: float
-    L1: float
-    L2: float
-    r_po: float
-    r_pi: float
-    r_co: float
-    r_ci: float
-    rho: float
-    G: float
-    M: float
-    I: float  # noqa: E741 (the paper's symbol)
-    C: float
-    nb: int
-    a: float
-    l: float  # noqa: E741 (the paper's symbol)
-    eps1: float
-    eps2: float
-    sigma1: float
-    sigma2: float
-    zeta: float
-    mu: float
-    gamma: float
-    c1: float
-    c2: float
-    c3: float
-    Omega0: float
-    W0: float
-    dOmega0: float
-    top_drive_speed_max: float
-    W0_max: float
-    omega_stick: float
-    bounce_W: float
-    settle_time: float
-    severity_window: float
+    Ranges bound every value to what is physical and what a run can afford (N1, N2, dt): a value
+    outside them is refused before anything runs.
+    """
+
+    # model and numerics
+    model: str = _word('M1 (2-DOF: spring C + inertia I) | M2 (torsional wave equation)',
+                       'M1', 'M2')
+    alpha: float = _num('-', 'M2 wave-speed parameter; the bit carries I2 = (1 - alpha) I',
+                        0.01, 1.0)
+    N1: int = _int('-', 'M2 torsional finite elements over pipe + BHA', 2, 4096)
+    N2: int = _int('-', 'nodes of the depth-of-cut grid over one blade sector', 2, 4096)
+    cutting_scheme: str = _word('depth of cut: characteristic (exact transport) | upwind '
+                                '(first order)', 'characteristic', 'upwind')
+    M1_stiffness: str = _word('M1 spring: printed (C of Table 1) | series (pipe + BHA, the '
+                              'alpha -> 0 limit of M2)', 'printed', 'series')
+    dt: float = _num('s', 'largest physics step', 1e-6, 1e-2)
+    # structure (Table 1)
+    L1: float = _num('m', 'drill-pipe length', 1.0, 2e4)
+    L2: float = _num('m', 'BHA length', 1.0, 5e3)
+    r_po: float = _num('m', 'drill-pipe outer radius', 1e-3, 1.0)
+    r_pi: float = _num('m', 'drill-pipe inner radius', 0.0, 1.0)
+    r_co: float = _num('m', 'collar (BHA) outer radius', 1e-3, 1.0)
+    r_ci: float = _num('m', 'collar (BHA) inner radius', 0.0, 1.0)
+    rho: float = _num('kg/m^3', 'density', 100.0, 3e4)
+    G: float = _num('Pa', 'shear modulus', 1e8, 1e12)
+    M: float = _num('kg', 'lumped axial mass (the BHA)', 1.0, 1e7)
+    I: float = _num('kg m^2', 'M1 lumped inertia; M2 puts (1 - alpha) I at the bit',  # noqa: E741
+                    1e-12, 1e6)
+    C: float = _num('N m/rad', 'M1 torsional spring as printed (see M1_stiffness)', 1.0, 1e8)
+    # bit and rock (Table 1; nb from NOTES.md)
+    nb: int = _int('-', 'number of blades', 1, 16)
+    a: float = _num('m', 'bit radius', 0.01, 1.0)
+    l: float = _num('m', 'wearflat length', 1e-6, 0.1)  # noqa: E741 (the paper's symbol)
+    eps1: float = _num('Pa', 'rock intrinsic specific energy', 1e6, 1e11)
+    eps2: float = _num('Pa', 'listed in Table 1, used by no equation of the paper', 0.0, 1e11)
+    sigma1: float = _num('Pa', 'contact strength, forward rotation', 1e6, 1e11)
+    sigma2: float = _num('Pa', 'contact strength, backward rotation', 0.0, 1e11)
+    zeta: float = _num('-', 'cutter inclination coefficient', 0.01, 10.0)
+    mu: float = _num('-', 'friction coefficient', 0.0, 5.0)
+    gamma: float = _num('-', 'bit geometry parameter', 0.0, 10.0)
+    c1: float = _num('m/s', 'regularisation of the wearflat contact in axial speed', 1e-9, 1.0)
+    c2: float = _num('rad/s', 'regularisation of friction and contact strength in bit speed',
+                     1e-6, 10.0)
+    c3: float = _num('rad/s', 'regularisation of the cutting energy in bit speed', 1e-6, 10.0)
+    # operation
+    Omega0: float = _num('rad/s', 'top-drive speed: nominal, and held while no command arrives',
+                         0.01, 100.0, live=True)
+    W0: float = _num('N', 'weight on bit: nominal (must exceed sigma1 a l nb to cut), and held '
+                     'while no command arrives', 0.0, 1e7, low_open=True, live=True)
+    dOmega0: float = _num('-', 'initial speed excess of (18), (19) as a fraction of Omega0',
+                          0.0, 10.0)
+    top_drive_speed_max: float = _num('rad/s', 'speed commands beyond +-this are refused',
+                                      0.1, 100.0)
+    W0_max: float = _num('N', 'weight-on-bit commands above this are refused', 1e3, 1e7)
+    # regimes and metrics
+    omega_stick: float = _num('rad/s', 'stuck while |omega| <= this; backward below -this',
+                              0.0, 10.0)
+    bounce_W: float = _num('-', 'bit bounce (off bottom) while W < bounce_W * W0', 0.0, 1.0,
+                           high_open=True)
+    settle_time: float = _num('s', 'metrics use t > settle_time (or the second half of '
+                              'shorter runs)', 0.0, 1e6)
+    severity_window: float = _num('s', 'sliding window of the stick-slip severity', 0.1, 1e4)
     derived: Derived = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        _validate(self)
+        for f in fields(self):
+            if f.init:
+                object.__setattr__(self, f.name, SPECS[f.name].check(f.name, getattr(self, f.name)))
+        _cross_check(self)
         object.__setattr__(self, 'derived', _derive(self))
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any]) -> Params:
         """Build from a mapping of the config keys: all are required, unknown keys are errors."""
-        names = [f.name for f in fields(cls) if f.init]
         for key in raw:
-            if key not in names:
-                raise ConfigError(key, raw[key], 'a key of config/paper.yaml: ' + ', '.join(names))
-        missing = [n for n in names if n not in raw]
+            if key not in SPECS:
+                raise ConfigError(key, raw[key], 'a key of config/paper.yaml: ' + ', '.join(SPECS))
+        missing = [n for n in SPECS if n not in raw]
         if missing:
             raise ConfigError(missing[0], None, 'a value (the key is missing from the config)')
-        return cls(**{n: _coerce(n, raw[n], cls.__dataclass_fields__[n].type) for n in names})
+        return cls(**{n: raw[n] for n in SPECS})
 
     def replace(self, **changes: Any) -> Params:
         """Return a copy with some keys changed (validated again)."""
@@ -113,43 +217,44 @@ class Params:
 
     def as_dict(self) -> dict[str, Any]:
         """Return the config keys and their values (no derived quantities)."""
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        return {name: getattr(self, name) for name in SPECS}
 
 
-def _coerce(key: str, value: Any, type_name: str) -> Any:
-    if type_name == 'int':
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
-            raise ConfigError(key, value, 'an integer')
-        return int(value)
-    if type_name == 'float':
-        value = yaml_number(value)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(key, value, _POSITIVE if key != 'alpha' else 'a number in (0, 1]')
-        return float(value)
-    if not isinstance(value, str) or value not in _CHOICES[key]:
-        raise ConfigError(key, value, ' | '.join(_CHOICES[key]))
-    return value
+#: key -> Spec, in the order of `Params`.
+SPECS: dict[str, Spec] = {f.name: f.metadata['spec'] for f in fields(Params) if f.init}
+LIVE_KEYS: tuple[str, ...] = tuple(k for k, s in SPECS.items() if s.live)
+STRUCTURAL_KEYS: tuple[str, ...] = tuple(k for k, s in SPECS.items() if not s.live)
 
 
-def _validate(p: Params) -> None:
-    if not 0.0 < p.alpha <= 1.0:
-        raise ConfigError('alpha', p.alpha, 'a number in (0, 1]')
-    ints = {'N1': 2, 'N2': 2, 'nb': 1}
-    for key, least in ints.items():
-        if getattr(p, key) < least:
-            raise ConfigError(key, getattr(p, key), f'an integer >= {least}')
-    nonneg = {'dOmega0', 'W0', 'omega_stick', 'eps2', 'sigma2', 'mu', 'gamma'}
-    for f in fields(p):
-        if f.type != 'float':
-            continue
-        v = getattr(p, f.name)
-        if not math.isfinite(v):
-            raise ConfigError(f.name, v, 'a finite number')
-        if f.name in nonneg:
-            if v < 0:
-                raise ConfigError(f.name, v, 'a finite number >= 0')
-        elif v <= 0:
-            raise ConfigError(f.name, v, _POSITIVE)
+@dataclass(frozen=True)
+class Command:
+    """What the surface commands: top-drive speed [rad/s] and weight on bit [N]."""
+
+    top_drive_speed: float
+    W0: float
+
+
+def check_command(p: Params, top_drive_speed: float, W0: float) -> Command:
+    """Validate a surface command against the limits of `p`; raise ConfigError if it is refused.
+
+    The speed must be finite with |speed| <= top_drive_speed_max [rad/s]; the weight on bit finite
+    in [0, W0_max] [N]. Unlike the nominal W0 of `Params`, a commanded weight may lie below
+    sigma1 a l nb: the bit then just does not cut (it is lifted off bottom with W0 = 0).
+    """
+    limit, w_limit = p.top_drive_speed_max, p.W0_max
+    speed = Spec('float', 'rad/s', '', -limit, limit).check('top_drive_speed', top_drive_speed)
+    weight = Spec('float', 'N', '', 0.0, w_limit).check('W0', W0)
+    return Command(speed, weight)
+
+
+def describe_keys() -> str:
+    """One line per key: name, allowed values, live or at reset, description (``--set`` help)."""
+    return '\n'.join(f'{k}: {s.allowed()}{" (live)" if s.live else ""}; {s.description}'
+                     for k, s in SPECS.items())
+
+
+def _cross_check(p: Params) -> None:
+    """The rules that join fields."""
     if p.r_pi >= p.r_po:
         raise ConfigError('r_pi', p.r_pi, f'< r_po = {p.r_po} m (inner radius below outer)')
     if p.r_ci >= p.r_co:
@@ -159,8 +264,6 @@ def _validate(p: Params) -> None:
     if p.Omega0 > p.top_drive_speed_max:
         raise ConfigError('Omega0', p.Omega0,
                           f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
-    if p.bounce_W >= 1.0:
-        raise ConfigError('bounce_W', p.bounce_W, 'a fraction in (0, 1)')
     w_contact = p.sigma1 * p.a * p.l * p.nb
     if p.W0 <= w_contact:
         raise ConfigError('W0', p.W0, f'> sigma1 a l nb = {w_contact:.1f} N: below it the '
@@ -226,14 +329,44 @@ def yaml_number(value: Any) -> Any:
     return value
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A SafeLoader that refuses a mapping with the same key twice (YAML says keys are unique)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'duplicate key {key!r} (line {key_node.start_mark.line + 1})',
+                    key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def read_yaml(path: str | Path, key: str) -> Any:
-    """Read a YAML file; a missing, unreadable or malformed file is a ConfigError naming `key`."""
+    """Read a YAML file; a missing, unreadable, non-UTF-8 or malformed file, or one with a key
+    given twice, is a ConfigError naming `key`."""
     try:
-        return yaml.safe_load(Path(path).read_text())
+        text = Path(path).read_bytes().decode('utf-8')
     except OSError as exc:
         raise ConfigError(key, str(path), f'a readable YAML file ({exc.strerror})') from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(key, str(path), f'a UTF-8 text file (byte {exc.start} is not '
+                          'UTF-8: is it a binary file?)') from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:
-        raise ConfigError(key, str(path), f'valid YAML ({str(exc).splitlines()[0]})') from None
+        raise ConfigError(key, str(path), f'valid YAML ({str(exc).splitlines()[0]}'
+                          f'{_where(exc)})') from None
+
+
+def _where(exc: yaml.YAMLError) -> str:
+    mark = getattr(exc, 'problem_mark', None)
+    problem = getattr(exc, 'problem', None)
+    if problem and mark is not None:
+        return f': {problem} at line {mark.line + 1}'
+    return ''
 
 
 def load_params(path: str | Path | None = None,

@@ -9,10 +9,10 @@ SI units throughout (REP 103). x is positive downward, into the rock.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, make_dataclass
 from typing import Optional
 
-__all__ = ['Signal', 'SIGNALS', 'COLUMNS', 'UNITS', 'JOINT_NAMES', 'JOINTS', 'SCALAR_TOPICS',
+__all__ = ['Signal', 'SIGNALS', 'BitState', 'COLUMNS', 'UNITS', 'JOINT_NAMES', 'JOINTS', 'SCALAR_TOPICS',
            'column', 'csv_header', 'signal']
 
 
@@ -62,13 +62,20 @@ SIGNALS: tuple[Signal, ...] = (
 
 COLUMNS: tuple[str, ...] = tuple(s.name for s in SIGNALS)
 UNITS: dict[str, str] = {s.name: s.unit for s in SIGNALS}
-#: joint names of ``joint_states``, in order of first appearance in `SIGNALS`.
-JOINT_NAMES: tuple[str, ...] = tuple(dict.fromkeys(s.joint[0] for s in SIGNALS if s.joint))
+#: joint names of ``joint_states``, top to bottom: the revolute top drive and bit, then the bit's
+#: prismatic axial joint.
+JOINT_NAMES: tuple[str, ...] = ('top_drive', 'bit', 'bit_axial')
 #: (joint, field) -> signal name, the JointState packing (its inverse is the same table).
 JOINTS: dict[tuple[str, str], str] = {s.joint: s.name for s in SIGNALS if s.joint}
 #: relative Float64 topic -> signal name.
 SCALAR_TOPICS: dict[str, str] = {s.topic: s.name for s in SIGNALS if s.topic}
 _BY_NAME = {s.name: s for s in SIGNALS}
+assert {s.joint[0] for s in SIGNALS if s.joint} == set(JOINT_NAMES)
+
+BitState = make_dataclass('BitState', [(s.name, float) for s in SIGNALS], frozen=True)
+BitState.__module__ = __name__
+BitState.__doc__ = ('The outputs at one instant of simulated time, one float field per signal of '
+                    '`SIGNALS` (SI units): ' + ', '.join(f'{s.name} [{s.unit}]' for s in SIGNALS))
 
 
 def column(name: str) -> int:

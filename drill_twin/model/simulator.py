@@ -15,100 +15,38 @@ from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model import kernel
 from drill_twin.model.bit_rock import contact, law_vector
 from drill_twin.model.cutting import SCHEMES, depth_of_cut, initial_surface, surface_slope
-from drill_twin.model.params import Params
+from drill_twin.model.params import Command, Params, check_command
+from drill_twin.model.signals import COLUMNS, BitState, column
 from drill_twin.model.torsion import build_chain
 
-__all__ = ['Command', 'BitState', 'Trajectory', 'Simulator', 'check_command', 'regime_flags',
-           'STARTS']
+__all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS']
 
 STARTS = ('paper', 'nominal')
+MAX_STEPS = 10 ** 10      # a run of more physics steps is refused before it starts
 _STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability limit
-_CHUNK = 1.0              # [s] of simulated time per kernel call in `run` (progress granularity)
-
-
-@dataclass(frozen=True)
-class Command:
-    """What the surface commands: top-drive speed [rad/s] and weight on bit [N]."""
-
-    top_drive_speed: float
-    W0: float
-
-
-@dataclass(frozen=True)
-class BitState:
-    """The bit and the top drive at one instant of simulated time (SI units)."""
-
-    t: float               # [s]
-    omega: float           # bit angular speed [rad/s]
-    T: float               # torque on bit [N m]
-    d: float               # depth of cut per blade [m]
-    W: float               # weight on bit [N]
-    v: float               # bit axial speed, rate of penetration [m/s]
-    U: float               # bit position, positive into the rock [m]
-    phi: float             # bit angle [rad]
-    theta: float           # top-drive angle [rad]
-    theta_dot: float       # top-drive speed [rad/s]
-    surface_torque: float  # torque the top drive applies to the string [N m]
-    stick: bool            # |omega| <= omega_stick
-    backward: bool         # omega < -omega_stick
-    bounce: bool           # W < bounce_W * W0: the bit is off bottom
-
-
-def check_command(p: Params, top_drive_speed: float, W0: float) -> Command:
-    """Validate a surface command against the limits of `p`; raise ConfigError if it is absurd.
-
-    The speed must be finite with |speed| <= top_drive_speed_max [rad/s]; the weight on bit finite
-    in [0, W0_max] [N] (below sigma1 a l nb the bit just does not cut: allowed for a command).
-    """
-    speed, weight = float(top_drive_speed), float(W0)
-    limit, w_limit = p.top_drive_speed_max, p.W0_max
-    if not (math.isfinite(speed) and abs(speed) <= limit):
-        raise ConfigError('top_drive_speed', speed, f'a speed in [-{limit:g}, {limit:g}] rad/s '
-                          '(top_drive_speed_max)')
-    if not (math.isfinite(weight) and 0.0 <= weight <= w_limit):
-        raise ConfigError('W0', weight, f'a weight in [0, {w_limit:g}] N (W0_max)')
-    return Command(speed, weight)
-
-
-def regime_flags(omega, W, *, omega_stick: float, W0: float, bounce_W: float):
-    """Flag the regimes of the bit, for scalars or arrays: the one definition the twin uses.
-
-    Returns (stick, backward, bounce): stuck while |omega| <= omega_stick [rad/s], rotating backward
-    while omega < -omega_stick, off bottom (bit bounce) while W [N] < bounce_W * W0.
-    """
-    omega, W = np.asarray(omega), np.asarray(W)
-    return np.abs(omega) <= omega_stick, omega < -omega_stick, W < bounce_W * W0
+_CHUNK_STEPS = 100_000    # physics steps per kernel call at most: Ctrl-C and checks between calls
+_PROGRESS_EVERY = 1.0     # [s] of simulated time between progress calls in `run`
+_PLAUSIBLE = {'omega': 1e4, 'v': 100.0, 'U': 1e5}   # |value| beyond these is no drilling [SI]
 
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Sampled outputs of a run: `traj['omega']` etc. (names in `kernel.OUTPUTS`), SI units."""
+    """Sampled outputs of a run: `traj['omega']` etc. (names in `signals.SIGNALS`), SI units."""
 
-    data: np.ndarray       # (samples, len(OUTPUTS))
+    data: np.ndarray       # (samples, len(COLUMNS))
     params: Params
     start: str
 
     def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[:, kernel.OUTPUTS.index(name)]
+        return self.data[:, column(name)]
 
     @property
     def t(self) -> np.ndarray:
         return self['t']
 
-    def flags(self) -> dict[str, np.ndarray]:
-        """Boolean arrays 'stick', 'backward', 'bounce' (W0 of the parameters)."""
-        p = self.params
-        stick, back, bounce = regime_flags(self['omega'], self['W'], omega_stick=p.omega_stick,
-                                           W0=p.W0, bounce_W=p.bounce_W)
-        return {'stick': stick, 'backward': back, 'bounce': bounce}
-
     def signals(self) -> dict[str, np.ndarray]:
         """All outputs by name."""
-        return {name: self[name] for name in kernel.OUTPUTS}
-
-
-UNITS = {'t': 's', 'omega': 'rad/s', 'T': 'N m', 'd': 'm', 'W': 'N', 'v': 'm/s', 'U': 'm',
-         'phi': 'rad', 'theta': 'rad', 'theta_dot': 'rad/s', 'surface_torque': 'N m'}
+        return {name: self[name] for name in COLUMNS}
 
 
 class Simulator:
@@ -158,7 +96,8 @@ class Simulator:
                                                 d.d0)
         self._mass, self._kel = self.chain.mass, self.chain.stiffness
         self._command = Command(p.Omega0, p.W0)
-        self._out1 = np.empty((1, len(kernel.OUTPUTS)))
+        self._last_row = np.empty((1, len(COLUMNS)))
+        self._no_rows = np.empty((0, len(COLUMNS)))
         self._last = self._advance(0, 0.0)  # outputs of the initial state (no step taken)
 
     @property
@@ -180,12 +119,12 @@ class Simulator:
     # -- stepping -------------------------------------------------------------------------------
     def _advance(self, n_steps: int, dt: float, out: np.ndarray | None = None,
                  out_every: int = 0) -> BitState:
-        out = self._out1[:0] if out is None else out
+        out = self._no_rows if out is None else out
         done = kernel.advance(self._phi, self._om, self._mass, self._kel, self._ax, self._surf,
                               self._cut, self._law, self._scheme, self.params.derived.sector,
                               self.params.M, self._command.top_drive_speed, self._command.W0, dt,
-                              n_steps, out_every, out)
-        state = self._state()
+                              n_steps, out_every, out, self._last_row)
+        state = BitState(*self._last_row[0])
         if done < n_steps:
             bad = [name for name in ('omega', 'v', 'U', 'T', 'W')
                    if not math.isfinite(getattr(state, name))]
@@ -195,17 +134,27 @@ class Simulator:
             raise ModelError(state.t, 'omega', f'= {state.omega:.6g} rad/s turns the bit a whole '
                              f'blade sector in one step of {dt:.3g} s; the run ends here '
                              '(reduce dt)')
+        for name, bound in _PLAUSIBLE.items():
+            if abs(getattr(state, name)) > bound:
+                raise ModelError(state.t, name, f'= {getattr(state, name):.4g} '
+                                 f'{"rad/s" if name == "omega" else "m/s" if name == "v" else "m"}'
+                                 f' is beyond any drilling (|{name}| <= {bound:g}); the run ends '
+                                 'here (check the parameters)')
         return state
 
-    def _state(self) -> BitState:
-        n, ax = self.chain.n, self._ax
-        stick, back, bounce = regime_flags(self._om[n], ax[4], omega_stick=self.params.omega_stick,
-                                           W0=self._command.W0, bounce_W=self.params.bounce_W)
-        return BitState(t=float(ax[0]), omega=float(self._om[n]), T=float(ax[5]), d=float(ax[3]),
-                        W=float(ax[4]), v=float(ax[2]), U=float(ax[1]), phi=float(self._phi[n]),
-                        theta=float(self._phi[0]), theta_dot=float(self._om[0]),
-                        surface_torque=float(self._kel[1] * (self._phi[0] - self._phi[1])),
-                        stick=bool(stick), backward=bool(back), bounce=bool(bounce))
+    def _advance_chunked(self, n_steps: int, dt: float, out: np.ndarray | None = None,
+                         out_every: int = 0) -> BitState:
+        """`_advance` in calls of at most about `_CHUNK_STEPS` steps (whole output rows each)."""
+        per_call = max(1, _CHUNK_STEPS // out_every) * out_every if out_every else _CHUNK_STEPS
+        done, row = 0, 0
+        state = self._last
+        while done < n_steps:
+            steps = min(per_call, n_steps - done)
+            rows = steps // out_every if out_every else 0
+            chunk = None if out is None else out[row:row + rows]
+            state = self._advance(steps, dt, chunk, out_every)
+            done, row = done + steps, row + rows
+        return state
 
     def state(self) -> BitState:
         """Return the outputs now (after the last step)."""
@@ -216,8 +165,9 @@ class Simulator:
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ConfigError('duration', duration, 'a finite time >= 0 s')
         n = math.ceil(duration / self.max_step - 1e-9)
+        _check_steps(n, duration, self.max_step)
         if n > 0:
-            self._last = self._advance(n, duration / n)
+            self._last = self._advance_chunked(n, duration / n)
         return self._last
 
     def run(self, duration: float, sample_period: float = 1e-3,
@@ -234,16 +184,17 @@ class Simulator:
         samples = int(round(duration / sample_period))
         if samples < 1:
             raise ConfigError('sample_period', sample_period, f'<= duration = {duration:g} s')
+        _check_steps(samples * per_sample, duration, dt)
         try:
-            data = np.empty((samples, len(kernel.OUTPUTS)))
+            data = np.empty((samples, len(COLUMNS)))
         except (MemoryError, ValueError):
             raise ConfigError('duration', duration, f'fewer samples than {samples:.3g} (one every '
                               f'{sample_period:g} s do not fit in memory): shorten the run or '
                               'sample less often') from None
-        chunk = max(1, int(_CHUNK / sample_period))
+        chunk = max(1, int(_PROGRESS_EVERY / sample_period))
         for start in range(0, samples, chunk):
             rows = data[start:start + chunk]
-            self._last = self._advance(len(rows) * per_sample, dt, rows, per_sample)
+            self._last = self._advance_chunked(len(rows) * per_sample, dt, rows, per_sample)
             if progress is not None:
                 progress((start + len(rows)) * sample_period, duration)
         return Trajectory(data=data, params=self.params, start=self.start)
@@ -268,3 +219,11 @@ class Simulator:
         return {'omega_dot': (torque_in - torque_out) / mass[1:],
                 'v_dot': (self._command.W0 - W) / self.params.M,
                 'd_dot': v - slope * om[n]}
+
+
+def _check_steps(n_steps: int, duration: float, dt: float) -> None:
+    """Refuse a run of more than `MAX_STEPS` physics steps before it starts."""
+    if n_steps > MAX_STEPS:
+        raise ConfigError('duration', duration, f'a run of at most {MAX_STEPS:.0e} physics steps '
+                          f'(this one needs {n_steps:.3g} steps of {dt:.3g} s): shorten it or '
+                          'raise dt')

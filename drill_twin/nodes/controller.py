@@ -9,6 +9,7 @@ the law is reset and the command sent at once.
 """
 from __future__ import annotations
 
+import sys
 import time
 from typing import Optional
 
@@ -20,8 +21,9 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
 from drill_twin.control import ControlLaw, Schedule, SurfaceCommand, load_schedule
+from drill_twin.interface import messages, qos, topics
 from drill_twin.model.params import load_params
-from drill_twin.nodes import _ros_io as io
+from drill_twin.nodes import runtime
 
 __all__ = ['ControllerNode', 'main']
 
@@ -37,10 +39,11 @@ class ControllerNode(Node):
         schedule = self.declare_parameter('schedule_file', '', ParameterDescriptor(
             description="schedule YAML (config/schedule_*.yaml); '' = constant Omega0",
             read_only=True)).value
-        omega0 = self.declare_parameter('Omega0', load_params(config or None).Omega0,
-                                        ParameterDescriptor(
+        self._limits = load_params(config or None)
+        limit = self._limits.top_drive_speed_max
+        omega0 = self.declare_parameter('Omega0', self._limits.Omega0, ParameterDescriptor(
             description='constant top-drive speed without a schedule [rad/s]; live',
-            floating_point_range=[FloatingPointRange(from_value=-1000.0, to_value=1000.0)])).value
+            floating_point_range=[FloatingPointRange(from_value=-limit, to_value=limit)])).value
         self._period = self.declare_parameter('period', 0.01, ParameterDescriptor(
             description='command period [s of simulated time]', read_only=True,
             floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=10.0)])).value
@@ -49,14 +52,17 @@ class ControllerNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=10.0)])).value
         self._law: ControlLaw = (load_schedule(schedule) if schedule
                                  else Schedule.constant(omega0))
+        if schedule:
+            self._law.check_limits(self._limits)
         self._schedule_file = schedule
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._t0: Optional[float] = None      # first wall time without use_sim_time [s]
         self._last_t = -float('inf')
         self._last: Optional[tuple[SurfaceCommand, float]] = None
         self._last_wall = 0.0
-        self._speed_pub = self.create_publisher(TwistStamped, io.SPEED_COMMAND, io.COMMAND_QOS)
-        self._weight_pub = self.create_publisher(Float64, io.WEIGHT_COMMAND, io.COMMAND_QOS)
+        self._speed_pub = self.create_publisher(TwistStamped, topics.SPEED_COMMAND,
+                                                qos.COMMAND_QOS)
+        self._weight_pub = self.create_publisher(Float64, topics.WEIGHT_COMMAND, qos.COMMAND_QOS)
         self.create_timer(self._period, self._tick_callback)
         self.create_timer(heartbeat, self._heartbeat_callback,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -99,9 +105,9 @@ class ControllerNode(Node):
 
     def _publish(self, command: SurfaceCommand, t: float) -> None:
         if command.top_drive_speed is not None:
-            self._speed_pub.publish(io.speed_command_msg(command.top_drive_speed, t))
+            self._speed_pub.publish(messages.speed_command_msg(command.top_drive_speed, t))
         if command.W0 is not None:
-            self._weight_pub.publish(io.weight_command_msg(command.W0))
+            self._weight_pub.publish(messages.weight_command_msg(command.W0))
         self._last, self._last_wall = (command, t), time.monotonic()
 
     def _on_set_callback(self, parameters: list[Parameter]) -> SetParametersResult:
@@ -118,10 +124,10 @@ class ControllerNode(Node):
                 self.get_logger().info(f'constant {float(p.value):g} rad/s')
 
 
-def main(args: Optional[list[str]] = None) -> None:
-    """Entry point ``controller``: run until SIGINT or SIGTERM (exit code 0)."""
-    io.run_node('controller', ControllerNode, args)
+def main(args: Optional[list[str]] = None) -> int:
+    """Entry point ``controller`` (exit codes: `drill_twin.nodes.runtime`)."""
+    return runtime.run('controller', ControllerNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,16 +1,16 @@
 """The simulator node (``ros2 run drill_twin sim``): the core's `Simulator` stepped in real time.
 
 An adapter, no physics: a stepping thread (`_pacing.SteppingLoop`, absolute deadlines) advances
-the model by one publish period per tick and publishes the state (`_ros_io.StatePublisher`) and
-/clock; the main thread spins a SingleThreadedExecutor for parameters, services and the surface
-command. The two share the simulator under a lock. Topics, parameters and services: README.
+the model by one publish period per tick and publishes the state (`publishers.StatePublisher`,
+topics of `drill_twin.interface.topics`) and /clock; the main thread spins for parameters,
+services and the surface command. The two share the simulator under a lock.
 
-Besides the state (definitions and message builders: `_ros_io`), every ``metrics_period`` [s]
-of simulated time the stick-slip metrics over the last ``severity_window`` seconds (`Params`):
-``bit/severity``, ``bit/stick_fraction``, ``bit/backward_fraction``, ``bit/bounce_fraction`` [-],
-``bit/angular_speed_mean`` [rad/s], ``bit/rop_mean`` [m/s] (Float64; the stepping thread keeps the
-window, `_ros_io.MetricsWindow`: O(1) per tick); and, latched (TRANSIENT_LOCAL, depth 1), the
-running `Params.as_dict()` as YAML on ``params`` (String), at start-up and after every reset.
+Parameters: every key of `Params` (declared once in `drill_twin.model.params`: range, unit,
+live or at the next reset; defaults from ``config_file``) and the node's own timing keys
+(`NODE_SPECS`). Their ROS descriptors derive from those declarations, so a parameter GUI offers
+exactly the values the node accepts; a refusal names key, value and range. A failure of the
+stepping thread (a model error, a bug) puts the node in the failed state: an ERROR diagnostic and
+one error line; a reset starts it again.
 """
 from __future__ import annotations
 
@@ -30,72 +30,43 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
-from drill_twin.errors import ConfigError, ModelError
-from drill_twin.model.params import Params, load_params
-from drill_twin.model.simulator import STARTS, Simulator, check_command
-from drill_twin.nodes import _ros_io as io
+from drill_twin.analysis.window import MetricsWindow
+from drill_twin.errors import ConfigError, DrillTwinError
+from drill_twin.interface import messages, qos, topics
+from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
+from drill_twin.model.params import LIVE_KEYS, SPECS, Params, Spec, check_command, load_params
+from drill_twin.model.simulator import Simulator
+from drill_twin.nodes import runtime
 from drill_twin.nodes._pacing import SteppingLoop
+from drill_twin.nodes.publishers import StatePublisher
 
-__all__ = ['SimNode', 'main', 'REAL_TIME_FACTOR_RANGE', 'PUBLISH_RATE_RANGE']
+__all__ = ['SimNode', 'main', 'NODE_SPECS', 'descriptor']
 
-STRUCTURAL = ('model', 'alpha', 'N1', 'N2', 'start', 'top_drive_speed_max', 'W0_max')  # at reset
-_MODEL_KEYS = ('model', 'alpha', 'N1', 'N2', 'Omega0', 'W0', 'top_drive_speed_max',
-               'W0_max')   # validated by Params
-_TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
 _WARN_EVERY = 1.0   # [s] wall: rejected commands are logged at most this often
 _SWITCH_INTERVAL = 5e-4   # [s] the interpreter's GIL switch interval in the sim process
 
-
-REAL_TIME_FACTOR_RANGE = (0.0, 1000.0)   # [-]; 0 = as fast as possible
-PUBLISH_RATE_RANGE = (1.0, 1000.0)       # [Hz] of simulated time
-
-
-def _float(text: str, low: float, high: float) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, floating_point_range=[
-        FloatingPointRange(from_value=low, to_value=high, step=0.0)])
+NODE_SPECS, _READ_ONLY = SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
+_LOOP_FAILED = 'failed: stepping thread: '
+_TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
 
 
-def _descriptors(base: Params) -> dict[str, tuple[object, ParameterDescriptor]]:
-    """Every parameter: (default, descriptor). Model defaults come from the config file."""
-    return {
-        'model': (base.model, ParameterDescriptor(
-            description='M1 (2-DOF) | M2 (torsional wave equation); applies at the next reset')),
-        'alpha': (base.alpha, _float('M2 wave-speed parameter in (0, 1] [-]; next reset',
-                                     0.0, 1.0)),
-        'N1': (base.N1, ParameterDescriptor(
-            description='M2 torsional elements [-]; next reset',
-            integer_range=[IntegerRange(from_value=2, to_value=4096, step=1)])),
-        'N2': (base.N2, ParameterDescriptor(
-            description='depth-of-cut grid nodes per blade sector [-]; next reset',
-            integer_range=[IntegerRange(from_value=2, to_value=4096, step=1)])),
-        'start': ('paper', ParameterDescriptor(
-            description='paper (eqs 17-19) | nominal (steady solution); next reset')),
-        'Omega0': (base.Omega0, _float('top-drive speed held while no command arrives [rad/s]; '
-                                       'live', 0.0, 1000.0)),
-        'W0': (base.W0, _float('weight on bit held while no command arrives [N]; live',
-                               0.0, 1.0e8)),
-        'real_time_factor': (1.0, _float('1 real time, 2 twice as fast, 0 as fast as possible '
-                                         '[-]; live', *REAL_TIME_FACTOR_RANGE)),
-        'publish_rate': (100.0, _float('state topics and /clock, per simulated second [Hz]; '
-                                       'live', *PUBLISH_RATE_RANGE)),
-        'duration': (0.0, _float('stop stepping at this simulated time, 0 = never [s]; live',
-                                 0.0, 1.0e9)),
-        'command_timeout': (1.0, _float('warn once when no command arrived for this long [s '
-                                        'wall]; live', 0.01, 3600.0)),
-        'top_drive_speed_max': (base.top_drive_speed_max, _float(
-            'speed commands beyond +-this are rejected [rad/s]; next reset', 0.0, 1000.0)),
-        'W0_max': (base.W0_max, _float('weight commands above this are rejected [N]; next reset',
-                                       0.0, 1.0e8)),
-        'max_catch_up': (0.1, _float('largest backlog caught up without sleeping [s wall]; '
-                                     'live', 0.0, 60.0)),
-        'start_paused': (False, ParameterDescriptor(
-            description='start paused (resume with the pause service)', read_only=True)),
-        'metrics_period': (1.0, _float('windowed stick-slip metrics (bit/severity ...), every '
-                                       'this much simulated time [s]; live', 0.01, 3600.0)),
-        'stats_period': (1.0, ParameterDescriptor(
-            description='/diagnostics period [s wall]', read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0, step=0.0)])),
-    }
+def descriptor(spec: Spec, read_only: bool = False) -> ParameterDescriptor:
+    """The ROS ParameterDescriptor of a `Spec`: its range, and its unit and rule in words."""
+    when = 'live' if spec.live else 'read-only' if read_only else 'applies at the next reset'
+    text = f'{spec.description} [{spec.unit}]; {when}' if spec.unit else \
+        f'{spec.description}; {when}'
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if spec.kind == 'float':
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                     to_value=float(spec.high), step=0.0)]
+        if spec.low_open or spec.high_open:
+            d.additional_constraints = spec.allowed()
+    elif spec.kind == 'int':
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
+    elif spec.choices:
+        d.additional_constraints = spec.allowed()
+    return d
 
 
 class SimNode(Node):
@@ -106,12 +77,17 @@ class SimNode(Node):
         config = self.declare_parameter('config_file', '', ParameterDescriptor(
             description="parameter file; '' = config/paper.yaml", read_only=True)).value
         self._base = load_params(config or None)
-        for name, (default, descriptor) in _descriptors(self._base).items():
-            self.declare_parameter(name, default, descriptor)
-        self._cfg = {name: self.get_parameter(name).value for name in _descriptors(self._base)}
+        for name, spec in SPECS.items():
+            self.declare_parameter(name, getattr(self._base, name), descriptor(spec))
+        for name, (default, spec) in NODE_SPECS.items():
+            self.declare_parameter(name, default, descriptor(spec))
+        for name, (default, spec) in _READ_ONLY.items():
+            self.declare_parameter(name, default, descriptor(spec, read_only=True))
+        names = [*SPECS, *NODE_SPECS, *_READ_ONLY]
+        self._cfg = {name: self.get_parameter(name).value for name in names}
+        for name, (_, spec) in NODE_SPECS.items():
+            self._cfg[name] = spec.check(name, self._cfg[name])
         params = self._model_params(self._cfg)
-        if self._cfg['start'] not in STARTS:
-            raise ConfigError('start', self._cfg['start'], ' | '.join(STARTS))
         self._sim = Simulator(params, start=self._cfg['start'])
         self._sim_lock = threading.Lock()
         self._cmd_lock = threading.Lock()
@@ -121,16 +97,17 @@ class SimNode(Node):
         self._rejected = 0
         self._warned: dict[str, tuple[float, int]] = {}   # kind -> (last warning, suppressed)
         self._state = 'running'       # running | finished | failed: <reason>
-        self._io = io.StatePublisher(self)
-        self._metrics = io.MetricsWindow(params.severity_window, self._cfg['metrics_period'])
+        self._io = StatePublisher(self)
+        self._metrics = MetricsWindow.of(params, self._cfg['metrics_period'])
         self._io.publish_params(self._sim.params)
-        self.create_subscription(TwistStamped, io.SPEED_COMMAND, self._speed_callback,
-                                 io.COMMAND_QOS)
-        self.create_subscription(Float64, io.WEIGHT_COMMAND, self._weight_callback,
-                                 io.COMMAND_QOS)
+        self.create_subscription(TwistStamped, topics.SPEED_COMMAND, self._speed_callback,
+                                 qos.COMMAND_QOS)
+        self.create_subscription(Float64, topics.WEIGHT_COMMAND, self._weight_callback,
+                                 qos.COMMAND_QOS)
         self.create_service(Trigger, '~/reset', self._reset_callback)
         self.create_service(SetBool, '~/pause', self._pause_callback)
-        self._diag_pub = self.create_publisher(DiagnosticArray, io.DIAGNOSTICS, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                               qos.DIAGNOSTICS_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._stats_mark = (time.monotonic(), time.process_time())
         self.create_timer(self._cfg['stats_period'], self._stats_callback, clock=steady)
@@ -153,7 +130,7 @@ class SimNode(Node):
 
     # -- helpers --------------------------------------------------------------------------------
     def _model_params(self, cfg: dict) -> Params:
-        return self._base.replace(**{k: cfg[k] for k in _MODEL_KEYS})
+        return self._base.replace(**{k: cfg[k] for k in SPECS})
 
     def _describe(self, p: Params) -> str:
         return (f'{p.model}, alpha={p.alpha:g}, N1={p.N1}, N2={p.N2}, start={self._sim.start}, '
@@ -197,7 +174,7 @@ class SimNode(Node):
                     self.get_logger().warning(f'command rejected: {exc}')
             try:
                 return self._sim.step(period)
-            except (ModelError, ConfigError) as exc:
+            except DrillTwinError as exc:
                 self._state = f'failed: {exc}'
                 self.get_logger().error(f'{exc}; stepping stops (reset to run again)')
                 return None
@@ -209,7 +186,7 @@ class SimNode(Node):
             if state.t > self._sim.t:
                 return
             try:
-                self._io.publish(state)
+                self._io.publish(state, self._sim.params)
             except ValueError as exc:   # a non-finite state is never published
                 self._state = f'failed: {exc}'
                 failed = exc
@@ -223,9 +200,13 @@ class SimNode(Node):
             self._io.publish_metrics(metrics)
 
     def _loop_error(self, exc: BaseException) -> None:
+        """An exception escaped the stepping thread: the node is failed until a reset."""
+        with self._sim_lock:
+            self._state = f'{_LOOP_FAILED}{type(exc).__name__}: {exc}'
         if not self.context.ok():   # shutting down: publishing on a dead context fails
             return
-        self.get_logger().error(f'stepping thread: {type(exc).__name__}: {exc}; paused')
+        self.get_logger().error(f'stepping thread failed: {type(exc).__name__}: {exc}; '
+                                'stepping stops (reset to run again)')
 
     # -- commands -------------------------------------------------------------------------------
     def _speed_callback(self, msg: TwistStamped) -> None:
@@ -282,13 +263,16 @@ class SimNode(Node):
             params = self._model_params(self._cfg)
             with self._sim_lock:
                 self._sim.reset(params, self._cfg['start'])
+                loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
             with self._cmd_lock:
                 self._pending = {}
-        except (ConfigError, ModelError) as exc:
+        except DrillTwinError as exc:
             response.success, response.message = False, str(exc)
             return response
-        self._metrics.window = params.severity_window
+        self._metrics.configure(params)
+        if loop_failed:   # the loop idled itself on the failure: step again
+            self._loop.set_paused(False)
         self._io.publish_params(params)
         self._io.publish_clock(0.0)
         self._loop.wake()
@@ -315,14 +299,16 @@ class SimNode(Node):
         return out
 
     def _on_set_callback(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Validate against the core's `Params` rules; the reason names key, value and range."""
+        """Validate with the declared rules (`Params` for the model keys); the reason names key,
+        value and range."""
         cfg = dict(self._cfg, **{p.name: p.value for p in parameters})
         reason = ''
         try:
-            if any(p.name in _MODEL_KEYS for p in parameters):
+            for p in parameters:
+                if p.name in NODE_SPECS:
+                    cfg[p.name] = NODE_SPECS[p.name][1].check(p.name, p.value)
+            if any(p.name in SPECS for p in parameters):
                 self._model_params(cfg)
-            if cfg['start'] not in STARTS:
-                raise ConfigError('start', cfg['start'], ' | '.join(STARTS))
         except ConfigError as exc:
             reason = str(exc)
             self.get_logger().warning(f'parameters rejected: {reason}')
@@ -348,7 +334,8 @@ class SimNode(Node):
                 if self._state == 'finished':
                     self._state = 'running'
             self._loop.wake()
-        later = [f'{k}={changed[k]!r}' for k in STRUCTURAL if k in changed]
+        later = [f'{k}={v!r}' for k, v in changed.items()
+                 if (k in SPECS and k not in LIVE_KEYS) or k == 'start']
         if later:
             self.get_logger().info(', '.join(later) + ' will apply at the next reset')
 
@@ -370,9 +357,9 @@ class SimNode(Node):
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
             'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
         }
-        self._diag_pub.publish(io.diagnostics_msg(
+        self._diag_pub.publish(messages.diagnostics_msg(
             f'{self.get_fully_qualified_name()}: stepping', self._sim.params.model, level, state,
-            values, io.stamp_of(self._sim.t)))
+            values, messages.stamp_of(self._sim.t)))
         if s.overruns or s.slips:
             self.get_logger().warning(
                 f'{s.overruns} overruns, {s.slips} slips in the last {dwall:.1f} s (late by up '
@@ -390,13 +377,13 @@ def _rss_mb() -> float:
         return math.nan
 
 
-def main(args: Optional[list[str]] = None) -> None:
-    """Entry point ``sim``: run the simulator node until SIGINT or SIGTERM (exit code 0)."""
+def main(args: Optional[list[str]] = None) -> int:
+    """Entry point ``sim``: run the simulator node (exit codes: `drill_twin.nodes.runtime`)."""
     # The stepping thread waits for the GIL when it wakes; by default the main thread keeps it
     # up to 5 ms. A shorter switch interval bounds that wait (the publish jitter) near 1 ms.
     sys.setswitchinterval(_SWITCH_INTERVAL)
-    io.run_node('sim', SimNode, args)
+    return runtime.run('sim', SimNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())

@@ -1,7 +1,7 @@
 """A drill-twin run read back from its bag: uniformly sampled float64 arrays in SI units.
 
 `load_run` reads a bag recorded live or written by a batch run (the topics of
-`drill_twin.nodes._ros_io`): time from the ``joint_states`` header stamps, every signal from that
+`drill_twin.interface.topics`): time from the ``joint_states`` header stamps, every signal from that
 JointState except the depth of cut, which comes from its Float64 topic aligned to those stamps.
 
 Which parameters produced a bag: the caller's `Params` when given; else the bag's ``<ns>/params``
@@ -19,9 +19,11 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from drill_twin.bag import BagReader, deserialize
 from drill_twin.batch import describe
 from drill_twin.errors import BagError, ConfigError
 from drill_twin.model.params import Params, load_params
+from drill_twin.model.signals import JOINTS, SCALAR_TOPICS
 
 __all__ = ['RUN_FILE', 'REQUIRED', 'RunSignals', 'load_run', 'write_run_info']
 
@@ -29,9 +31,6 @@ RUN_FILE = 'drill_twin_run.yaml'   # provenance file in a bag directory (write_r
 REQUIRED = ('omega', 'T', 'W', 'v', 'd')   # the signals `summarize` needs
 _UNIFORM_RTOL = 1e-3               # allowed deviation of a time step from the median step [-]
 _MAX_LAG = 3                       # receive times may lag the state stamps by this many steps
-# JointState joint -> (position, velocity, effort) signal names (nodes/_ros_io.py JOINT_NAMES).
-_JOINTS = {'top_drive': ('theta', 'theta_dot', 'surface_torque'), 'bit': ('phi', 'omega', 'T'),
-           'bit_axial': ('U', 'v', 'W')}
 _Series = tuple[str, np.ndarray, np.ndarray]   # (source, stamps [ns], values)
 _JOINT_TYPE, _FLOAT_TYPE = 'sensor_msgs/msg/JointState', 'std_msgs/msg/Float64'
 _STRING_TYPE = 'std_msgs/msg/String'
@@ -49,7 +48,8 @@ class RunSignals:
         Sample times, simulated time [s].
     signals : dict of str to numpy.ndarray
         'omega' [rad/s], 'T' [N m], 'W' [N], 'v' [m/s], 'd' [m] always; 'U' [m], 'phi' [rad],
-        'theta' [rad], 'theta_dot' [rad/s], 'surface_torque' [N m] when the bag has them.
+        'theta' [rad], 'theta_dot' [rad/s], 'surface_torque' [N m] when the bag has them; 'W0'
+        [N], the set-point in force, from its topic or else the run's nominal W0.
     sample_period : float
         Median time step [s].
     params : Params
@@ -122,8 +122,6 @@ def _read_run_info(bag: Path) -> dict[str, Any]:
 
 def _read_params_topic(reader: Any, path: Path, topic: str) -> Params | None:
     """Read `Params` from the last message on String topic `topic` (None without any)."""
-    from drill_twin.bag.ros import deserialize
-
     text = None
     for rec in reader.records([topic]):
         text = deserialize(rec.data, rec.type_name).data
@@ -158,8 +156,6 @@ def _pick_namespace(path: Path, topics: Mapping[str, Any], namespace: str | None
 
 def _read_joints(reader: Any, path: Path, topic: str) -> dict[str, _Series]:
     """Signal -> (source, header stamps [ns], values) from a JointState topic."""
-    from drill_twin.bag.ros import deserialize
-
     stamps, rows, names = [], [], None
     for rec in reader.records([topic]):
         msg = deserialize(rec.data, rec.type_name)
@@ -173,16 +169,13 @@ def _read_joints(reader: Any, path: Path, topic: str) -> dict[str, _Series]:
     if not rows or len({len(r) for r in rows}) != 1 or len(rows[0]) != 3 * n:
         return {}
     ns, table = np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=np.float64)
-    return {signal: (f'{topic} {joint} {field}', ns, table[:, part * n + names.index(joint)])
-            for joint, columns in _JOINTS.items() if joint in names
-            for part, (signal, field) in enumerate(zip(columns,
-                                                       ('position', 'velocity', 'effort')))}
+    parts = {'position': 0, 'velocity': 1, 'effort': 2}
+    return {signal: (f'{topic} {joint} {field}', ns, table[:, parts[field] * n + names.index(joint)])
+            for (joint, field), signal in JOINTS.items() if joint in names}
 
 
 def _read_scalars(reader: Any, topics: dict[str, str]) -> dict[str, _Series]:
     """Signal -> (source, log times [ns], values) from Float64 topics (topic -> signal)."""
-    from drill_twin.bag.ros import deserialize
-
     got: dict[str, tuple[list, list]] = {topic: ([], []) for topic in topics}
     for rec in reader.records(list(topics)):
         got[rec.topic][0].append(rec.log_time_ns)
@@ -271,9 +264,6 @@ def load_run(path: str | Path, params: Params | None = None,
     ConfigError
         The bag's recorded parameters (params topic or drill_twin_run.yaml) are invalid.
     """
-    from drill_twin.bag import BagReader
-    from drill_twin.nodes._ros_io import SCALAR_TOPICS
-
     bag = Path(path)
     with BagReader(bag) as reader:
         topics = reader.topics
@@ -326,5 +316,7 @@ def load_run(path: str | Path, params: Params | None = None,
         sources['params'] = str((bag if bag.is_dir() else bag.parent) / RUN_FILE)
     else:
         chosen, how = load_params(), 'assumed: config/paper.yaml'
+    if 'W0' not in signals:   # a bag from before the set-point was recorded: the nominal one
+        signals['W0'], sources['W0'] = np.full(t.size, chosen.W0), 'params W0 (nominal)'
     return RunSignals(path=bag, t=t, signals=signals, sample_period=dt, params=chosen,
                       params_source=how, sources=sources, info=info)

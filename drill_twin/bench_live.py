@@ -136,7 +136,7 @@ def run_benchmark(duration: float = 60.0, real_time_factor: float = 1.0,
     from drill_twin.errors import ConfigError
     from drill_twin.live import ChildNode, LiveError, Monitor, node_command, ros_env
     from drill_twin.model.params import load_params
-    from drill_twin.nodes import _ros_io as io
+    from drill_twin.interface.qos import MONITOR_QOS
     if not (math.isfinite(real_time_factor) and real_time_factor > 0):
         raise ConfigError('real_time_factor', real_time_factor, '> 0 for a real-time benchmark')
     params = {'start_paused': True, 'duration': float(duration),
@@ -148,7 +148,7 @@ def run_benchmark(duration: float = 60.0, real_time_factor: float = 1.0,
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='drill_twin_bench_'))
     stamp = lambda m: m.header.stamp.sec + m.header.stamp.nanosec * 1e-9  # noqa: E731
     diag = lambda m: {kv.key: kv.value for s in m.status for kv in s.values}  # noqa: E731
-    mon = Monitor({'/bench/joint_states': (JointState, io.MONITOR_QOS, stamp),
+    mon = Monitor({'/bench/joint_states': (JointState, MONITOR_QOS, stamp),
                    '/diagnostics': (DiagnosticArray, 10, diag)}, domain_id=domain_id)
     child = ChildNode('sim', node_command('drill_twin.nodes.sim', '/bench', params),
                       ros_env(domain_id), log_dir / 'sim.log')

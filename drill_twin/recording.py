@@ -1,6 +1,6 @@
 """Write a batch run (``drill-twin simulate ... --bag PATH``) as the bag a live recording gives.
 
-The messages come from the simulator node's own pure builders (nodes/_ros_io.py:
+The messages come from the simulator node's own pure builders (`drill_twin.interface.messages`:
 `state_messages`, `metrics_messages`, `params_message`) and its `MetricsWindow`, so a batch bag
 holds the same topics, types, offered QoS, fields and CDR bytes as a live run recorded by the
 recorder node (``/clock`` is not written, as the recorder never records it). The ``params`` topic
@@ -11,12 +11,16 @@ metrics follow the sample at which they fall due.
 from pathlib import Path
 from typing import Any, Union
 
-from .constants import CLOCK_TOPIC, DEFAULT_COMPRESSION
-from .ros import MessageWriter
+from drill_twin.analysis.window import MetricsWindow
+from drill_twin.bag import MessageWriter
+from drill_twin.bag.constants import CLOCK_TOPIC, DEFAULT_COMPRESSION
+from drill_twin.interface import messages as io
+from drill_twin.interface import topics
+from drill_twin.model.signals import COLUMNS, BitState
 
 __all__ = ['write_trajectory_bag', 'DEFAULT_NAMESPACE']
 
-DEFAULT_NAMESPACE = '/drill'  # the namespace the live twin runs in (drill_twin.live)
+DEFAULT_NAMESPACE = topics.NAMESPACE
 
 
 def write_trajectory_bag(trajectory: Any, path: Union[str, Path], overwrite: bool = False,
@@ -28,8 +32,7 @@ def write_trajectory_bag(trajectory: Any, path: Union[str, Path], overwrite: boo
     Parameters
     ----------
     trajectory : drill_twin.model.simulator.Trajectory
-        The sampled outputs (``trajectory[name]``, ``trajectory.flags()``) and their
-        ``params``, SI units, t in [s].
+        The sampled outputs (``trajectory[name]``) and their ``params``, SI units, t in [s].
     path : str or Path
         The bag directory to create.
     overwrite : bool
@@ -54,31 +57,25 @@ def write_trajectory_bag(trajectory: Any, path: Union[str, Path], overwrite: boo
     ValueError
         If a sample is not finite (from ``state_messages``).
     """
-    from ..model.kernel import OUTPUTS
-    from ..model.simulator import BitState
-    from ..nodes import _ros_io as io
-
     prefix = '/' + namespace.strip('/') if namespace.strip('/') else ''
 
     def name(topic: str) -> str:
         return topic if topic.startswith('/') else f'{prefix}/{topic}'
 
     params = trajectory.params
-    columns = {key: trajectory[key] for key in OUTPUTS}
-    flags = trajectory.flags()
-    window = io.MetricsWindow(params.severity_window, metrics_period)
+    columns = [trajectory[key] for key in COLUMNS]
+    window = MetricsWindow.of(params, metrics_period)
     with MessageWriter(path, overwrite=overwrite, compression=compression) as bag:
         for topic, (cls, qos) in io.PUBLICATIONS.items():
             if name(topic) != CLOCK_TOPIC:
                 bag.add_topic(name(topic), cls, qos)
-        if len(columns['t']):
-            bag.write_message(name(io.PARAMS), io.params_message(params),
-                              int(round(float(columns['t'][0]) * 1e9)))
-        for i in range(len(columns['t'])):
-            state = BitState(**{key: float(col[i]) for key, col in columns.items()},
-                             **{key: bool(flag[i]) for key, flag in flags.items()})
+        if len(columns[0]):
+            bag.write_message(name(topics.PARAMS), io.params_message(params),
+                              int(round(float(columns[0][0]) * 1e9)))
+        for row in zip(*columns):
+            state = BitState(*(float(x) for x in row))
             now_ns = int(round(state.t * 1e9))
-            for topic, msg in io.state_messages(state):
+            for topic, msg in io.state_messages(state, params):
                 bag.write_message(name(topic), msg, now_ns)
             metrics = window.push(state)
             if metrics is not None:

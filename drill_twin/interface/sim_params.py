@@ -1,0 +1,32 @@
+"""The sim node's own parameters (besides the `Params` keys), declared once with the model's `Spec`.
+
+Pure (no rclpy): the launcher checks a run against these before starting any node, and the node
+derives its ROS parameter descriptors from them.
+"""
+from drill_twin.model.params import Spec
+from drill_twin.model.simulator import STARTS
+
+__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS']
+
+#: name -> (default, Spec) of the node's live and at-reset parameters.
+SIM_NODE_SPECS: dict = {
+    'start': ('paper', Spec('choice', '', 'initial state: paper (eqs 17-19) | nominal (the '
+                            'steady solution)', choices=STARTS)),
+    'real_time_factor': (1.0, Spec('float', '-', '1 real time, 2 twice as fast, 0 as fast as '
+                                   'possible', 0.0, 1000.0, live=True)),
+    'publish_rate': (100.0, Spec('float', 'Hz', 'state topics and /clock, per simulated second',
+                                 1.0, 1000.0, live=True)),
+    'duration': (0.0, Spec('float', 's', 'stop stepping at this simulated time, 0 = never',
+                           0.0, 1.0e9, live=True)),
+    'command_timeout': (1.0, Spec('float', 's', 'warn once when no command arrived for this '
+                                  'long (wall)', 0.01, 3600.0, live=True)),
+    'max_catch_up': (0.1, Spec('float', 's', 'largest backlog caught up without sleeping (wall)',
+                               0.0, 60.0, live=True)),
+    'metrics_period': (1.0, Spec('float', 's', 'windowed stick-slip metrics (bit/severity ...), '
+                                 'every this much simulated time', 0.01, 3600.0, live=True)),
+}
+#: name -> (default, Spec) of the read-only ones (set at start-up only).
+SIM_READ_ONLY_SPECS: dict = {
+    'start_paused': (False, Spec('choice', '', 'start paused (resume with the pause service)')),
+    'stats_period': (1.0, Spec('float', 's', '/diagnostics period (wall)', 0.1, 3600.0)),
+}

@@ -1,0 +1,45 @@
+"""Console-script entry points of the nodes (``ros2 run drill_twin sim`` ...).
+
+Each one makes SIGINT and SIGTERM end the process quietly (exit 0) while the heavy imports run,
+before the node's runtime takes the signals over (`drill_twin.nodes.runtime`): a signal during
+start-up never prints a traceback.
+"""
+import importlib
+import signal
+import sys
+
+__all__ = ['sim', 'controller', 'recorder', 'replay']
+
+
+def _quiet_exit(*_):
+    sys.exit(0)
+
+
+def _main(module: str) -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _quiet_exit)
+    try:
+        main = importlib.import_module(f'drill_twin.nodes.{module}').main
+    except KeyboardInterrupt:
+        sys.exit(0)
+    sys.exit(main())
+
+
+def sim() -> None:
+    """``sim``: the simulator node."""
+    _main('sim')
+
+
+def controller() -> None:
+    """``controller``: the surface controller node."""
+    _main('controller')
+
+
+def recorder() -> None:
+    """``recorder``: the bag recorder node."""
+    _main('recorder')
+
+
+def replay() -> None:
+    """``replay``: the bag replay node."""
+    _main('replay')

@@ -1,0 +1,104 @@
+"""One runtime for the twin's nodes: start, spin until a signal or the end of the work, stop.
+
+Exit codes (all four nodes):
+
+* 0: a normal end: SIGINT or SIGTERM (also during start-up), or the node's work is done;
+* 1: the node failed while running (an unreadable bag, a full disk, a stepping failure that
+  ends the node); the reason is one line on stderr;
+* 2: a bad configuration (a parameter, argument or file refused at start-up), one line on stderr.
+
+rclpy's own signal handlers are off: SIGINT and SIGTERM set a stop event, the spin loop ends
+within `_SPIN_TIMEOUT`, the node's `finish(executor)` (when it has one: the recorder drains its
+queue) runs, and the node is destroyed. A node may end the run itself by setting its `done`
+event and `exit_code`.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from typing import Callable, Optional
+
+import rclpy
+from rclpy.exceptions import InvalidNamespaceException, InvalidNodeNameException
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from drill_twin.errors import ConfigError, DrillTwinError
+
+__all__ = ['EXIT_OK', 'EXIT_FAILED', 'EXIT_CONFIG', 'run', 'signal_stop_event']
+
+EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
+_SPIN_TIMEOUT = 0.1   # [s] the longest the spin loop takes to see a stop
+_CONFIG_ERRORS = (ConfigError, ParameterException, InvalidNamespaceException,
+                  InvalidNodeNameException, ValueError)
+
+
+def signal_stop_event() -> threading.Event:
+    """Return an event that SIGINT and SIGTERM set (and that ends `run`'s spin loop)."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop
+
+
+def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = None) -> int:
+    """Run one node to its end and return the exit code (module docstring).
+
+    Parameters
+    ----------
+    label : str
+        The executable's name, for the one-line errors (``sim: ...``).
+    make_node : callable
+        Builds the node (after rclpy.init); a ConfigError, ParameterException or ValueError it
+        raises is a bad configuration.
+    args : list of str, optional
+        Command-line arguments (``--ros-args ...``); default sys.argv.
+    """
+    stop = signal_stop_event()
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:   # a malformed --ros-args: rclpy's RCLError, named by its text
+        print(f'{label}: bad arguments: {str(exc).splitlines()[0]}', file=sys.stderr)
+        return EXIT_CONFIG
+    try:
+        if stop.is_set():
+            return EXIT_OK
+        try:
+            node = make_node()
+        except _CONFIG_ERRORS as exc:
+            if stop.is_set():
+                return EXIT_OK
+            print(f'{label}: {exc}', file=sys.stderr)
+            return EXIT_CONFIG
+        except DrillTwinError as exc:
+            print(f'{label}: {exc}', file=sys.stderr)
+            return EXIT_FAILED
+        return _spin(label, node, stop)
+    finally:
+        rclpy.try_shutdown()
+
+
+def _spin(label: str, node: Node, stop: threading.Event) -> int:
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    done = getattr(node, 'done', None) or threading.Event()
+    code = EXIT_OK
+    try:
+        while not stop.is_set() and not done.is_set():
+            executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
+        finish = getattr(node, 'finish', None)
+        if finish is not None:
+            finish(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except DrillTwinError as exc:
+        print(f'{label}: {exc}', file=sys.stderr)
+        code = EXIT_FAILED
+    finally:
+        code = max(code, int(getattr(node, 'exit_code', EXIT_OK) or EXIT_OK))
+        executor.remove_node(node)
+        node.destroy_node()
+    return code
