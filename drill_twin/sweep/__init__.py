@@ -1,0 +1,136 @@
+"""Parameter sweeps and ensembles: operating maps of the drill-string over any parameter keys.
+
+``drill-twin sweep SPEC.yaml [--out DIR] [--workers N | --scheduler ADDRESS | --serial] [--json]``
+(also ``python -m drill_twin.sweep SPEC.yaml ...``). The spec (`spec.py`) is validated in full
+before any run; runs go to a local process pool (default, all cores), a Dask cluster
+(``--scheduler tcp://HOST:PORT``) or a LocalCluster here (``--scheduler local:N``) (`engines.py`);
+every finished run is journalled at once (`table.py`), so the same command on the same DIR
+resumes. The results: DIR/sweep.parquet (one row per run and per point), DIR/runs.csv (the
+journal), heat maps (`maps.py`), DIR/summary.md and DIR/summary.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import signal
+import sys
+import threading
+from pathlib import Path
+
+__all__ = ['add_arguments', 'main', 'run_from_args']
+
+_PROG = 'drill-twin sweep'
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the sweep's arguments to `parser` (a subparser of drill-twin, or a parser of its own)."""
+    parser.add_argument('spec', metavar='SPEC.yaml', help='the sweep: base config, overrides, '
+                        'axes or points, runs per point, duration (see config/sweep_smoke.yaml)')
+    parser.add_argument('--out', metavar='DIR',
+                        help='output directory (default out/sweep_<spec name>); the same DIR '
+                        'again resumes the sweep')
+    engine = parser.add_mutually_exclusive_group()
+    engine.add_argument('--workers', type=int, metavar='N',
+                        help='local worker processes (default: all cores)')
+    engine.add_argument('--scheduler', metavar='ADDRESS',
+                        help='a Dask scheduler, tcp://HOST:PORT, or local:N for a LocalCluster '
+                        'of N worker processes on 127.0.0.1')
+    engine.add_argument('--serial', action='store_true',
+                        help='run everything in this process, one run after the other')
+    parser.add_argument('--batch', type=int, metavar='N',
+                        help='runs per task sent to a worker (default: about 1 s of work)')
+    parser.add_argument('--retry-failed', action='store_true',
+                        help='run again the runs that failed in an earlier session')
+    parser.add_argument('--no-maps', action='store_true', help='skip the heat maps')
+    parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
+    parser.add_argument('--json', action='store_true', help='print the summary as JSON')
+    parser.set_defaults(func=run_from_args)
+    return parser
+
+
+def _resume_command(args: argparse.Namespace, out: Path) -> str:
+    words = ['drill-twin', 'sweep', args.spec, '--out', str(out)]
+    if args.workers is not None:
+        words += ['--workers', str(args.workers)]
+    if args.scheduler:
+        words += ['--scheduler', args.scheduler]
+    if args.serial:
+        words.append('--serial')
+    return shlex.join(words)
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+def run_from_args(args: argparse.Namespace) -> int:
+    """Run the sweep the parsed arguments describe; return the exit code (130 if interrupted).
+
+    DrillTwinError (a bad spec, an unreachable scheduler) propagates: the caller prints one line.
+    """
+    from drill_twin.sweep.driver import Interrupted, run_sweep
+    from drill_twin.sweep.engines import make_engine
+    from drill_twin.sweep.spec import load_spec
+
+    spec = load_spec(args.spec)
+    if args.batch is not None and args.batch < 1:
+        from drill_twin.sweep.spec import SpecError
+        raise SpecError(f'--batch {args.batch}: at least 1')
+    out = Path(args.out) if args.out else Path('out') / f'sweep_{Path(args.spec).stem}'
+    engine = make_engine(args.serial, args.workers, args.scheduler)
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
+    try:
+        summary = run_sweep(spec, out, engine, batch=args.batch, retry_failed=args.retry_failed,
+                            maps=not args.no_maps, progress=not args.quiet)
+    except Interrupted as exc:
+        print(f'{_PROG}: interrupted; {exc}; resume with: {_resume_command(args, out)}',
+              file=sys.stderr)
+        return 130
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, old)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(_format(summary))
+    return 0
+
+
+def _format(s: dict) -> str:
+    rate = (f' ({s["runs_per_s"]:.3g} runs/s, {s["sim_s_per_wall_s"]:.4g} simulated s per wall s)'
+            if s.get('runs_per_s') else '')
+    lines = [f'sweep {s["name"]}: {s["points"]} points x {s["runs_per_point"]} runs = '
+             f'{s["runs_total"]} runs; {s["computed"]} computed, {s["reused"]} reused, '
+             f'{s["runs_failed"]} failed; {s["wall_time_s"]:.1f} s{rate}',
+             f'engine   {s["engine"]}',
+             f'table    {s["table"]}   (pandas.read_parquet; kind = run | point)',
+             f'journal  {s["journal"]}']
+    lines += [f'map      {m}' for m in s.get('maps', [])]
+    out = Path(s['out'])
+    lines.append(f'summary  {out / "summary.md"}, {out / "summary.json"}')
+    for f in s.get('failures', [])[:5]:
+        lines.append(f'failed   point {f["point"]} run {f["run"]}: {f["error"]}')
+    return '\n'.join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m drill_twin.sweep SPEC ...`: parse, run, one line per error (exit 2)."""
+    from drill_twin.errors import DrillTwinError
+
+    parser = add_arguments(argparse.ArgumentParser(
+        prog=_PROG, description=__doc__.splitlines()[0]))
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except DrillTwinError as exc:
+        print(f'{_PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'{_PROG}: interrupted before any run', file=sys.stderr)
+        return 130

@@ -1,0 +1,338 @@
+"""Where the runs execute: in this process, a local process pool, or a Dask cluster.
+
+Every engine takes batches of `RunTask` (several runs per task, so the cost of sending one stays a
+small fraction of its work) and yields ``(batch, results)`` as batches finish, in any order, or
+``None`` about twice a second while nothing finished (so progress can be redrawn). A batch whose
+task itself failed (not a run: a run's exception is a result) comes back with the exception.
+
+- `SerialEngine`: one after the other in this process (tests, debugging).
+- `PoolEngine`: `concurrent.futures.ProcessPoolExecutor` over N local processes (forkserver), each
+  loading the compiled kernel once (numba's disk cache) when it starts, ignoring SIGINT (the parent
+  stops them) and exiting by itself if the parent dies (SIGKILL).
+- `DaskEngine`: a `distributed.Client` of a running scheduler (``tcp://HOST:PORT``) or of a
+  `LocalCluster` of N worker processes on 127.0.0.1 (``local:N``); the kernel is loaded on every
+  worker before the first task (`Client.run`); a worker lost mid-task has its task rerun elsewhere
+  by the scheduler.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+import signal
+import threading
+import time
+from typing import Iterator
+
+from drill_twin.sweep import run as core
+from drill_twin.sweep.spec import SpecError, SweepError
+
+__all__ = ['Engine', 'SerialEngine', 'PoolEngine', 'DaskEngine', 'make_engine', 'batches_of',
+           'default_workers']
+
+_TICK = 0.5          # [s] between progress ticks while nothing finishes
+_POOL_RESTARTS = 2   # a pool whose processes die is restarted this often, then the sweep stops
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def batches_of(tasks: list[core.RunTask], slots: int, size: int | None = None,
+               target: float = 1.0) -> list[list[core.RunTask]]:
+    """Cut `tasks` (in order) into batches of `size` runs, by default about `target` s of work.
+
+    The automatic size is also kept small enough to give every worker slot at least 4 batches,
+    so the load stays balanced and an interruption loses little.
+    """
+    if not tasks:
+        return []
+    if size is None:
+        cost = sum(core.estimated_cost(t.params, t.duration) for t in tasks) / len(tasks)
+        size = max(1, round(target / cost))
+        size = max(1, min(size, math.ceil(len(tasks) / (4 * max(1, slots)))))
+    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+
+
+class Engine:
+    """The interface of the engines (see the module docstring)."""
+
+    name = 'engine'
+    slots = 1
+
+    def start(self) -> None:
+        """Connect or start workers (raise SpecError if that is impossible)."""
+
+    def results(self, batches: list[list[core.RunTask]]
+                ) -> Iterator[tuple[list[core.RunTask], object] | None]:
+        """Yield (batch, list of result dicts or an exception) as batches finish."""
+        raise NotImplementedError
+
+    def running(self) -> int:
+        """Runs in flight now (an estimate where the engine cannot tell)."""
+        return 0
+
+    def close(self, interrupted: bool = False) -> None:
+        """Stop the workers; `interrupted`: now, dropping the runs in flight."""
+
+    def describe(self) -> str:
+        """One line: the engine and its workers."""
+        return self.name
+
+
+class SerialEngine(Engine):
+    """Every run in this process, in order."""
+
+    name = 'serial'
+
+    def __init__(self) -> None:
+        self._current = 0
+
+    def start(self) -> None:
+        core.warm_up()
+
+    def results(self, batches):
+        for batch in batches:
+            self._current = len(batch)
+            yield batch, core.run_tasks(batch)
+        self._current = 0
+
+    def running(self) -> int:
+        return self._current
+
+    def describe(self) -> str:
+        return 'serial (this process)'
+
+
+def _watch_parent(parent: int, ppid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        gone = os.getppid() != ppid
+        if not gone:
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                gone = True
+            except PermissionError:
+                pass
+        if gone:
+            os._exit(3)
+
+
+def _init_pool_worker(parent: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C reaches the parent, which stops us
+    threading.Thread(target=_watch_parent, args=(parent, os.getppid()), daemon=True).start()
+    core.warm_up()
+
+
+class PoolEngine(Engine):
+    """A `ProcessPoolExecutor` of `workers` local processes."""
+
+    name = 'pool'
+
+    def __init__(self, workers: int) -> None:
+        self.slots = workers
+        self._executor = None
+        self._pending: dict = {}
+
+    def _new_executor(self):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        try:
+            ctx = multiprocessing.get_context('forkserver')
+            ctx.set_forkserver_preload(['drill_twin.sweep.run'])
+        except ValueError:  # no forkserver on this platform
+            ctx = multiprocessing.get_context('spawn')
+        return ProcessPoolExecutor(max_workers=self.slots, mp_context=ctx,
+                                   initializer=_init_pool_worker, initargs=(os.getpid(),))
+
+    def start(self) -> None:
+        self._executor = self._new_executor()
+
+    def results(self, batches):
+        from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
+
+        restarts = 0
+        self._pending = {self._executor.submit(core.run_tasks, b): b for b in batches}
+        while self._pending:
+            done, _ = wait(list(self._pending), timeout=_TICK, return_when=FIRST_COMPLETED)
+            if not done:
+                yield None
+                continue
+            broken = False
+            for future in done:
+                batch = self._pending.pop(future)
+                try:
+                    yield batch, future.result()
+                except BrokenProcessPool:
+                    broken = True
+                    self._pending[future] = batch
+                except Exception as exc:  # the task itself failed: its runs are failures
+                    yield batch, exc
+            if broken:
+                restarts += 1
+                if restarts > _POOL_RESTARTS:
+                    raise SweepError(f'worker processes died {restarts} times (killed, out of '
+                                     'memory, or a crash in the kernel); the finished runs are '
+                                     'kept: run the same command again to resume')
+                logging.getLogger(__name__).warning('a worker process died; restarting the pool')
+                left = list(self._pending.values())
+                self._executor.shutdown(wait=False, cancel_futures=True)
+                self._executor = self._new_executor()
+                self._pending = {self._executor.submit(core.run_tasks, b): b for b in left}
+
+    def running(self) -> int:
+        busy = [b for f, b in self._pending.items() if f.running()][:self.slots]
+        return sum(len(b) for b in busy)
+
+    def close(self, interrupted: bool = False) -> None:
+        ex, self._executor = self._executor, None
+        if ex is None:
+            return
+        if interrupted:
+            processes = list(getattr(ex, '_processes', {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in processes:   # stop the runs in flight now (the kernel does not poll)
+                p.terminate()
+            for p in processes:
+                p.join(timeout=1.0)
+        else:
+            ex.shutdown(wait=True)
+
+    def describe(self) -> str:
+        return f'local process pool, {self.slots} worker{"s" if self.slots > 1 else ""}'
+
+
+class DaskEngine(Engine):
+    """A Dask `distributed` client: of a scheduler address, or of a LocalCluster ('local:N')."""
+
+    name = 'dask'
+
+    def __init__(self, address: str, connect_timeout: float = 5.0,
+                 worker_timeout: float = 30.0) -> None:
+        self.address = address
+        self.connect_timeout, self.worker_timeout = connect_timeout, worker_timeout
+        self.cluster = self.client = None
+        self._pending: dict = {}
+        self._local = None
+        if address.startswith('local:') or address == 'local':
+            text = address.partition(':')[2]
+            try:
+                self._local = int(text) if text else default_workers()
+            except ValueError:
+                raise SpecError(f'--scheduler {address}: local:N needs a number of '
+                                'workers N') from None
+            if self._local < 1:
+                raise SpecError(f'--scheduler {address}: local:N needs N >= 1')
+        elif '://' not in address:
+            raise SpecError(f'--scheduler {address}: expected tcp://HOST:PORT (a running '
+                            'dask scheduler) or local:N (N workers here)')
+
+    def start(self) -> None:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:
+            raise SpecError(f'--scheduler needs dask and distributed ({exc}); '
+                            'pip install -r requirements.txt') from None
+        if self._local is not None:
+            old = signal.signal(signal.SIGINT, signal.SIG_IGN)   # the workers inherit it
+            try:
+                self.cluster = LocalCluster(
+                    n_workers=self._local, threads_per_worker=1, processes=True,
+                    host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                    scheduler_kwargs={'dashboard': False}, worker_dashboard_address=None,
+                    silence_logs=logging.ERROR)
+            finally:
+                signal.signal(signal.SIGINT, old)
+            self.client = Client(self.cluster, timeout=self.connect_timeout)
+        else:
+            try:
+                self.client = Client(self.address, timeout=self.connect_timeout)
+            except (OSError, TimeoutError, ValueError) as exc:
+                text = str(exc).strip().splitlines()
+                raise SpecError(f'--scheduler {self.address}: unreachable '
+                                f'({text[0] if text else type(exc).__name__})') from None
+        try:
+            self.client.wait_for_workers(1, timeout=self.worker_timeout)
+        except (TimeoutError, OSError):
+            self.close()
+            raise SpecError(f'--scheduler {self.address}: no worker joined within '
+                            f'{self.worker_timeout:g} s (start some: dask worker '
+                            f'{self.address} --nthreads 1)') from None
+        self.client.run(core.warm_up)
+
+    @property
+    def slots(self) -> int:
+        try:
+            return max(1, sum(self.client.nthreads().values()))
+        except Exception:  # a client that went away: say one, the count is only for batching
+            return 1
+
+    def results(self, batches):
+        from distributed import as_completed
+
+        self._pending = {self.client.submit(core.run_tasks, b, pure=False, priority=-i): b
+                         for i, b in enumerate(batches)}
+        finished = as_completed(list(self._pending))
+        while self._pending:
+            ready = finished.next_batch(block=False)
+            if not ready:
+                time.sleep(0.05)
+                if time.monotonic() - getattr(self, '_tick', 0.0) > _TICK:
+                    self._tick = time.monotonic()
+                    yield None
+                continue
+            for future in ready:
+                batch = self._pending.pop(future)
+                try:
+                    yield batch, future.result()
+                except Exception as exc:  # e.g. KilledWorker: the task killed workers 3 times
+                    yield batch, exc
+                future.release()
+
+    def running(self) -> int:
+        sizes = sorted((len(b) for b in self._pending.values()), reverse=True)
+        return sum(sizes[:self.slots])
+
+    def close(self, interrupted: bool = False) -> None:
+        client, cluster = self.client, self.cluster
+        self.client = self.cluster = None
+        try:
+            if client is not None:
+                if interrupted and self._pending:
+                    client.cancel(list(self._pending), force=True)
+                client.close(timeout=2 if interrupted else 10)
+        except Exception:  # closing a client whose scheduler is gone: nothing to keep
+            pass
+        try:
+            if cluster is not None:
+                cluster.close(timeout=2 if interrupted else 10)
+        except Exception:
+            pass
+
+    def describe(self) -> str:
+        where = (f'LocalCluster on 127.0.0.1 ({self.cluster.scheduler_address})'
+                 if self.cluster is not None else self.address)
+        try:
+            return f'dask {where}, {self.slots} worker threads'
+        except Exception:
+            return f'dask {where}'
+
+
+def make_engine(serial: bool = False, workers: int | None = None,
+                scheduler: str | None = None) -> Engine:
+    """The engine the command line asks for (default: a pool over all cores)."""
+    if scheduler:
+        return DaskEngine(scheduler)
+    if serial:
+        return SerialEngine()
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise SpecError(f'--workers {workers}: at least 1')
+    return PoolEngine(workers)

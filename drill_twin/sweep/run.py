@@ -1,0 +1,157 @@
+"""The one adapter between the sweep and the core: every call into drill_twin's model is here.
+
+The sweep uses only `load_params`, `Params.replace`, `Params.as_dict`, `run_batch` (its
+`.metrics.as_dict()` and `.wall_time`) and `stability.axial_chatter_root`; a rename in the core is a
+fix in this file alone. `run_tasks` is what a worker executes (a local process, a Dask worker): it
+must stay importable by name (``drill_twin.sweep.run.run_tasks``) and return plain data.
+"""
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+__all__ = ['RunTask', 'load_base', 'vary', 'param_values', 'metric_names', 'run_tasks',
+           'growth_rate', 'estimated_cost', 'warm_up', 'worker_name']
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One simulation of a sweep: its parameters, how it starts, and its identity.
+
+    Attributes
+    ----------
+    key : str
+        Content hash of everything the result depends on (the journal's key).
+    params : object
+        The validated `drill_twin.model.params.Params` of the run.
+    start : str
+        'paper' or 'nominal'.
+    duration, sample_period : float
+        Simulated time and output sampling [s].
+    perturbation : float
+        Relative change of the initial bit and axial speeds (from the run's seed) [-].
+    """
+
+    key: str
+    params: Any
+    start: str
+    duration: float
+    sample_period: float
+    perturbation: float
+
+
+def load_base(path: str | None, overrides: Mapping[str, Any] | None = None):
+    """Read the base config (default config/paper.yaml) with `overrides`; ConfigError if refused."""
+    from drill_twin.model.params import load_params
+
+    return load_params(path, dict(overrides or {}))
+
+
+def vary(params, changes: Mapping[str, Any]):
+    """Return `params` with `changes` applied, validated (ConfigError names the refused key)."""
+    return params.replace(**dict(changes)) if changes else params
+
+
+def param_values(params) -> dict[str, Any]:
+    """The config keys of `params` and their values (what a run's identity is made of)."""
+    return params.as_dict()
+
+
+def metric_names() -> list[str]:
+    """The scalar metrics of a run, in table order (the window as window_t0, window_t1)."""
+    from dataclasses import fields
+
+    from drill_twin.analysis.results import RunMetrics
+
+    names = []
+    for f in fields(RunMetrics):
+        names += ['window_t0', 'window_t1'] if f.name == 'window' else [f.name]
+    return names
+
+
+def _flatten(metrics: Mapping[str, Any]) -> dict[str, float]:
+    out = {}
+    for name, value in metrics.items():
+        if name == 'window':
+            out['window_t0'], out['window_t1'] = float(value[0]), float(value[1])
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[name] = float(value)
+    return out
+
+
+def worker_name() -> str:
+    """Host and process id of this worker, e.g. 'node7:12345'."""
+    return f'{socket.gethostname()}:{os.getpid()}'
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f'{type(exc).__name__}: {text[0]}' if text else type(exc).__name__
+
+
+def run_tasks(tasks: list[RunTask]) -> list[dict[str, Any]]:
+    """Run a batch of simulations one after the other; one plain result dict per task.
+
+    A run that raises is a result too: status 'failed' and its error on one line; the batch goes
+    on. Each dict holds 'key', 'status' ('ok' | 'failed'), 'error', 'wall_time_s' (run and
+    metrics), 'kernel_time_s', 'worker', and on success every metric of `metric_names`.
+    """
+    from drill_twin.batch import run_batch
+
+    out = []
+    worker = worker_name()
+    for task in tasks:
+        t0 = time.perf_counter()
+        row: dict[str, Any] = {'key': task.key, 'worker': worker}
+        try:
+            result = run_batch(task.params, task.duration, start=task.start,
+                               sample_period=task.sample_period, perturbation=task.perturbation)
+            row.update(_flatten(result.metrics.as_dict()))
+            row.update(status='ok', error='', kernel_time_s=float(result.wall_time))
+        except Exception as exc:  # a failed run is recorded and the sweep goes on
+            row.update(status='failed', error=_one_line(exc), kernel_time_s=math.nan)
+        row['wall_time_s'] = time.perf_counter() - t0
+        out.append(row)
+    return out
+
+
+def growth_rate(params) -> float:
+    """Growth rate Re(s) [1/s] of the nominal state's axial chatter root (NaN if it fails)."""
+    from drill_twin.model.stability import axial_chatter_root
+
+    try:
+        rate = float(axial_chatter_root(params).real)
+    except Exception:  # no converged root at this point: leave it out of the boundary
+        return math.nan
+    return rate if math.isfinite(rate) else math.nan
+
+
+def estimated_cost(params, duration: float) -> float:
+    """A rough wall time [s] of one run on one core (to size the batches sent to workers).
+
+    From the README's benchmark: about 0.6 us per physics step for M1, 0.9 us for M2 at N1 = 64
+    (the chain grows with N1), plus the metrics.
+    """
+    values = params.as_dict()
+    step = float(values.get('dt', 2e-4))
+    chain = max(1.0, values.get('N1', 64) / 64.0)
+    per_step = 0.6e-6 if values.get('model') == 'M1' else 0.9e-6 * chain
+    return duration / step * per_step + 5e-3
+
+
+def warm_up() -> str:
+    """Load the compiled kernel in this process (from numba's cache) with a tiny run."""
+    from drill_twin.batch import run_batch
+    from drill_twin.model.params import load_params
+
+    p = load_params()
+    for model in ('M1', 'M2'):
+        try:
+            run_batch(p.replace(model=model), 0.2, sample_period=1e-3)
+        except Exception:  # a warm-up that fails leaves the first real run to compile
+            pass
+    return worker_name()

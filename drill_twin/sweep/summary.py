@@ -1,0 +1,185 @@
+"""summary.md and summary.json of a sweep, and the progress line on stderr."""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+__all__ = ['Progress', 'write_summary', 'json_ready', 'format_duration', 'KEY_METRICS']
+
+KEY_METRICS = ('severity', 'stick_fraction', 'backward_fraction', 'bounce_fraction', 'rop_mean',
+               'mse_mean', 'omega_mean', 'dominant_frequency_hz')
+
+
+def format_duration(seconds: float) -> str:
+    """E.g. '42 s', '3 min 05 s', '2 h 07 min'."""
+    if not math.isfinite(seconds):
+        return '?'
+    s = int(round(seconds))
+    if s < 60:
+        return f'{s} s'
+    if s < 3600:
+        return f'{s // 60} min {s % 60:02d} s'
+    return f'{s // 3600} h {s % 3600 // 60:02d} min'
+
+
+class Progress:
+    """Runs done, running and failed, with the rate and an ETA, on stderr.
+
+    On a terminal the line is redrawn in place at most every 0.5 s; otherwise (a log file, CI) a
+    line is written every `every` seconds and at the end.
+    """
+
+    def __init__(self, total: int, reused: int, enabled: bool = True, every: float = 10.0,
+                 stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.total, self.reused, self.enabled = total, reused, enabled
+        self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
+        self.every = 0.5 if self.tty else every
+        self.t0 = time.monotonic()
+        self._last = -math.inf
+        self.done = self.failed = self.running = 0
+
+    def line(self) -> str:
+        """The progress text now."""
+        elapsed = time.monotonic() - self.t0
+        finished = self.reused + self.done
+        rate = self.done / elapsed if elapsed > 0 and self.done else math.nan
+        left = self.total - finished
+        eta = left / rate if rate > 0 else math.nan
+        earlier = f' ({self.reused} from before)' if self.reused else ''
+        return (f'sweep: {finished}/{self.total} runs done{earlier}, {self.running} running, '
+                f'{self.failed} failed; {rate:.2f} runs/s, elapsed '
+                f'{format_duration(elapsed)}, ETA {format_duration(eta) if left else "0 s"}')
+
+    def update(self, done: int, failed: int, running: int, force: bool = False) -> None:
+        """Record the counts; redraw if it is time (or `force`)."""
+        self.done, self.failed, self.running = done, failed, running
+        now = time.monotonic()
+        if not self.enabled or (not force and now - self._last < self.every):
+            return
+        self._last = now
+        if self.tty:
+            self.stream.write('\r' + self.line() + '\x1b[K')
+        else:
+            self.stream.write(self.line() + '\n')
+        self.stream.flush()
+
+    def finish(self) -> None:
+        """Write the last line (and end the redrawn one)."""
+        if not self.enabled:
+            return
+        self.update(self.done, self.failed, 0, force=True)
+        if self.tty:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+def json_ready(obj: Any) -> Any:
+    """`obj` with NaN and infinities as None (JSON has no NaN), numpy scalars as Python ones."""
+    if hasattr(obj, 'item') and not isinstance(obj, (list, tuple, dict)):
+        try:
+            obj = obj.item()
+        except (TypeError, ValueError):
+            pass
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {str(key): json_ready(value) for key, value in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(value) for value in obj]
+    if obj is not None and not isinstance(obj, (str, int, float, bool)):
+        return None if str(obj) in ('<NA>', 'nan') else str(obj)
+    return obj
+
+
+def _num(value: Any, spec: str = '.4g') -> str:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    return '–' if not math.isfinite(v) else format(v, spec)
+
+
+def write_summary(spec, df, info: Mapping[str, Any], directory: str | Path) -> dict[str, Any]:
+    """Write summary.json and summary.md into `directory`; return the JSON object."""
+    directory = Path(directory)
+    points = df[df['kind'] == 'point']
+    runs = df[df['kind'] == 'run']
+    failed = runs[runs['status'] == 'failed']
+    metric_ranges = {}
+    for m in KEY_METRICS:
+        if m in points and points[m].notna().any():
+            metric_ranges[m] = {'min': float(points[m].min()), 'max': float(points[m].max())}
+    cols = (['case'] if spec.cases else []) + list(spec.varied)
+    point_list = []
+    for _, row in points.iterrows():
+        item = {c: (row[c].item() if hasattr(row[c], 'item') else row[c]) for c in cols}
+        item.update(point=int(row['point']), n_ok=int(row['n_ok']),
+                    n_failed=int(row['n_failed']), n_stick=int(row['n_stick']),
+                    growth_rate=float(row['growth_rate']))
+        item.update({m: float(row[m]) for m in KEY_METRICS if m in row})
+        point_list.append(item)
+    summary = {
+        'name': spec.name, 'spec': str(spec.path), 'spec_resolved': spec.resolved(),
+        'points': len(spec.points), 'runs_per_point': spec.runs_per_point,
+        'runs_total': len(spec.runs), **dict(info),
+        'runs_in_table': int(len(runs)), 'runs_ok': int((runs['status'] == 'ok').sum()),
+        'runs_failed': int(len(failed)),
+        'failures': [{'point': int(r['point']), 'run': int(r['run']), 'error': r['error']}
+                     for _, r in failed.head(50).iterrows()],
+        'metric_ranges_over_points': metric_ranges,
+        'point_means': point_list,
+    }
+    (directory / 'summary.json').write_text(json.dumps(json_ready(summary), indent=2) + '\n')
+    lines = [f'# Sweep: {spec.name}', '']
+    if spec.description:
+        lines += [spec.description, '']
+    lines += [
+        f'- spec: `{spec.path}`, {len(spec.points)} points x {spec.runs_per_point} runs = '
+        f'{len(spec.runs)} runs of {spec.duration:g} s from the {spec.start} state '
+        f'(relative perturbation {spec.perturbation:g}, seeds {spec.seed}..'
+        f'{spec.seed + spec.runs_per_point - 1})',
+        f'- engine: {info.get("engine", "?")}',
+        f'- this session: {info.get("computed", 0)} runs computed, {info.get("reused", 0)} '
+        f'reused from earlier sessions, wall time {format_duration(info.get("wall_time_s", 0))}'
+        + (f', {info["runs_per_s"]:.3g} runs/s, {info["sim_s_per_wall_s"]:.3g} simulated s per '
+           'wall s' if info.get('runs_per_s') else ''),
+        f'- in the table: {len(runs)} runs, {len(failed)} failed'
+        + ('' if info.get('complete') else ' (**incomplete**: run the same command to resume)'),
+        f'- table: `{info.get("table", "sweep.parquet")}` — '
+        f'`pandas.read_parquet("{info.get("table", "sweep.parquet")}")`; journal `runs.csv`',
+        '',
+    ]
+    if metric_ranges:
+        lines += ['| metric (point means) | min | max |', '|---|---|---|']
+        lines += [f'| {m} | {_num(r["min"])} | {_num(r["max"])} |'
+                  for m, r in metric_ranges.items()]
+        lines.append('')
+    if len(point_list):
+        shown = point_list[:200]
+        head = cols + ['runs ok', 'stick runs', 'severity', 'stick fraction', 'ROP [m/h]',
+                       'MSE [MPa]', 'growth rate [1/s]']
+        lines += ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+        for p in shown:
+            lines.append('| ' + ' | '.join(
+                [_num(p[c]) for c in cols]
+                + [f'{p["n_ok"]}', f'{p["n_stick"]}', _num(p.get('severity')),
+                   _num(p.get('stick_fraction')), _num(3600 * p.get('rop_mean', math.nan)),
+                   _num(1e-6 * p.get('mse_mean', math.nan)), _num(p['growth_rate'], '.3g')])
+                + ' |')
+        if len(point_list) > len(shown):
+            lines.append(f'\n({len(point_list) - len(shown)} more points in the table)')
+        lines.append('')
+    if len(failed):
+        lines += ['## Failed runs', '']
+        lines += [f'- point {int(r["point"])}, run {int(r["run"])}: {r["error"]}'
+                  for _, r in failed.head(50).iterrows()]
+        lines.append('')
+    for path in info.get('maps', []):
+        lines += [f'![{Path(path).stem}]({Path(path).name})', '']
+    (directory / 'summary.md').write_text('\n'.join(lines))
+    return summary

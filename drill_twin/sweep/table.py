@@ -1,0 +1,222 @@
+"""The sweep's results on disk: an append-only journal of runs, and the tidy table built from it.
+
+`runs.csv` (the journal) gets one line per finished run, flushed and fsync'd as the run comes back,
+keyed by the run's content hash: it is what makes a sweep resumable (a run whose key is in it is not
+run again) and what survives a SIGKILL (a torn last line is dropped on the next start). Floats are
+written with repr, so they read back bit for bit.
+
+`sweep.parquet` (the table) is rebuilt from the journal and the spec, never from memory, so a
+resumed sweep and an uninterrupted one give equal tables: one row per run (``kind == 'run'``) and
+one per point (``kind == 'point'``) with the mean (in the metric's own column), ``_std`` (sample
+standard deviation), ``_sem`` (standard error), ``_min`` and ``_max`` of every metric over the
+point's successful runs, and the regime counts. Open it with
+``pandas.read_parquet('DIR/sweep.parquet')``.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from drill_twin.sweep import run as core
+from drill_twin.sweep.spec import Spec, SpecError
+
+__all__ = ['Journal', 'build_table', 'write_table', 'JOURNAL', 'TABLE', 'REGIMES',
+           'STAT_SUFFIXES', 'regime_of']
+
+JOURNAL = 'runs.csv'
+TABLE = 'sweep.parquet'
+_FIXED = ['key', 'seed', 'perturbation', 'status', 'error', 'wall_time_s', 'kernel_time_s',
+          'worker', 'finished_at']
+REGIMES = ('stick', 'backward', 'bounce')   # a run is in a regime when its fraction is > 0
+STAT_SUFFIXES = ('', '_std', '_sem', '_min', '_max')
+# columns that say how and where a run ran, not what it gave (they differ between engines)
+COST_COLUMNS = ('wall_time_s', 'kernel_time_s', 'worker', 'finished_at')
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, float):
+        return repr(value)
+    return '' if value is None else str(value)
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+class Journal:
+    """The append-only CSV of finished runs in an output directory.
+
+    Opening it reads what earlier sessions finished (dropping a torn last line, as a SIGKILL can
+    leave) and keeps the file open for appending; `record` writes a batch of results and fsyncs.
+    """
+
+    def __init__(self, directory: Path) -> None:
+        self.path = Path(directory) / JOURNAL
+        self.columns = _FIXED + core.metric_names()
+        self.rows: dict[str, dict[str, str]] = {}
+        self._file = None
+        if self.path.exists():
+            self._load()
+        self._file = open(self.path, 'a', newline='', encoding='utf-8')
+        if self.path.stat().st_size == 0:
+            self._write([self.columns])
+
+    def _load(self) -> None:
+        data = self.path.read_bytes()
+        keep = data if data.endswith(b'\n') or not data else data[:data.rfind(b'\n') + 1]
+        reader = csv.reader(io.StringIO(keep.decode('utf-8', errors='replace')))
+        header = next(reader, None)
+        good: list[list[str]] = []
+        for line in reader:
+            if header and len(line) == len(header):
+                good.append(line)
+        if header is None:
+            self.path.write_bytes(b'')
+            return
+        for line in good:
+            row = dict(zip(header, line))
+            if row.get('key'):
+                self.rows[row['key']] = row
+        if header != self.columns or len(keep) != len(data) or \
+                len(good) != keep.count(b'\n') - 1:
+            self._rewrite()
+
+    def _rewrite(self) -> None:
+        """Write the journal again in the current columns (after a torn line or a new metric)."""
+        tmp = self.path.with_suffix('.csv.tmp')
+        with open(tmp, 'w', newline='', encoding='utf-8') as f:
+            w = csv.writer(f)
+            w.writerow(self.columns)
+            for row in self.rows.values():
+                w.writerow([row.get(c, '') for c in self.columns])
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+
+    def _write(self, lines: Iterable[list[str]]) -> None:
+        buf = io.StringIO()
+        csv.writer(buf).writerows(lines)
+        self._file.write(buf.getvalue())
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def done(self, retry_failed: bool = False) -> set[str]:
+        """Keys of the runs already finished (failed ones too unless `retry_failed`)."""
+        return {k for k, r in self.rows.items() if not (retry_failed and r['status'] != 'ok')}
+
+    def record(self, results: list[Mapping[str, Any]], seeds: Mapping[str, tuple[int, float]]):
+        """Append finished runs (result dicts of `run.run_tasks`) and fsync."""
+        lines, now = [], time.time()
+        for result in results:
+            seed, pert = seeds[result['key']]
+            row = {**{k: result.get(k) for k in self.columns}, 'seed': seed,
+                   'perturbation': pert, 'finished_at': now}
+            text = {c: _text(row.get(c)) for c in self.columns}
+            text['error'] = text['error'].replace('\n', ' ')
+            self.rows[result['key']] = text
+            lines.append([text[c] for c in self.columns])
+        if lines:
+            self._write(lines)
+
+    def close(self) -> None:
+        """Close the file (everything recorded is already on disk)."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+def regime_of(row: Mapping[str, float]) -> str:
+    """'smooth', or the regimes a run visited joined by '+', e.g. 'stick+backward'."""
+    found = [r for r in REGIMES if row.get(f'{r}_fraction', 0.0) > 0.0]
+    return '+'.join(found) if found else 'smooth'
+
+
+def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None = None):
+    """The tidy table (a pandas DataFrame) of the spec's runs found in the journal, and points."""
+    import numpy as np
+    import pandas as pd
+
+    metrics = core.metric_names()
+    case_col = ['case'] if spec.cases else []
+    rows = []
+    by_point: dict[int, list[dict[str, Any]]] = {}
+    for r in spec.runs:
+        found = journal.rows.get(r.task.key)
+        if found is None:
+            continue
+        point = spec.points[r.point]
+        row: dict[str, Any] = {'kind': 'run', 'point': r.point, 'run': r.run}
+        if spec.cases:
+            row['case'] = point.case
+        row.update(point.values)
+        ok = found['status'] == 'ok'
+        row.update(key=r.task.key, seed=r.seed, perturbation=r.perturbation,
+                   status=found['status'], error=found['error'] or None)
+        for m in metrics:
+            row[m] = _float(found.get(m, '')) if ok else math.nan
+        row['regime'] = regime_of(row) if ok else None
+        for c in ('wall_time_s', 'kernel_time_s'):
+            row[c] = _float(found.get(c, ''))
+        row['worker'] = found.get('worker') or None
+        row['finished_at'] = _float(found.get('finished_at', ''))
+        rows.append(row)
+        by_point.setdefault(r.point, []).append(row)
+    point_rows = []
+    for point in spec.points:
+        done = by_point.get(point.index, [])
+        if not done:
+            continue
+        ok = [r for r in done if r['status'] == 'ok']
+        row = {'kind': 'point', 'point': point.index, 'run': None}
+        if spec.cases:
+            row['case'] = point.case
+        row.update(point.values)
+        row.update(n_runs=spec.runs_per_point, n_done=len(done), n_ok=len(ok),
+                   n_failed=len(done) - len(ok))
+        for regime in REGIMES:
+            row[f'n_{regime}'] = sum(1 for r in ok if regime in r['regime'].split('+'))
+        row['n_smooth'] = sum(1 for r in ok if r['regime'] == 'smooth')
+        for m in metrics:
+            x = np.array([r[m] for r in ok], dtype=float)
+            x = x[np.isfinite(x)]
+            n = x.size
+            row[m] = float(x.mean()) if n else math.nan
+            row[m + '_std'] = float(x.std(ddof=1)) if n > 1 else math.nan
+            row[m + '_sem'] = row[m + '_std'] / math.sqrt(n) if n > 1 else math.nan
+            row[m + '_min'] = float(x.min()) if n else math.nan
+            row[m + '_max'] = float(x.max()) if n else math.nan
+        row['growth_rate'] = (growth or {}).get(point.index, math.nan)
+        row['wall_time_s'] = float(sum(r['wall_time_s'] for r in done))
+        point_rows.append(row)
+    front = ['kind', 'point', 'run'] + case_col + list(spec.varied)
+    counts = ['n_runs', 'n_done', 'n_ok', 'n_failed'] + [f'n_{r}' for r in REGIMES] + ['n_smooth']
+    stats = [m + s for m in metrics for s in STAT_SUFFIXES]
+    columns = front + ['key', 'seed', 'perturbation', 'status', 'error', 'regime'] + counts + \
+        stats + ['growth_rate'] + list(COST_COLUMNS)
+    df = pd.DataFrame(rows + point_rows, columns=columns)
+    for c in ['run', 'seed'] + counts:
+        df[c] = df[c].astype('Int64')
+    for c in ['kind', 'case', 'key', 'status', 'error', 'regime', 'worker']:
+        if c in df:
+            df[c] = df[c].astype('string')
+    return df
+
+
+def write_table(df, directory: Path) -> Path:
+    """Write the table as Parquet, atomically (a reader never sees half a file)."""
+    path = Path(directory) / TABLE
+    tmp = path.with_name(path.name + '.tmp')
+    try:
+        df.to_parquet(tmp, index=False)
+    except ImportError as exc:
+        raise SpecError(f'writing {path} needs pandas and pyarrow ({exc})') from None
+    os.replace(tmp, path)
+    return path
