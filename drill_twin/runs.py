@@ -170,7 +170,8 @@ def _read_joints(reader: Any, path: Path, topic: str) -> dict[str, _Series]:
         return {}
     ns, table = np.asarray(stamps, dtype=np.int64), np.asarray(rows, dtype=np.float64)
     parts = {'position': 0, 'velocity': 1, 'effort': 2}
-    return {signal: (f'{topic} {joint} {field}', ns, table[:, parts[field] * n + names.index(joint)])
+    return {signal: (f'{topic} {joint} {field}', ns,
+                     table[:, parts[field] * n + names.index(joint)])
             for (joint, field), signal in JOINTS.items() if joint in names}
 
 

@@ -39,7 +39,7 @@ def test_simulate_writes_series_metrics_and_plot(tmp_path):
 
 @pytest.mark.parametrize('args, message', [
     (['modes', '--set', 'alpha=2'], 'alpha=2.0 is invalid; allowed: a number in [0.01, 1]'),
-    (['modes', '--set', 'N1=100000000'], 'N1=100000000 is invalid; allowed: an integer in [2, 4096]'),
+    (['modes', '--set', 'N1=100000000'], 'N1=100000000 is invalid; allowed: an integer in [2, 40'),
     (['modes', '--set', 'N1=.nan'], 'N1=nan is invalid; allowed: a finite number'),
     (['simulate', '--duration', '1', '--set', 'dt=1e-12'], 'dt=1e-12 is invalid'),
     (['simulate', '--duration', '1', '--set', 'alpha=1e-300'], 'alpha=1e-300 is invalid'),

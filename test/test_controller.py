@@ -13,8 +13,7 @@ from std_srvs.srv import SetBool
 
 from drill_twin.control import RPM
 from drill_twin.live import Monitor, node_command
-from drill_twin.interface import messages as msgs, qos as Q, topics as T
-from drill_twin.model.signals import JOINT_NAMES
+from drill_twin.interface import messages as msgs, qos as Q
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine

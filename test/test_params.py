@@ -87,7 +87,8 @@ def test_every_key_is_declared_once_with_unit_range_and_description():
     from drill_twin.model.params import LIVE_KEYS, SPECS, STRUCTURAL_KEYS, Params
     from dataclasses import fields
     assert list(SPECS) == [f.name for f in fields(Params) if f.init]
-    assert set(LIVE_KEYS) == {'Omega0', 'W0'} and set(LIVE_KEYS) | set(STRUCTURAL_KEYS) == set(SPECS)
+    assert set(LIVE_KEYS) == {'Omega0', 'W0'}
+    assert set(LIVE_KEYS) | set(STRUCTURAL_KEYS) == set(SPECS)
     for key, spec in SPECS.items():
         assert spec.description, key
         if spec.kind != 'choice':

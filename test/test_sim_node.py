@@ -243,12 +243,16 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
     try:
         assert mon.spin_until(lambda: len(joint) > 10, START_TIMEOUT)
         results = set_params(mon, alpha=0.0, W0=1000.0, model='M3', start='nowhere',
-                             publish_rate=5000.0, real_time_factor='fast')
-        keys = ('alpha', 'W0', 'model', 'start', 'publish_rate', 'real_time_factor')
+                             publish_rate=5000.0, real_time_factor='fast', N1=5000)
+        keys = ('alpha', 'W0', 'model', 'start', 'publish_rate', 'real_time_factor', 'N1')
         for (ok, reason), key in zip(results, keys):
             assert not ok and reason, key
-        for ok, reason in results[:4]:   # ours name key, value and the allowed range
-            assert 'is invalid; allowed' in reason, reason
+        # outside a descriptor's range rclpy refuses with that range (the schema's, as the
+        # descriptors derive from it); within it, ours name key, value and the rule
+        for (ok, reason), key, allowed in zip(results, keys, (
+                'Min: 0.01, Max: 1.0', 'the bit cannot cut', 'M1 | M2', 'paper | nominal',
+                'Min: 1.0, Max: 1000.0', 'type', 'Min: 2, Max: 4096')):
+            assert allowed in reason and (key in reason or allowed == 'type'), (key, reason)
         n = len(joint)
         assert mon.spin_until(lambda: len(joint) > n + 20, 5.0)   # still publishing
         assert mon.spin_until(lambda: speed_pub.get_subscription_count() > 0
@@ -291,7 +295,7 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
         assert np.all(np.isfinite([x for _, m in rec for x in finite_values(m)])), name
     assert 'top-drive speed command nan rejected' in out, out
     assert 'weight on bit command nan rejected' in out, out
-    assert 'parameters rejected: alpha=0.0 is invalid' in out, out
+    assert 'parameters rejected: W0=1000.0 is invalid' in out, out
     assert 'no command for' in out, out   # commands stopped after the last valid one
     assert 'will apply at the next reset' in out, out
 

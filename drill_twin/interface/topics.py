@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from drill_twin.interface import qos as Q
 from drill_twin.model.signals import JOINT_NAMES, JOINTS, SCALAR_TOPICS, UNITS, signal
 
-__all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', 'CLOCK', 'DIAGNOSTICS',
+__all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', 'CLOCK',
+           'DIAGNOSTICS',
            'SPEED_COMMAND', 'WEIGHT_COMMAND', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
            'METRICS_TOPICS', 'STATE_TOPICS', 'TOPICS', 'COMMAND_TOPICS']
 

@@ -59,7 +59,7 @@ class Spec:
     live: bool = False
 
     def allowed(self) -> str:
-        """The allowed values in words, e.g. 'a number in (0, 1] -'."""
+        """Return the allowed values in words, e.g. 'a number in (0, 1]'."""
         if self.kind == 'choice':
             return ' | '.join(self.choices)
         what = 'an integer' if self.kind == 'int' else 'a number'
@@ -254,7 +254,7 @@ def describe_keys() -> str:
 
 
 def _cross_check(p: Params) -> None:
-    """The rules that join fields."""
+    """Check the rules that join fields."""
     if p.r_pi >= p.r_po:
         raise ConfigError('r_pi', p.r_pi, f'< r_po = {p.r_po} m (inner radius below outer)')
     if p.r_ci >= p.r_co:
@@ -345,8 +345,10 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 
 
 def read_yaml(path: str | Path, key: str) -> Any:
-    """Read a YAML file; a missing, unreadable, non-UTF-8 or malformed file, or one with a key
-    given twice, is a ConfigError naming `key`."""
+    """Read a YAML file; ConfigError naming `key` if it cannot be used.
+
+    That is a missing, unreadable, non-UTF-8 or malformed file, or one with a key given twice.
+    """
     try:
         text = Path(path).read_bytes().decode('utf-8')
     except OSError as exc:

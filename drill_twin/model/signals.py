@@ -12,7 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, make_dataclass
 from typing import Optional
 
-__all__ = ['Signal', 'SIGNALS', 'BitState', 'COLUMNS', 'UNITS', 'JOINT_NAMES', 'JOINTS', 'SCALAR_TOPICS',
+__all__ = ['Signal', 'SIGNALS', 'BitState', 'COLUMNS', 'UNITS', 'JOINT_NAMES', 'JOINTS',
+           'SCALAR_TOPICS',
            'column', 'csv_header', 'signal']
 
 
