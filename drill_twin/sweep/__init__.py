@@ -18,7 +18,7 @@ import sys
 import threading
 from pathlib import Path
 
-__all__ = ['add_arguments', 'main', 'run_from_args']
+__all__ = ['add_arguments', 'main', 'run_from_args', 'default_out']
 
 _PROG = 'drill-twin sweep'
 
@@ -28,7 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('spec', metavar='SPEC.yaml', help='the sweep: base config, overrides, '
                         'axes or points, runs per point, duration (see config/sweep_smoke.yaml)')
     parser.add_argument('--out', metavar='DIR',
-                        help='output directory (default out/sweep_<spec name>); the same DIR '
+                        help='output directory (default out/sweep_<name> for SPEC '
+                        '[sweep_]<name>.yaml); the same DIR '
                         'again resumes the sweep')
     engine = parser.add_mutually_exclusive_group()
     engine.add_argument('--workers', type=int, metavar='N',
@@ -38,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         'of N worker processes on 127.0.0.1')
     engine.add_argument('--serial', action='store_true',
                         help='run everything in this process, one run after the other')
+    parser.add_argument('--connect-timeout', type=float, default=10.0, metavar='S',
+                        help='give up on an unreachable --scheduler after S seconds (default 10)')
     parser.add_argument('--batch', type=int, metavar='N',
                         help='runs per task sent to a worker (default: about 1 s of work)')
     parser.add_argument('--retry-failed', action='store_true',
@@ -47,6 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
     parser.set_defaults(func=run_from_args)
     return parser
+
+
+def default_out(spec_path: str) -> Path:
+    """out/sweep_<name> for SPEC <name>.yaml or sweep_<name>.yaml."""
+    stem = Path(spec_path).stem
+    return Path('out') / f'sweep_{stem[6:] if stem.startswith("sweep_") else stem}'
 
 
 def _resume_command(args: argparse.Namespace, out: Path) -> str:
@@ -81,8 +90,11 @@ def run_from_args(args: argparse.Namespace) -> int:
     if args.batch is not None and args.batch < 1:
         from drill_twin.sweep.spec import SpecError
         raise SpecError(f'--batch {args.batch}: at least 1')
-    out = Path(args.out) if args.out else Path('out') / f'sweep_{Path(args.spec).stem}'
-    engine = make_engine(args.serial, args.workers, args.scheduler)
+    out = Path(args.out) if args.out else default_out(args.spec)
+    if not args.connect_timeout > 0:
+        from drill_twin.sweep.spec import SpecError
+        raise SpecError(f'--connect-timeout {args.connect_timeout}: a time > 0 s')
+    engine = make_engine(args.serial, args.workers, args.scheduler, args.connect_timeout)
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _on_sigterm) if main_thread else None
     try:

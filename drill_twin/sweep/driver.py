@@ -67,8 +67,7 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
 
     out = Path(out)
     check_out_dir(out)
-    out.mkdir(parents=True, exist_ok=True)
-    journal = Journal(out)
+    journal = Journal(out)   # reads what is done; writes nothing yet
     seeds = {r.task.key: (r.seed, r.perturbation) for r in spec.runs}
     done_keys = journal.done(retry_failed)
     todo, seen = [], set()
@@ -87,8 +86,10 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
     started = False
     try:
         if todo:
-            engine.start()
+            engine.start()   # an engine that cannot start fails here, before anything is written
             started = True
+        out.mkdir(parents=True, exist_ok=True)
+        journal.open()
         info['engine'] = engine.describe() if started else 'none (nothing to compute)'
         _write_spec(spec, out)
         parts = batches_of(todo, engine.slots if started else 1, batch or spec.batch)
@@ -119,13 +120,14 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
     except KeyboardInterrupt:
         engine.close(interrupted=True)
         bar.finish()
-        df = build_table(spec, journal, growth)
-        write_table(df, out)
-        wall = time.monotonic() - t_start
-        info.update(computed=computed, reused=reused, wall_time_s=wall, complete=False,
-                    interrupted=True, maps=[])
-        write_summary(spec, df, info, out)
         journal.close()
+        if out.is_dir():
+            df = build_table(spec, journal, growth)
+            write_table(df, out)
+            info.update(computed=computed, reused=reused, complete=False, interrupted=True,
+                        wall_time_s=time.monotonic() - t_start, maps=[])
+            info.setdefault('engine', engine.describe())
+            write_summary(spec, df, info, out)
         raise Interrupted(reused + computed, total, out) from None
     except BaseException:
         engine.close(interrupted=True)

@@ -214,7 +214,7 @@ class DaskEngine(Engine):
 
     name = 'dask'
 
-    def __init__(self, address: str, connect_timeout: float = 5.0,
+    def __init__(self, address: str, connect_timeout: float = 10.0,
                  worker_timeout: float = 30.0) -> None:
         self.address = address
         self.connect_timeout, self.worker_timeout = connect_timeout, worker_timeout
@@ -326,10 +326,11 @@ class DaskEngine(Engine):
 
 
 def make_engine(serial: bool = False, workers: int | None = None,
-                scheduler: str | None = None) -> Engine:
+                scheduler: str | None = None, connect_timeout: float = 10.0) -> Engine:
     """The engine the command line asks for (default: a pool over all cores)."""
     if scheduler:
-        return DaskEngine(scheduler)
+        return DaskEngine(scheduler, connect_timeout=connect_timeout,
+                          worker_timeout=max(30.0, connect_timeout))
     if serial:
         return SerialEngine()
     workers = default_workers() if workers is None else workers

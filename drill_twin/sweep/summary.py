@@ -51,9 +51,10 @@ class Progress:
         left = self.total - finished
         eta = left / rate if rate > 0 else math.nan
         earlier = f' ({self.reused} from before)' if self.reused else ''
+        speed = f'{rate:.3g} runs/s' if math.isfinite(rate) else 'starting'
         return (f'sweep: {finished}/{self.total} runs done{earlier}, {self.running} running, '
-                f'{self.failed} failed; {rate:.2f} runs/s, elapsed '
-                f'{format_duration(elapsed)}, ETA {format_duration(eta) if left else "0 s"}')
+                f'{self.failed} failed; {speed}, elapsed {format_duration(elapsed)}, '
+                f'ETA {format_duration(eta) if left else "0 s"}')
 
     def update(self, done: int, failed: int, running: int, force: bool = False) -> None:
         """Record the counts; redraw if it is time (or `force`)."""

@@ -54,8 +54,9 @@ def _float(text: str) -> float:
 class Journal:
     """The append-only CSV of finished runs in an output directory.
 
-    Opening it reads what earlier sessions finished (dropping a torn last line, as a SIGKILL can
-    leave) and keeps the file open for appending; `record` writes a batch of results and fsyncs.
+    Creating it reads what earlier sessions finished (dropping a torn last line, as a SIGKILL can
+    leave) and writes nothing; `open` repairs the file if needed and opens it for appending;
+    `record` writes a batch of results and fsyncs.
     """
 
     def __init__(self, directory: Path) -> None:
@@ -63,8 +64,14 @@ class Journal:
         self.columns = _FIXED + core.metric_names()
         self.rows: dict[str, dict[str, str]] = {}
         self._file = None
+        self._repair = False
         if self.path.exists():
             self._load()
+
+    def open(self) -> None:
+        """Open for appending (creating the file with its header, or repairing it, first)."""
+        if self._repair:
+            self._rewrite()
         self._file = open(self.path, 'a', newline='', encoding='utf-8')
         if self.path.stat().st_size == 0:
             self._write([self.columns])
@@ -79,15 +86,14 @@ class Journal:
             if header and len(line) == len(header):
                 good.append(line)
         if header is None:
-            self.path.write_bytes(b'')
+            self._repair = True
             return
         for line in good:
             row = dict(zip(header, line))
             if row.get('key'):
                 self.rows[row['key']] = row
-        if header != self.columns or len(keep) != len(data) or \
-                len(good) != keep.count(b'\n') - 1:
-            self._rewrite()
+        self._repair = (header != self.columns or len(keep) != len(data)
+                        or len(good) != keep.count(b'\n') - 1)
 
     def _rewrite(self) -> None:
         """Write the journal again in the current columns (after a torn line or a new metric)."""
