@@ -35,7 +35,7 @@ _POOL_RESTARTS = 2   # a pool whose processes die is restarted this often, then 
 
 
 def default_workers() -> int:
-    """The cores this process may use."""
+    """Return how many cores this process may use."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux
@@ -73,7 +73,7 @@ class Engine:
         raise NotImplementedError
 
     def running(self) -> int:
-        """Runs in flight now (an estimate where the engine cannot tell)."""
+        """Return the runs in flight now (an estimate where the engine cannot tell)."""
         return 0
 
     def close(self, interrupted: bool = False) -> None:
@@ -327,7 +327,7 @@ class DaskEngine(Engine):
 
 def make_engine(serial: bool = False, workers: int | None = None,
                 scheduler: str | None = None, connect_timeout: float = 10.0) -> Engine:
-    """The engine the command line asks for (default: a pool over all cores)."""
+    """Build the engine the command line asks for (default: a pool over all cores)."""
     if scheduler:
         return DaskEngine(scheduler, connect_timeout=connect_timeout,
                           worker_timeout=max(30.0, connect_timeout))

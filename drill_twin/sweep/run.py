@@ -57,12 +57,12 @@ def vary(params, changes: Mapping[str, Any]):
 
 
 def param_values(params) -> dict[str, Any]:
-    """The config keys of `params` and their values (what a run's identity is made of)."""
+    """Return the config keys of `params` and their values (what a run's identity is made of)."""
     return params.as_dict()
 
 
 def metric_names() -> list[str]:
-    """The scalar metrics of a run, in table order (the window as window_t0, window_t1)."""
+    """Name the scalar metrics of a run, in table order (the window as window_t0, window_t1)."""
     from dataclasses import fields
 
     from drill_twin.analysis.results import RunMetrics
@@ -131,7 +131,7 @@ def growth_rate(params) -> float:
 
 
 def estimated_cost(params, duration: float) -> float:
-    """A rough wall time [s] of one run on one core (to size the batches sent to workers).
+    """Estimate the wall time [s] of one run on one core (to size the batches sent to workers).
 
     From the README's benchmark: about 0.6 us per physics step for M1, 0.9 us for M2 at N1 = 64
     (the chain grows with N1), plus the metrics.

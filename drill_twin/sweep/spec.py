@@ -100,7 +100,7 @@ class Spec:
     runs: list[Run]
 
     def resolved(self) -> dict[str, Any]:
-        """The spec with its axes expanded: what `spec.yaml` in the output directory holds."""
+        """Return the spec with its axes expanded (what DIR/spec.yaml holds)."""
         out: dict[str, Any] = {'name': self.name}
         if self.description:
             out['description'] = self.description
@@ -193,7 +193,7 @@ def axis_values(where: str, raw: Any) -> list:
 
 
 def perturbation_of(seed: int, scale: float) -> float:
-    """The relative perturbation of a run: scale times a random sign times U(0.5, 1), from `seed`.
+    """Return a run's relative perturbation: scale x a random sign x U(0.5, 1), from `seed`.
 
     Its size never falls below half the scale, so a run from the nominal state is always
     perturbed; run k of every point draws the same value (common random numbers).

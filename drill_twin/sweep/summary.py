@@ -44,7 +44,7 @@ class Progress:
         self.done = self.failed = self.running = 0
 
     def line(self) -> str:
-        """The progress text now."""
+        """Return the progress text now."""
         elapsed = time.monotonic() - self.t0
         finished = self.reused + self.done
         rate = self.done / elapsed if elapsed > 0 and self.done else math.nan

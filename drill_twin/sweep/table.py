@@ -146,7 +146,7 @@ def regime_of(row: Mapping[str, float]) -> str:
 
 
 def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None = None):
-    """The tidy table (a pandas DataFrame) of the spec's runs found in the journal, and points."""
+    """Build the tidy table (a DataFrame): the spec's runs found in the journal, and its points."""
     import numpy as np
     import pandas as pd
 
