@@ -49,8 +49,8 @@ def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
     # every topic the node publishes but /clock; a 0.5 s run fills no 20 s metrics window
     counts = {**{name: n for name in T.STATE_TOPICS}, T.PARAMS: 1,
               **{name: 0 for name in T.METRICS_TOPICS}}
-    assert topics == {f'/drill/{name}': (topic.type_name, counts[name]) for name, topic in T.TOPICS.items()
-                      if name != '/clock'}
+    assert topics == {f'/drill/{name}': (topic.type_name, counts[name])
+                      for name, topic in T.TOPICS.items() if name not in (T.CLOCK, T.DIAGNOSTICS)}
     for name, (_, offered) in msgs.PUBLICATIONS.items():   # the QoS the live publishers offer
         if name != '/clock':
             assert qos[f'/drill/{name}'] == [qos_to_dict(offered)], name

@@ -31,9 +31,10 @@ MESSAGE_CLASSES = {'sensor_msgs/msg/JointState': JointState,
                    'geometry_msgs/msg/TwistStamped': TwistStamped,
                    'std_msgs/msg/Float64': Float64, 'std_msgs/msg/UInt8': UInt8,
                    'std_msgs/msg/String': String, 'rosgraph_msgs/msg/Clock': Clock}
-#: topic -> (message class, offered QoS) of everything the simulator publishes.
+#: topic -> (message class, offered QoS) of what the simulator publishes from its states (all of
+#: `topics.TOPICS` but /diagnostics, which the node publishes about itself).
 PUBLICATIONS = {name: (MESSAGE_CLASSES[topic.type_name], topic.qos)
-                for name, topic in T.TOPICS.items()}
+                for name, topic in T.TOPICS.items() if name != T.DIAGNOSTICS}
 
 
 def stamp_of(t: float) -> Time:

@@ -33,12 +33,13 @@ REGIME_STICK, REGIME_BACKWARD, REGIME_BOUNCE = 1, 2, 4   # bits of bit/regime (s
 
 @dataclass(frozen=True)
 class Topic:
-    """One topic: its message type, units, offered QoS and a line of description."""
+    """One topic: its message type, units, offered QoS, a line of description and its rate."""
 
     type_name: str
     units: str
     qos: object
     description: str
+    rate: str = 'every state (`publish_rate`, 100 Hz of simulated time)'
 
 
 def _joint_units() -> str:
@@ -75,15 +76,23 @@ STATE_TOPICS: dict[str, Topic] = {
 #: everything the simulator publishes.
 TOPICS: dict[str, Topic] = {
     **STATE_TOPICS,
-    **{topic: Topic(_FLOAT64, unit, Q.OUTPUT_QOS, f'windowed {field} (every metrics_period)')
+    **{topic: Topic(_FLOAT64, unit, Q.OUTPUT_QOS,
+                    f'{field} over the last `severity_window` of simulated time',
+                    'every `metrics_period` once the window is full')
        for topic, (field, unit) in METRICS_TOPICS.items()},
     PARAMS: Topic('std_msgs/msg/String', 'SI', Q.PARAMS_QOS,
-                  'YAML of the running Params (latched)'),
-    CLOCK: Topic('rosgraph_msgs/msg/Clock', 's', Q.CLOCK_QOS, 'simulated time'),
+                  'the running parameters as YAML (`config/paper.yaml` keys), latched',
+                  'at start and after every reset'),
+    CLOCK: Topic('rosgraph_msgs/msg/Clock', 's', Q.CLOCK_QOS, 'simulated time',
+                 'every publish tick'),
+    DIAGNOSTICS: Topic('diagnostic_msgs/msg/DiagnosticArray', '-', Q.DIAGNOSTICS_QOS,
+                       'status `<node>: stepping`: achieved real-time factor, overruns, jitter, '
+                       'CPU, memory, rejected commands', '`stats_period` (1 s wall)'),
 }
 #: what the simulator subscribes to.
 COMMAND_TOPICS: dict[str, Topic] = {
     SPEED_COMMAND: Topic('geometry_msgs/msg/TwistStamped', 'rad/s', Q.COMMAND_QOS,
-                         'twist.angular.z = top-drive speed set-point'),
-    WEIGHT_COMMAND: Topic(_FLOAT64, 'N', Q.COMMAND_QOS, 'weight-on-bit set-point'),
+                         'twist.angular.z = top-drive speed set-point', 'the controller'),
+    WEIGHT_COMMAND: Topic(_FLOAT64, 'N', Q.COMMAND_QOS, 'weight-on-bit set-point',
+                          'the controller'),
 }

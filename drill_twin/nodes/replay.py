@@ -7,7 +7,8 @@ A pacing thread sleeps to absolute deadlines on ``time.monotonic()`` (message ``
 spins the executor. With ``clock`` (default) it publishes ``rosgraph_msgs/Clock`` on ``/clock``
 from the bag's log times (``clock_rate`` ticks per wall second, plus one at every message), so
 nodes with ``use_sim_time:=true`` follow the bag. Without ``loop`` the node exits 0 at the end of
-the bag; SIGINT and SIGTERM stop it cleanly (exit 0). A bad bag gives a one-line error, exit 1.
+the bag; SIGINT and SIGTERM stop it cleanly (exit 0). A bad bag gives a one-line error, exit 1; a
+bad parameter (a ``start_offset`` past the end of the bag, no bag) exit 2 (`runtime`).
 """
 import sys
 import threading
@@ -15,23 +16,19 @@ import time
 from pathlib import Path
 from typing import Dict, List, Optional
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import NameValidationException, ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
-from . import _ros_io as io
+from . import runtime
 from ..bag.constants import CLOCK_TOPIC
 from ..bag.reader import BagReader
 from ..bag.ros import message_class, qos_profile_from_dict
-from ..errors import BagError
+from ..errors import BagError, ConfigError
 
 __all__ = ['ReplayNode', 'main']
 
@@ -82,6 +79,10 @@ class ReplayNode(Node):
         with BagReader(self.path) as reader:  # fails early, with the one-line BagError
             topics = dict(reader.topics)
             self.start_ns, self.end_ns = reader.start_ns, reader.end_ns
+        length = (self.end_ns - self.start_ns) * 1e-9
+        if self._offset > length:   # nothing would ever play (a loop would spin on nothing)
+            raise ConfigError('start_offset', self._offset, f'at most the bag\'s length, '
+                              f'{length:.3f} s')
         wanted = {t if t.startswith('/') else '/' + t for t in wanted}
         for name in sorted(wanted - set(topics)):
             self.get_logger().warning(f'{name} is not in the bag')
@@ -133,7 +134,9 @@ class ReplayNode(Node):
         try:
             self._wait_for_subscribers()
             while not self._stop.is_set():
-                self._play_once()
+                if self._play_once() == 0 and not self._stop.is_set():
+                    raise BagError(self.path, 'no message to play from start_offset on (with '
+                                   'the topics asked for)')
                 if not self._loop:
                     break
             for publisher in self._players.values():
@@ -158,8 +161,10 @@ class ReplayNode(Node):
             self._clock_pub.publish(_clock_message(ns))
             self._last_clock = ns
 
-    def _play_once(self) -> None:
+    def _play_once(self) -> int:
+        """Play the bag once from `start_offset`; return the messages published."""
         t0 = self.start_ns + int(round(self._offset * 1e9))
+        count = 0
         self._last_clock = None
         with BagReader(self.path) as reader:
             wall0 = time.monotonic()
@@ -172,7 +177,7 @@ class ReplayNode(Node):
                 while True:
                     now = time.monotonic()
                     if self._stop.is_set():
-                        return
+                        return count
                     if now >= deadline:
                         break
                     if self._clock_pub is not None and now >= next_tick:
@@ -183,6 +188,8 @@ class ReplayNode(Node):
                 self._publish_clock(record.log_time_ns)
                 publisher.publish(record.data)
                 self.published += 1
+                count += 1
+        return count
 
     def destroy_node(self) -> None:
         """Stop playing, then destroy the node."""
@@ -191,30 +198,15 @@ class ReplayNode(Node):
 
 
 def main(args=None) -> int:
-    """Play a bag; 0 at its end or on SIGINT/SIGTERM, 1 on a bad bag or argument."""
+    """Play a bag (exit codes: `drill_twin.nodes.runtime`)."""
     argv = list(sys.argv if args is None else args)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    stop = io.signal_stop_event()
     positional = remove_ros_args(argv)[1:]
-    try:
+
+    def make_node() -> ReplayNode:
         node = ReplayNode(positional[0] if positional else '')
-    except (BagError, ValueError, ParameterException, NameValidationException) as err:
-        print(f'replay: error: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 1
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    node.start()
-    try:
-        while not stop.is_set() and not node.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        code = node.exit_code
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+        node.start()
+        return node
+    return runtime.run('replay', make_node, argv)
 
 
 if __name__ == '__main__':

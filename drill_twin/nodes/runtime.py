@@ -3,9 +3,12 @@
 Exit codes (all four nodes):
 
 * 0: a normal end: SIGINT or SIGTERM (also during start-up), or the node's work is done;
-* 1: the node failed while running (an unreadable bag, a full disk, a stepping failure that
-  ends the node); the reason is one line on stderr;
-* 2: a bad configuration (a parameter, argument or file refused at start-up), one line on stderr.
+* 1: a failure with data: a bag that is missing, unreadable or already exists, a full disk
+  (`BagError` and the other `DrillTwinError`s), at start-up or while running;
+* 2: a bad configuration: a parameter or argument refused at start-up (`ConfigError`, rclpy's
+  `ParameterException`, ``ValueError``).
+
+Either way the reason is one line on stderr, ``<executable>: error: <reason>``.
 
 rclpy's own signal handlers are off: SIGINT and SIGTERM set a stop event, the spin loop ends
 within `_SPIN_TIMEOUT`, the node's `finish(executor)` (when it has one: the recorder drains its
@@ -61,7 +64,7 @@ def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = N
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:   # a malformed --ros-args: rclpy's RCLError, named by its text
-        print(f'{label}: bad arguments: {str(exc).splitlines()[0]}', file=sys.stderr)
+        print(f'{label}: error: bad arguments: {str(exc).splitlines()[0]}', file=sys.stderr)
         return EXIT_CONFIG
     try:
         if stop.is_set():
@@ -71,10 +74,10 @@ def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = N
         except _CONFIG_ERRORS as exc:
             if stop.is_set():
                 return EXIT_OK
-            print(f'{label}: {exc}', file=sys.stderr)
+            print(f'{label}: error: {exc}', file=sys.stderr)
             return EXIT_CONFIG
         except DrillTwinError as exc:
-            print(f'{label}: {exc}', file=sys.stderr)
+            print(f'{label}: error: {exc}', file=sys.stderr)
             return EXIT_FAILED
         return _spin(label, node, stop)
     finally:
@@ -95,7 +98,7 @@ def _spin(label: str, node: Node, stop: threading.Event) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except DrillTwinError as exc:
-        print(f'{label}: {exc}', file=sys.stderr)
+        print(f'{label}: error: {exc}', file=sys.stderr)
         code = EXIT_FAILED
     finally:
         code = max(code, int(getattr(node, 'exit_code', EXIT_OK) or EXIT_OK))

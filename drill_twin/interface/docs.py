@@ -1,0 +1,54 @@
+"""The README's interface tables, written from the declarations (a test keeps the README in step).
+
+``python -m drill_twin.interface.docs`` prints them; paste them between the README's markers
+``<!-- topics:begin -->`` / ``<!-- topics:end -->`` and ``<!-- params:begin -->`` /
+``<!-- params:end -->``.
+"""
+from __future__ import annotations
+
+from drill_twin.interface import topics as T
+from drill_twin.interface.sim_params import SIM_NODE_SPECS
+from drill_twin.model.params import SPECS
+
+__all__ = ['topic_table', 'parameter_table']
+
+
+def _cell(text: str) -> str:
+    return str(text).replace('|', '\\|')
+
+
+def _qos(profile) -> str:
+    words = [profile.reliability.name, f'{profile.history.name} {profile.depth}']
+    if profile.durability.name == 'TRANSIENT_LOCAL':
+        words.append('TRANSIENT_LOCAL (latched)')
+    return ', '.join(words)
+
+
+def topic_table() -> str:
+    """The topic table: every topic the simulator publishes and the commands it takes."""
+    rows = ['| topic | type | content | units | rate | QoS |', '|---|---|---|---|---|---|']
+    for direction, table in (('', T.TOPICS), ('in: ', T.COMMAND_TOPICS)):
+        for name, topic in table.items():
+            kind = topic.type_name.replace('/msg/', '/')
+            rows.append(f'| {direction}`{name}` | {kind} | {_cell(topic.description)} | '
+                        f'{topic.units} | {topic.rate} | {_qos(topic.qos)} |')
+    return '\n'.join(rows)
+
+
+def parameter_table() -> str:
+    """The parameter table: every `Params` key and the sim node's own keys."""
+    rows = ['| key | allowed | applies | meaning |', '|---|---|---|---|']
+    for name, spec in SPECS.items():
+        rows.append(f'| `{name}` | {_cell(spec.allowed())} | '
+                    f'{"live" if spec.live else "at reset"} | {_cell(spec.description)} |')
+    for name, (default, spec) in SIM_NODE_SPECS.items():
+        rows.append(f'| `{name}` (node) | {_cell(spec.allowed())} | '
+                    f'{"live" if spec.live else "at reset"} | {_cell(spec.description)} '
+                    f'(default {default}) |')
+    return '\n'.join(rows)
+
+
+if __name__ == '__main__':
+    print(topic_table())
+    print()
+    print(parameter_table())
