@@ -47,6 +47,31 @@ def _params(args: argparse.Namespace):
     return load_params(args.config, overrides)
 
 
+def _output_dir(path: str | Path, key: str = '--out') -> Path:
+    """Create output directory `path` (and its parents) now, or refuse it with one line."""
+    import os
+
+    from drill_twin.errors import ConfigError
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(key, str(out), 'a directory (this is a file)')
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(key, str(out), f'a directory that can be created ({exc.strerror})') \
+            from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ConfigError(key, str(out), 'a writable directory')
+    return out
+
+
+def _new_bag(path: str | Path | None, overwrite: bool = False) -> None:
+    """Refuse a bag path that exists (unless `overwrite`) before anything is run or written."""
+    from drill_twin.errors import BagError
+    if path is not None and Path(path).exists() and not overwrite:
+        raise BagError(path, 'already exists (choose another path, or --overwrite)')
+
+
 def _print_json(obj) -> None:
     from drill_twin.batch import json_ready
     print(json.dumps(json_ready(obj), indent=2))
@@ -57,6 +82,10 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
     p = _params(args)
     freqs = natural_frequencies(p, args.count)
+    if args.count is not None and len(freqs) < args.count:
+        from drill_twin.batch import describe
+        print(f'drill-twin modes: note: {describe(p)} has {len(freqs)} modes, not '
+              f'{args.count} (raise N1 for more)', file=sys.stderr)
     if args.json:
         _print_json({'model': p.model, 'alpha': p.alpha, 'N1': p.N1,
                      'frequencies_hz': freqs.tolist()})
@@ -72,6 +101,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from drill_twin.batch import describe, run_batch, write_outputs
 
     p = _params(args)
+    _output_dir(args.out)            # everything checked before anything runs or is written
+    _new_bag(args.bag, args.overwrite)
     result = run_batch(p, args.duration, args.start, args.sample_period,
                        progress=_Progress(f'{p.model} {args.start}', not args.json))
     stem = args.name or f'simulate_{p.model}_{args.start}'
@@ -130,12 +161,19 @@ def _cmd_live(args: argparse.Namespace) -> int:
 
     from drill_twin.live import check_run, run_live
 
+    from drill_twin.control import load_schedule
+
+    # everything checked before anything starts or is written
     check_run(args.duration, args.rtf, args.rate)
+    params = _params(args)
+    if args.schedule:
+        load_schedule(args.schedule).check_limits(params)
     stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
     record = None if args.no_record else (args.record or stem)
+    _new_bag(record)
     config = Path(f'{record or stem}_params.yaml')   # the run's parameters, kept beside its bag
-    config.parent.mkdir(parents=True, exist_ok=True)
-    config.write_text(yaml.safe_dump(_params(args).as_dict(), sort_keys=False))
+    _output_dir(config.parent, '--record')
+    config.write_text(yaml.safe_dump(params.as_dict(), sort_keys=False))
 
     def progress(p) -> None:
         if not args.json and sys.stderr.isatty():
@@ -148,12 +186,19 @@ def _cmd_live(args: argparse.Namespace) -> int:
     if not args.json and sys.stderr.isatty():
         sys.stderr.write('\n')
     clean = all(code == 0 for code in summary.exit_codes.values())
+    recorded = _recorded_states(record) if record else None
+    if recorded is not None and recorded < summary.samples:
+        clean = False
+        print(f'drill-twin live: error: the recording is incomplete: {record} holds {recorded} '
+              f'of the {summary.samples} states the run published (the recorder did not keep up; '
+              'record at a finite --rtf)', file=sys.stderr)
     if args.json:
         _print_json({'metrics': summary.metrics.as_dict() if summary.metrics else None,
                      'samples': summary.samples, 'lost': summary.lost,
                      'sim_time': summary.sim_time, 'wall_time': summary.wall_time,
                      'achieved_rtf': summary.achieved_rtf, 'exit_codes': summary.exit_codes,
-                     'diagnostics': summary.diagnostics, 'bag': record, 'note': summary.note})
+                     'diagnostics': summary.diagnostics, 'bag': record,
+                     'recorded_states': recorded, 'note': summary.note})
     else:
         print(summary.format())
         if record:
@@ -161,8 +206,19 @@ def _cmd_live(args: argparse.Namespace) -> int:
     return 0 if clean else 1
 
 
+def _recorded_states(bag: str | Path) -> int | None:
+    """Joint-state messages in the bag a live run recorded (None if it cannot be read)."""
+    from drill_twin.bag import bag_info
+    from drill_twin.interface.topics import JOINT_STATES, NAMESPACE
+    try:
+        topics = {t.name: t.message_count for t in bag_info(bag).topics}
+    except DrillTwinError:
+        return None
+    return topics.get(f'{NAMESPACE}/{JOINT_STATES}', 0)
+
+
 def _cmd_bench_live(args: argparse.Namespace) -> int:
-    from drill_twin.nodes.bench_realtime import run_benchmark
+    from drill_twin.bench_live import run_benchmark
 
     result = run_benchmark(args.duration, real_time_factor=args.rtf, publish_rate=args.rate,
                            model=args.model, config=args.config,

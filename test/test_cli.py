@@ -61,3 +61,38 @@ def test_bad_input_is_one_line_and_exit_code_2(args, message, tmp_path):
     assert out.returncode == 2
     assert message in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
+
+
+def test_a_refused_run_writes_nothing(tmp_path):
+    """Everything is checked before anything runs or is written (issue 13)."""
+    (tmp_path / 'taken').mkdir()
+    out = drill_twin('simulate', '--model', 'M1', '--duration', '2', '--out', str(tmp_path / 'o'),
+                     '--bag', str(tmp_path / 'taken'), cwd=tmp_path)
+    assert out.returncode == 2 and 'already exists' in out.stderr, out.stderr
+    assert not (tmp_path / 'o').exists() or not any((tmp_path / 'o').iterdir())
+    out = drill_twin('live', '--duration', '1', '--record', str(tmp_path / 'taken'), cwd=tmp_path)
+    assert out.returncode == 2 and 'already exists' in out.stderr, out.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['o', 'taken'] or \
+        sorted(p.name for p in tmp_path.iterdir()) == ['taken']
+    (tmp_path / 'schedule.yaml').write_text('top_drive_speed:\n  initial_rpm: 100000\n')
+    out = drill_twin('live', '--duration', '1', '--schedule', str(tmp_path / 'schedule.yaml'),
+                     cwd=tmp_path)
+    assert out.returncode == 2 and 'top_drive_speed.initial' in out.stderr, out.stderr
+    assert not (tmp_path / 'out').exists()   # no out/live_*_params.yaml left behind
+
+
+@pytest.mark.parametrize('make, expected', [
+    (lambda d: (d / 'file').write_text('x') and d / 'file', 'a directory (this is a file)'),
+    (lambda d: (d / 'file').write_text('x') and d / 'file' / 'sub', 'can be created'),
+])
+def test_an_output_directory_that_cannot_be_made_is_one_line(tmp_path, make, expected):
+    out = drill_twin('simulate', '--model', 'M1', '--duration', '1', '--out', str(make(tmp_path)))
+    assert out.returncode == 2 and expected in out.stderr, out.stderr
+    assert 'Traceback' not in out.stderr
+
+
+def test_modes_says_when_fewer_modes_exist_than_asked():
+    out = drill_twin('modes', '--count', '1000', '--json')
+    assert out.returncode == 0
+    assert len(json.loads(out.stdout)['frequencies_hz']) == 64
+    assert 'has 64 modes, not 1000' in out.stderr
