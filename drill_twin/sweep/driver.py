@@ -88,6 +88,8 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
         if todo:
             engine.start()   # an engine that cannot start fails here, before anything is written
             started = True
+        t_compute = last_result = time.monotonic()
+        info['startup_s'] = t_compute - t_start
         out.mkdir(parents=True, exist_ok=True)
         journal.open()
         info['engine'] = engine.describe() if started else 'none (nothing to compute)'
@@ -109,8 +111,10 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
                              else type(results).__name__)
                     results = [{'key': t.key, 'status': 'failed', 'error': error,
                                 'worker': '', 'wall_time_s': math.nan,
-                                'kernel_time_s': math.nan} for t in tasks]
+                                'cpu_time_s': math.nan, 'kernel_time_s': math.nan}
+                               for t in tasks]
                 journal.record(results, seeds)
+                last_result = time.monotonic()
                 computed += len(results)
                 failed += sum(1 for r in results if r['status'] != 'ok')
             bar.update(computed, failed_before + failed, engine.running())
@@ -140,6 +144,7 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
     wall = time.monotonic() - t_start
     df = build_table(spec, journal, growth)
     info['table'] = str(write_table(df, out))
+    info['compute_s'] = last_result - t_compute
     info.update(computed=computed, reused=reused, failed_this_session=failed, wall_time_s=wall,
                 runs_per_s=computed / wall if computed and wall > 0 else None,
                 sim_s_per_wall_s=computed * spec.duration / wall if computed and wall > 0

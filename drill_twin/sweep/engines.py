@@ -129,6 +129,11 @@ def _init_pool_worker(parent: int) -> None:
     core.warm_up()
 
 
+def _pool_ready() -> str:
+    time.sleep(0.2)   # long enough that each of the first tasks lands on a process of its own
+    return core.worker_name()
+
+
 class PoolEngine(Engine):
     """A `ProcessPoolExecutor` of `workers` local processes."""
 
@@ -152,7 +157,10 @@ class PoolEngine(Engine):
                                    initializer=_init_pool_worker, initargs=(os.getpid(),))
 
     def start(self) -> None:
+        """Start every worker process and load the kernel in each (before any run)."""
         self._executor = self._new_executor()
+        for future in [self._executor.submit(_pool_ready) for _ in range(self.slots)]:
+            future.result()
 
     def results(self, batches):
         from concurrent.futures import FIRST_COMPLETED, wait

@@ -97,15 +97,16 @@ def run_tasks(tasks: list[RunTask]) -> list[dict[str, Any]]:
     """Run a batch of simulations one after the other; one plain result dict per task.
 
     A run that raises is a result too: status 'failed' and its error on one line; the batch goes
-    on. Each dict holds 'key', 'status' ('ok' | 'failed'), 'error', 'wall_time_s' (run and
-    metrics), 'kernel_time_s', 'worker', and on success every metric of `metric_names`.
+    on. Each dict holds 'key', 'status' ('ok' | 'failed'), 'error', 'wall_time_s' and
+    'cpu_time_s' (run and metrics), 'kernel_time_s' (stepping only), 'worker', and on success
+    every metric of `metric_names`.
     """
     from drill_twin.batch import run_batch
 
     out = []
     worker = worker_name()
     for task in tasks:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         row: dict[str, Any] = {'key': task.key, 'worker': worker}
         try:
             result = run_batch(task.params, task.duration, start=task.start,
@@ -115,6 +116,7 @@ def run_tasks(tasks: list[RunTask]) -> list[dict[str, Any]]:
         except Exception as exc:  # a failed run is recorded and the sweep goes on
             row.update(status='failed', error=_one_line(exc), kernel_time_s=math.nan)
         row['wall_time_s'] = time.perf_counter() - t0
+        row['cpu_time_s'] = time.process_time() - c0
         out.append(row)
     return out
 

@@ -30,12 +30,12 @@ __all__ = ['Journal', 'build_table', 'write_table', 'JOURNAL', 'TABLE', 'REGIMES
 
 JOURNAL = 'runs.csv'
 TABLE = 'sweep.parquet'
-_FIXED = ['key', 'seed', 'perturbation', 'status', 'error', 'wall_time_s', 'kernel_time_s',
-          'worker', 'finished_at']
+_FIXED = ['key', 'seed', 'perturbation', 'status', 'error', 'wall_time_s', 'cpu_time_s',
+          'kernel_time_s', 'worker', 'finished_at']
 REGIMES = ('stick', 'backward', 'bounce')   # a run is in a regime when its fraction is > 0
 STAT_SUFFIXES = ('', '_std', '_sem', '_min', '_max')
 # columns that say how and where a run ran, not what it gave (they differ between engines)
-COST_COLUMNS = ('wall_time_s', 'kernel_time_s', 'worker', 'finished_at')
+COST_COLUMNS = ('wall_time_s', 'cpu_time_s', 'kernel_time_s', 'worker', 'finished_at')
 
 
 def _text(value: Any) -> str:
@@ -169,7 +169,7 @@ def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None
         for m in metrics:
             row[m] = _float(found.get(m, '')) if ok else math.nan
         row['regime'] = regime_of(row) if ok else None
-        for c in ('wall_time_s', 'kernel_time_s'):
+        for c in ('wall_time_s', 'cpu_time_s', 'kernel_time_s'):
             row[c] = _float(found.get(c, ''))
         row['worker'] = found.get('worker') or None
         row['finished_at'] = _float(found.get('finished_at', ''))
@@ -201,6 +201,7 @@ def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None
             row[m + '_max'] = float(x.max()) if n else math.nan
         row['growth_rate'] = (growth or {}).get(point.index, math.nan)
         row['wall_time_s'] = float(sum(r['wall_time_s'] for r in done))
+        row['cpu_time_s'] = float(sum(r['cpu_time_s'] for r in done))
         point_rows.append(row)
     front = ['kind', 'point', 'run'] + case_col + list(spec.varied)
     counts = ['n_runs', 'n_done', 'n_ok', 'n_failed'] + [f'n_{r}' for r in REGIMES] + ['n_smooth']
