@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import tempfile
 import time
 from dataclasses import asdict, dataclass
@@ -131,12 +130,11 @@ def run_benchmark(duration: float = 60.0, real_time_factor: float = 1.0,
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
-    from std_srvs.srv import SetBool
 
     from drill_twin.errors import ConfigError
-    from drill_twin.live import ChildNode, LiveError, Monitor, node_command, ros_env
-    from drill_twin.model.params import load_params
     from drill_twin.interface.qos import MONITOR_QOS
+    from drill_twin.model.params import load_params
+    from drill_twin.session import LiveError, LiveSession
     if not (math.isfinite(real_time_factor) and real_time_factor > 0):
         raise ConfigError('real_time_factor', real_time_factor, '> 0 for a real-time benchmark')
     params = {'start_paused': True, 'duration': float(duration),
@@ -148,42 +146,38 @@ def run_benchmark(duration: float = 60.0, real_time_factor: float = 1.0,
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='drill_twin_bench_'))
     stamp = lambda m: m.header.stamp.sec + m.header.stamp.nanosec * 1e-9  # noqa: E731
     diag = lambda m: {kv.key: kv.value for s in m.status for kv in s.values}  # noqa: E731
-    mon = Monitor({'/bench/joint_states': (JointState, MONITOR_QOS, stamp),
-                   '/diagnostics': (DiagnosticArray, 10, diag)}, domain_id=domain_id)
-    child = ChildNode('sim', node_command('drill_twin.nodes.sim', '/bench', params),
-                      ros_env(domain_id), log_dir / 'sim.log')
-    rows = mon.records['/bench/joint_states']
-    try:
-        if not mon.spin_until(lambda: mon.matched('/bench/joint_states') or not child.alive(),
-                              startup_timeout) or not child.alive():
-            raise LiveError(f'the simulator did not come up:\n{child.output()}')
+    watched = {'/bench/joint_states': (JointState, MONITOR_QOS, stamp),
+               '/diagnostics': (DiagnosticArray, 10, diag)}
+    with LiveSession([('sim', 'drill_twin.nodes.sim', params)], watched, namespace='/bench',
+                     log_dir=log_dir, domain_id=domain_id) as session:
+        mon, child = session.monitor, session.child('sim')
+        rows = mon.records['/bench/joint_states']
+        session.wait_ready(lambda: mon.matched('/bench/joint_states'), startup_timeout)
         cpu0 = _cpu_seconds(child.pid)
-        reply = mon.call(SetBool, '/bench/sim/pause', SetBool.Request(data=False))
-        if reply is None or not reply.success:
-            raise LiveError(f'the simulator did not resume: {reply}')
-        wall0 = time.monotonic()
-        rss_start, next_report = math.nan, wall0
-        limit = duration / real_time_factor * 1.2 + 30
-        while not (rows and rows[-1][1] >= duration - 0.5 / publish_rate):
-            if time.monotonic() - wall0 > limit or not child.alive():
-                raise LiveError(f'the run did not finish:\n{child.output()}')
-            mon.spin_for(0.2)
+        session.resume()
+        wall0 = session.t_resume
+        rss_start, next_report = [math.nan], [wall0]
+
+        def tick() -> None:
             t_sim = rows[-1][1] if rows else 0.0
-            if math.isnan(rss_start) and t_sim >= 0.1 * duration:
-                rss_start = _rss_mb(child.pid)
-            if progress is not None and time.monotonic() >= next_report:
-                next_report += 1.0
+            if math.isnan(rss_start[0]) and t_sim >= 0.1 * duration:
+                rss_start[0] = _rss_mb(child.pid)
+            if progress is not None and time.monotonic() >= next_report[0]:
+                next_report[0] += 1.0
                 progress(t_sim, duration)
+
+        try:
+            session.wait(lambda: bool(rows) and rows[-1][1] >= duration - 0.5 / publish_rate,
+                         duration / real_time_factor * 1.2 + 30, tick)
+        except LiveError as exc:
+            raise LiveError(f'the run did not finish: {exc}') from None
         wall1 = rows[-1][0]
         cpu = _cpu_seconds(child.pid) - cpu0
         rss_end = _rss_mb(child.pid)
+        rss_start = rss_start[0]
         n_diag = len(mon.records['/diagnostics'])
         mon.spin_until(lambda: len(mon.records['/diagnostics']) > n_diag + 1, 5.0)
-        code = child.stop(signal.SIGINT)
-    finally:
-        if child.alive():
-            child.stop(signal.SIGINT)
-        mon.close()
+        code = session.stop()['sim']
     d = mon.records['/diagnostics'][-1][1]
     walls = np.array([w for w, _ in rows])
     stamps = np.array([s for _, s in rows])

@@ -5,8 +5,8 @@
 ROS_DOMAIN_ID with discovery on this host; waits until every node sees the others; resumes the
 simulator for `duration` seconds of simulated drilling, reporting progress; stops the children
 with SIGINT (then SIGTERM, SIGKILL); and summarises the bit's behaviour from what it received
-(`drill_twin.analysis.metrics.summarize`). `Monitor` and `ChildNode` also serve the tests and
-the benchmark.
+(`drill_twin.analysis.metrics.summarize_run`). The sequence is `drill_twin.session.LiveSession`,
+which the benchmark and the tests use too.
 """
 from __future__ import annotations
 
@@ -23,21 +23,17 @@ from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
 
 import numpy as np
 
-from drill_twin.errors import DrillTwinError
 from drill_twin.interface.messages import joint_values
 from drill_twin.interface.topics import NAMESPACE
 from drill_twin.model.signals import JOINTS
 from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
+from drill_twin.session import LiveError, LiveSession
 
 __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
            'check_run', 'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
 
 DEFAULT_NAMESPACE = NAMESPACE
 _PROGRESS_PERIOD = 1.0        # [s] wall between progress reports
-
-
-class LiveError(DrillTwinError, RuntimeError):
-    """The live twin could not start or run (a node exited, or the graph never came up)."""
 
 
 # -- results ------------------------------------------------------------------------------------
@@ -242,51 +238,62 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
     from geometry_msgs.msg import TwistStamped
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
-    from std_srvs.srv import SetBool
 
     from drill_twin.interface import qos, topics
 
     ns = namespace.rstrip('/')
     joint, depth, cmd = f'{ns}/joint_states', f'{ns}/bit/depth_of_cut', f'{ns}/top_drive/command'
     setpoint = f'{ns}/bit/weight_setpoint'
-    monitor = Monitor({
+    watched = {
         joint: (JointState, qos.MONITOR_QOS, _joint_row),
         depth: (Float64, qos.MONITOR_QOS, lambda m: m.data),
         setpoint: (Float64, qos.MONITOR_QOS, lambda m: m.data),
         cmd: (TwistStamped, qos.COMMAND_QOS, lambda m: m.twist.angular.z),
         '/diagnostics': (DiagnosticArray, 10, _diag_values),
-    }, domain_id=domain_id, discovery=discovery)
-    env = ros_env(domain_id, discovery)
-    children = [ChildNode(name, node_command(module, namespace, cfg), env, log_dir / f'{name}.log')
-                for name, module, cfg in specs]
-    interrupted, exit_codes, t_resume = False, {}, math.nan
-    try:
+    }
+    recording = any(name == 'recorder' for name, _, _ in specs)
+    # the recorder subscribes to every topic; joint_states and depth_of_cut have us too
+    subscribers = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth, setpoint) else 1)
+                   for t in topics.TOPICS if recording and not t.startswith('/')}
+    interrupted = False
+    with LiveSession(specs, watched, namespace=namespace, log_dir=log_dir, domain_id=domain_id,
+                     discovery=discovery) as session:
+        monitor = session.monitor
+        rows = monitor.records[joint]
+
+        def ready() -> bool:   # topics matched, commands flowing, every subscriber there
+            return (monitor.matched(joint) and monitor.matched(depth)
+                    and bool(monitor.records[cmd])
+                    and monitor.node.count_subscribers(cmd) >= 2   # the simulator and us
+                    and all(monitor.node.count_subscribers(topic) >= n
+                            for topic, n in subscribers.items()))
+
+        def done() -> bool:
+            return bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate
+
+        next_report = [time.monotonic()]
+
+        def report() -> None:
+            if progress is None or not rows or time.monotonic() < next_report[0]:
+                return
+            next_report[0] += _PROGRESS_PERIOD
+            depths, weights = monitor.records[depth], monitor.records[setpoint]
+            progress(_progress(rows[-1][1], depths[-1][1] if depths else math.nan,
+                               weights[-1][1] if weights else params.W0, duration, params,
+                               time.monotonic() - session.t_resume))
+
         try:
-            recording = any(name == 'recorder' for name, _, _ in specs)
-            expected = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth) else 1)
-                        for t in topics.TOPICS if recording and not t.startswith('/')}
-            _wait_ready(monitor, children, joint, depth, cmd, startup_timeout, expected)
-            reply = monitor.call(SetBool, f'{ns}/sim/pause', SetBool.Request(data=False))
-            if reply is None or not reply.success:
-                raise LiveError(f'the simulator did not resume: {reply}')
-            t_resume = time.monotonic()
-            _watch(monitor, children, joint, depth, duration, params, rtf, rate, progress,
-                   t_resume)
+            session.wait_ready(ready, startup_timeout)
+            monitor.spin_for(0.3)   # the simulator's own match with the controller settles too
+            session.resume()
+            limit = (duration / rtf * 1.5 + 30.0) if rtf > 0 else 30.0 + 10.0 * duration
+            session.wait(done, limit, report, f'simulated time {duration:g} s')
             monitor.spin_for(0.3)   # the last tick's other topics are still on their way
         except KeyboardInterrupt:
             interrupted = True
-        for child in children:
-            child.send(signal.SIGINT)
-        for child in children:
-            exit_codes[child.name] = child.stop(signal.SIGINT, sent=True)
-        monitor.spin_for(0.0)
-        return _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrupted,
-                        {c.name: str(c.log_path) for c in children})
-    finally:
-        for child in children:
-            if child.alive():
-                child.stop(signal.SIGINT)
-        monitor.close()
+        exit_codes = session.stop()
+        return _summary(monitor, joint, depth, params, rate, session.t_resume, exit_codes,
+                        interrupted, session.logs)
 
 
 _JOINT_ROW = ('t',) + tuple(JOINTS.values())   # the columns of a received joint_states row
@@ -303,51 +310,6 @@ def _diag_values(msg) -> Optional[dict]:
         if status.name.endswith('sim: stepping'):
             return {kv.key: kv.value for kv in status.values}
     return None
-
-
-def _wait_ready(monitor: Monitor, children, joint, depth, cmd, timeout,
-                subscribers: Mapping[str, int]) -> None:
-    """Wait until every node runs and the graph is connected.
-
-    Connected means: topics matched, commands flowing, and each topic of `subscribers` has
-    that many subscribers (a recorder's included).
-    """
-    def ready() -> bool:
-        dead = [c for c in children if not c.alive()]
-        if dead:
-            raise LiveError(f'node {dead[0].name} exited with code {dead[0].proc.returncode} '
-                            f'during start-up:\n{dead[0].output()}')
-        return (monitor.matched(joint) and monitor.matched(depth) and bool(monitor.records[cmd])
-                and monitor.node.count_subscribers(cmd) >= 2      # the simulator and us
-                and all(monitor.node.count_subscribers(topic) >= n   # the recorder, if any
-                        for topic, n in subscribers.items()))
-    if not monitor.spin_until(ready, timeout):
-        raise LiveError(f'the nodes did not come up within {timeout:g} s; logs: '
-                        + ', '.join(str(c.log_path) for c in children))
-    monitor.spin_for(0.3)   # the simulator's own match with the controller settles too
-
-
-def _watch(monitor, children, joint, depth, duration, params, rtf, rate, progress,
-           t_resume) -> None:
-    rows = monitor.records[joint]
-    done = lambda: bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate  # noqa: E731
-    limit = (duration / rtf * 1.5 + 30.0) if rtf > 0 else 30.0 + 10.0 * duration
-    next_report = time.monotonic()
-    while not done():
-        if time.monotonic() - t_resume > limit:
-            raise LiveError(f'simulated time did not reach {duration:g} s within {limit:.0f} s')
-        dead = [c for c in children if not c.alive()]
-        if dead:
-            raise LiveError(f'node {dead[0].name} exited with code {dead[0].proc.returncode}:'
-                            f'\n{dead[0].output()}')
-        monitor.spin_until(done, 0.2)
-        if progress is not None and rows and time.monotonic() >= next_report:
-            next_report += _PROGRESS_PERIOD
-            depths = monitor.records[depth]
-            weights = monitor.records[depth.replace('depth_of_cut', 'weight_setpoint')]
-            progress(_progress(rows[-1][1], depths[-1][1] if depths else math.nan,
-                               weights[-1][1] if weights else params.W0, duration, params,
-                               time.monotonic() - t_resume))
 
 
 def _progress(row, d, W0, duration, params, wall) -> LiveProgress:
