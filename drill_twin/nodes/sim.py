@@ -341,11 +341,21 @@ class SimNode(Node):
 
     # -- diagnostics ----------------------------------------------------------------------------
     def _stats_callback(self) -> None:
+        self._diag_pub.publish(self.diagnostics())
+
+    @property
+    def state(self) -> str:
+        """'running', 'paused', 'finished' or 'failed: <reason>'."""
+        paused = self._loop.paused and self._state == 'running'
+        return 'paused' if paused else self._state
+
+    def diagnostics(self) -> DiagnosticArray:
+        """The /diagnostics message now: level ERROR when failed, WARN on overruns or slips."""
         s = self._loop.stats()
         wall, cpu = time.monotonic(), time.process_time()
         dwall, dcpu = wall - self._stats_mark[0], cpu - self._stats_mark[1]
         self._stats_mark = (wall, cpu)
-        state = 'paused' if self._loop.paused and self._state == 'running' else self._state
+        state = self.state
         level = 2 if state.startswith('failed') else 1 if (s.overruns or s.slips) else 0
         values = {
             'sim_time': self._sim.t, 'real_time_factor': self._cfg['real_time_factor'],
@@ -357,13 +367,13 @@ class SimNode(Node):
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
             'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
         }
-        self._diag_pub.publish(messages.diagnostics_msg(
-            f'{self.get_fully_qualified_name()}: stepping', self._sim.params.model, level, state,
-            values, messages.stamp_of(self._sim.t)))
         if s.overruns or s.slips:
             self.get_logger().warning(
                 f'{s.overruns} overruns, {s.slips} slips in the last {dwall:.1f} s (late by up '
                 f'to {1e3 * s.late_max:.1f} ms); achieved real-time factor {s.achieved_rtf:.4f}')
+        return messages.diagnostics_msg(
+            f'{self.get_fully_qualified_name()}: stepping', self._sim.params.model, level, state,
+            values, messages.stamp_of(self._sim.t))
 
 
 def _rss_mb() -> float:
