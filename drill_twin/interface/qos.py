@@ -4,25 +4,24 @@ from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReli
 __all__ = ['OUTPUT_QOS', 'COMMAND_QOS', 'MONITOR_QOS', 'CLOCK_QOS', 'PARAMS_QOS',
            'DIAGNOSTICS_QOS']
 
+
+def _keep_last(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:
+    return QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=(QoSReliabilityPolicy.RELIABLE if reliable
+                                   else QoSReliabilityPolicy.BEST_EFFORT),
+                      durability=(QoSDurabilityPolicy.TRANSIENT_LOCAL if latched
+                                  else QoSDurabilityPolicy.VOLATILE))
+
+
 #: outputs: serve reliable and best-effort subscribers.
-OUTPUT_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
-                        reliability=QoSReliabilityPolicy.RELIABLE,
-                        durability=QoSDurabilityPolicy.VOLATILE)
-COMMAND_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
-                         reliability=QoSReliabilityPolicy.RELIABLE,
-                         durability=QoSDurabilityPolicy.VOLATILE)
+OUTPUT_QOS = _keep_last(10)
+#: the surface commands into the simulator.
+COMMAND_QOS = _keep_last(10)
 #: in-process observers that must not lose samples when their executor falls behind for a while
 #: (the launcher, the benchmark, tests): a deep reader queue, compatible with OUTPUT_QOS.
-MONITOR_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1000,
-                         reliability=QoSReliabilityPolicy.RELIABLE,
-                         durability=QoSDurabilityPolicy.VOLATILE)
-CLOCK_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
-                       reliability=QoSReliabilityPolicy.BEST_EFFORT)
+MONITOR_QOS = _keep_last(1000)
+CLOCK_QOS = _keep_last(1, reliable=False)
 #: static configuration, latched: a late subscriber asking for TRANSIENT_LOCAL gets the last one.
-PARAMS_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=1,
-                        reliability=QoSReliabilityPolicy.RELIABLE,
-                        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+PARAMS_QOS = _keep_last(1, latched=True)
 #: /diagnostics as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = QoSProfile(history=QoSHistoryPolicy.KEEP_LAST, depth=10,
-                             reliability=QoSReliabilityPolicy.RELIABLE,
-                             durability=QoSDurabilityPolicy.VOLATILE)
+DIAGNOSTICS_QOS = _keep_last(10)
