@@ -5,6 +5,7 @@ before the node's runtime takes the signals over (`drill_twin.nodes.runtime`): a
 start-up never prints a traceback.
 """
 import importlib
+import os
 import signal
 import sys
 
@@ -12,7 +13,9 @@ __all__ = ['sim', 'controller', 'recorder', 'replay']
 
 
 def _quiet_exit(*_):
-    sys.exit(0)
+    # Nothing is open yet (no node, no file): end at once. sys.exit would raise SystemExit in the
+    # middle of an extension's import, which Python reports as a traceback.
+    os._exit(0)
 
 
 def _main(module: str) -> None:
