@@ -2,6 +2,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +97,32 @@ def test_modes_says_when_fewer_modes_exist_than_asked():
     assert out.returncode == 0
     assert len(json.loads(out.stdout)['frequencies_hz']) == 64
     assert 'has 64 modes, not 1000' in out.stderr
+
+
+def test_ctrl_c_stops_a_long_batch_run_within_a_second(tmp_path):
+    import signal
+    import time
+    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'simulate', '--duration',
+                             '100000', '--sample-period', '0.1', '--out', str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)   # imports, compilation (cached) and some stepping
+    assert proc.poll() is None
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=10)
+    assert time.monotonic() - sent < 1.0
+    assert proc.returncode == 130 and 'interrupted' in err and 'Traceback' not in err, err
+
+
+BAG = Path(__file__).resolve().parents[1] / 'bags' / 'paper_M1'
+
+
+@pytest.mark.parametrize('command', [['modes'], ['paper', '--scenario'], ['live', '--schedule'],
+                                     ['report', str(BAG), '--config']])
+def test_a_file_that_is_not_text_is_one_line(tmp_path, command):
+    junk = tmp_path / 'junk.yaml'
+    junk.write_bytes(bytes(range(256)))
+    out = drill_twin(*command, str(junk), cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
+    assert 'UTF-8' in out.stderr, out.stderr

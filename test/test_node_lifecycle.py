@@ -39,3 +39,15 @@ def test_a_bad_argument_is_one_line_and_exit_code_2(child_process, ros_domain, a
     errors = [line for line in out.splitlines() if line.startswith('sim: error: ')]
     assert len(errors) == 1 and message in errors[0], out
     assert 'Traceback' not in out
+
+
+@pytest.mark.parametrize('node, key', [('sim', 'config_file'), ('controller', 'config_file'),
+                                       ('controller', 'schedule_file')])
+def test_a_file_that_is_not_text_is_refused_in_one_line(child_process, ros_domain, tmp_path,
+                                                        node, key):
+    junk = tmp_path / 'junk.yaml'
+    junk.write_bytes(bytes(range(256)))
+    child = _start(child_process, node, '-p', f'{key}:={junk}')
+    out, _ = child.proc.communicate(timeout=30)
+    assert child.proc.returncode == 2, out
+    assert f'{node}: error: ' in out and 'UTF-8' in out and 'Traceback' not in out, out
