@@ -29,4 +29,11 @@ SIM_NODE_SPECS: dict = {
 SIM_READ_ONLY_SPECS: dict = {
     'start_paused': (False, Spec('choice', '', 'start paused (resume with the pause service)')),
     'stats_period': (1.0, Spec('float', 's', '/diagnostics period (wall)', 0.1, 3600.0)),
+    'ack_topic': ('', Spec('text', '', "flow control: step only while this rosgraph_msgs/Clock "
+                           "topic (a recorder's ~/ack) acknowledges the states published; '' = "
+                           'off')),
+    'ack_ticks': (5, Spec('int', '-', 'flow control: publish ticks the sim may run ahead of the '
+                          'last acknowledgement', 1, 1000)),
+    'ack_timeout': (5.0, Spec('float', 's', 'flow control: without an acknowledgement for this '
+                              'long (wall), warn and step on', 0.1, 3600.0)),
 }

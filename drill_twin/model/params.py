@@ -33,7 +33,7 @@ class Spec:
 
     Attributes
     ----------
-    kind : {'float', 'int', 'choice'}
+    kind : {'float', 'int', 'choice', 'text'}
     unit : str
         SI unit ('-' for none).
     description : str
@@ -62,6 +62,8 @@ class Spec:
         """Return the allowed values in words, e.g. 'a number in (0, 1]'."""
         if self.kind == 'choice':
             return ' | '.join(self.choices)
+        if self.kind == 'text':
+            return 'a text'
         what = 'an integer' if self.kind == 'int' else 'a number'
         unit = '' if self.unit == '-' else ' ' + self.unit
         return (f'{what} in {"(" if self.low_open else "["}{self.low:g}, {self.high:g}'
@@ -69,8 +71,8 @@ class Spec:
 
     def check(self, key: str, value: Any) -> Any:
         """Return `value` coerced to the kind (int, float or str); ConfigError if refused."""
-        if self.kind == 'choice':
-            if not isinstance(value, str) or value not in self.choices:
+        if self.kind in ('choice', 'text'):
+            if not isinstance(value, str) or (self.kind == 'choice' and value not in self.choices):
                 raise ConfigError(key, value, self.allowed())
             return value
         value = yaml_number(value)

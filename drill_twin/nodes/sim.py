@@ -27,6 +27,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
@@ -85,8 +86,9 @@ class SimNode(Node):
             self.declare_parameter(name, default, descriptor(spec, read_only=True))
         names = [*SPECS, *NODE_SPECS, *_READ_ONLY]
         self._cfg = {name: self.get_parameter(name).value for name in names}
-        for name, (_, spec) in NODE_SPECS.items():
-            self._cfg[name] = spec.check(name, self._cfg[name])
+        for name, (_, spec) in [*NODE_SPECS.items(), *_READ_ONLY.items()]:
+            if name != 'start_paused':   # a bool: its type is the check
+                self._cfg[name] = spec.check(name, self._cfg[name])
         params = self._model_params(self._cfg)
         self._sim = Simulator(params, start=self._cfg['start'])
         self._sim_lock = threading.Lock()
@@ -104,6 +106,11 @@ class SimNode(Node):
                                  qos.COMMAND_QOS)
         self.create_subscription(Float64, topics.WEIGHT_COMMAND, self._weight_callback,
                                  qos.COMMAND_QOS)
+        self._ack_t, self._ack_wall, self._ack_waits = 0.0, time.monotonic(), 0
+        self._ack_lost = False
+        if self._cfg['ack_topic']:
+            self.create_subscription(ClockMsg, self._cfg['ack_topic'], self._ack_callback,
+                                     qos.COMMAND_QOS)
         self.create_service(Trigger, '~/reset', self._reset_callback)
         self.create_service(SetBool, '~/pause', self._pause_callback)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
@@ -167,6 +174,10 @@ class SimNode(Node):
                 self.get_logger().info(f'duration {duration:g} s reached: stepping stops '
                                        '(reset to run again)')
                 return None
+            if self._held_back(period):
+                with self._cmd_lock:   # the commands wait for the step they belong to
+                    self._pending = {**pending, **self._pending}
+                return None
             if pending:
                 try:
                     self._sim.set_command(pending.get('speed'), pending.get('W0'))
@@ -178,6 +189,33 @@ class SimNode(Node):
                 self._state = f'failed: {exc}'
                 self.get_logger().error(f'{exc}; stepping stops (reset to run again)')
                 return None
+
+    def _held_back(self, period: float) -> bool:
+        """Flow control: True while the next tick would run more than `ack_ticks` ticks ahead of
+        what the acknowledging node (`ack_topic`) has confirmed; off without acks for
+        `ack_timeout` (warned once), on again with the next one."""
+        if not self._cfg['ack_topic']:
+            return False
+        ahead = self._sim.t + period - self._ack_t
+        if ahead <= self._cfg['ack_ticks'] * period + 1e-9:
+            return False
+        if time.monotonic() - self._ack_wall > self._cfg['ack_timeout']:
+            if not self._ack_lost:
+                self._ack_lost = True
+                self.get_logger().warning(
+                    f'no acknowledgement on {self._cfg["ack_topic"]} for '
+                    f'{self._cfg["ack_timeout"]:g} s: stepping on without flow control')
+            return False
+        self._ack_waits += 1
+        return True
+
+    def _ack_callback(self, msg: ClockMsg) -> None:
+        self._ack_t = messages.seconds_of(msg.clock)
+        self._ack_wall = time.monotonic()
+        if self._ack_lost:
+            self._ack_lost = False
+            self.get_logger().info(f'acknowledgements on {self._cfg["ack_topic"]} again')
+        self._loop.wake()
 
     def _emit(self, state) -> None:
         # Publish under the simulator's lock: a reset between `_advance` and here made this state
@@ -265,6 +303,7 @@ class SimNode(Node):
                 self._sim.reset(params, self._cfg['start'])
                 loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
+                self._ack_t, self._ack_wall = 0.0, time.monotonic()
             with self._cmd_lock:
                 self._pending = {}
         except DrillTwinError as exc:
@@ -366,6 +405,7 @@ class SimNode(Node):
             'jitter_p50_total': s.jitter_p50_total, 'jitter_p99_total': s.jitter_p99_total,
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
             'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
+            'ack_waits': self._ack_waits,
         }
         if s.overruns or s.slips:
             self.get_logger().warning(
