@@ -87,8 +87,10 @@ class DriveCommand(SurfaceCommand):
 
     A `SurfaceCommand`, so the node and the solvers read the torque laws and the open-loop
     schedules alike: torque laws set `motor_torque` and leave `top_drive_speed` None (the speed
-    is then the drive's, not imposed); `ImpedanceMatching` sets only `top_drive_speed` (an ideal
-    speed source, an upper bound). `W0` passes the schedule's weight on bit through.
+    is then the drive's, not imposed); `ImpedanceMatching` sets `top_drive_speed` (an ideal
+    speed source, an upper bound) and, for a solver that can apply it implicitly at every step,
+    the matched-damper boundary ``omega_TD = reference_speed - tau_s / damping``. `W0` passes
+    the schedule's weight on bit through.
 
     Attributes
     ----------
@@ -97,12 +99,18 @@ class DriveCommand(SurfaceCommand):
     setpoint : float or None
         The driller's speed set-point the law used [rad/s].
     saturated : bool
-        The law asked more than the motor limits gave.
+        The law asked more than the motor (torque or speed) limits gave.
+    reference_speed : float or None
+        Speed of the ideal damper's far end [rad/s] (impedance matching only).
+    damping : float or None
+        The ideal damper's impedance Z_p / k [N m s/rad] (impedance matching only).
     """
 
     motor_torque: Optional[float] = None
     setpoint: Optional[float] = None
     saturated: bool = False
+    reference_speed: Optional[float] = None
+    damping: Optional[float] = None
 
 
 @dataclass(frozen=True)
@@ -263,7 +271,7 @@ class Sensors:
 
 # -- filters ----------------------------------------------------------------------------------
 def filter_tau(T: float, convention: str = 'corner_period') -> float:
-    """The time constant [s] of a filter whose "time" is `T` [s] under `convention`."""
+    """Return the time constant [s] of a filter whose "time" is `T` [s] under `convention`."""
     if convention == 'corner_period':
         return T / (2.0 * math.pi)
     if convention == 'time_constant':
@@ -354,7 +362,7 @@ class DriveLoop:
         return t >= self._k * self.period - 1e-9 * self.period
 
     def command(self, t: float, measurement: Mapping[str, float]) -> DriveCommand:
-        """The command to apply from solver time `t` [s] on."""
+        """Return the command to apply from solver time `t` [s] on."""
         if self.held is None or self.due(t):
             self.held = self.law.update(t, measurement)
             self._k = max(self._k + 1, int(math.floor(t / self.period + 1e-9)) + 1)

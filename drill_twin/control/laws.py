@@ -51,6 +51,7 @@ __all__ = ['DriveConfig', 'StiffPITuning', 'SoftTorqueTuning', 'ZTorqueTuning',
 #: Z_p of the paper's pipe at alpha = 1, J1 sqrt(G rho) [N m s/rad] (`pipe_impedance`).
 Z_P_PAPER = 298.5722555193111
 ANTI_WINDUP = ('clamp', 'none')
+_I_MAX = 1e12           # integrator bound [N m] (a numerical guard, not an anti-windup)
 #: The paper's top-drive speed [rad/s] (137.7 rpm), the default set-point.
 OMEGA0_PAPER = 14.42
 
@@ -99,11 +100,11 @@ class DriveConfig:
 
     @classmethod
     def for_params(cls, params, **kw: Any) -> 'DriveConfig':
-        """The config with Z_p of `params` (J1 sqrt(G rho alpha)); `kw` sets the other fields."""
+        """Return the config with Z_p = J1 sqrt(G rho alpha) of `params`; `kw` sets the rest."""
         return cls(Z_p=pipe_impedance(params), **kw)
 
     def replace(self, **kw: Any) -> 'DriveConfig':
-        """A copy with some fields changed (validated again)."""
+        """Return a copy with some fields changed (validated again)."""
         from dataclasses import replace
         return replace(self, **kw)
 
@@ -154,7 +155,7 @@ class SoftTorqueTuning:
     @classmethod
     def at_first_mode(cls, J_TD: float, k_series: float, I: float,  # noqa: E741
                       **kw: Any) -> 'SoftTorqueTuning':
-        """The tuning with f_t at the two-inertia first mode (`two_inertia_first_mode`)."""
+        """Return the tuning with f_t at the two-inertia first mode (`two_inertia_first_mode`)."""
         return cls(f_t=two_inertia_first_mode(J_TD, k_series, I), **kw)
 
     def gains(self, drive: DriveConfig) -> tuple[float, float, float]:
@@ -283,7 +284,7 @@ class _DriveLaw:
 
     def _accept(self, measurement: Optional[Mapping[str, float]],
                 need: tuple[str, ...]) -> Optional[dict[str, float]]:
-        """The sensors' reading, or None (rejected) if a needed or given value is not finite."""
+        """Return the sensors' reading, or None (rejected) if a value given is not finite."""
         if measurement is None:
             return None
         for key in need:
@@ -360,10 +361,13 @@ class _PILaw(_DriveLaw):
             u = min(u, 0.0)
         elif w <= -lim.speed_max:
             u = max(u, 0.0)
+        if math.isnan(u):    # only from absurd readings (inf - inf): hold the last torque
+            u = wanted = self.tau_prev
         tau = min(max(u, lim.tau_min), lim.tau_max)
         saturated = tau != wanted
         if not (self.drive.anti_windup == 'clamp' and saturated and (wanted - tau) * e > 0.0):
-            self.integral += self.Ki * self.period * e
+            # bounded far beyond any motor, so even 'none' never overflows to inf
+            self.integral = min(max(self.integral + self.Ki * self.period * e, -_I_MAX), _I_MAX)
         self.omega_prev, self.tau_prev = w, tau
         self.last = DriveCommand(None, W0, motor_torque=tau, setpoint=sp, saturated=saturated)
         return self.last
@@ -459,8 +463,17 @@ class ImpedanceMatching(_DriveLaw):
     """Ideal impedance matching: a speed command omega_sp - k HP(tau_0) / Z_p, not a torque.
 
     An upper bound on what a drive could do: it assumes the speed follows the command exactly
-    (an ideal speed source) and it needs the measured string torque ('surface_torque'). The
-    solver imposes `DriveCommand.top_drive_speed`; `motor_torque` is None.
+    (an ideal speed source) and it needs the measured string torque ('surface_torque'). It
+    returns both forms of the same law, `DriveCommand`:
+
+    * sampled: ``top_drive_speed`` from the torque measured at t_k, held over the period. Against
+      a string whose torque follows the imposed speed at once (no inertia between them: the top
+      of the wave equation) this loop has a pole at z = -k: k = 1 never settles (a mode at the
+      Nyquist frequency); use k < 1 or the implicit form.
+    * implicit: the matched damper ``omega_TD = reference_speed - tau_s / damping`` with
+      damping = Z_p / k and reference_speed = omega_sp + k LP(tau_0) / Z_p (LP = 1 - HP, the
+      slow part the high-pass removes): a solver solves it with its top boundary at every step
+      (with the up-going invariant alpha: omega_TD = (damping ref + Z_p alpha) / (damping + Z_p)).
     """
 
     name = 'impedance_matching'
@@ -475,7 +488,8 @@ class ImpedanceMatching(_DriveLaw):
         super().__init__(tu, d, setpoint)
 
     def _command(self, sp, W0, value, saturated) -> DriveCommand:
-        return DriveCommand(sp, W0, setpoint=sp)
+        return DriveCommand(sp, W0, setpoint=sp, reference_speed=sp,
+                            damping=self.drive.Z_p / self.tuning.k)
 
     def update(self, t: float, measurement: Optional[Mapping[str, float]] = None
                ) -> DriveCommand:
@@ -488,10 +502,13 @@ class ImpedanceMatching(_DriveLaw):
         if not self.started:
             self.f_hp.reset(tau)
             self.started = True
-        w = sp - self.tuning.k * self.f_hp(tau) / self.drive.Z_p
-        vmax = self.limits.speed_max
+        k, Z_p, vmax = self.tuning.k, self.drive.Z_p, self.limits.speed_max
+        fast = self.f_hp(tau)
+        w = sp - k * fast / Z_p
         wc = min(max(w, -vmax), vmax)
-        self.last = DriveCommand(wc, W0, setpoint=sp, saturated=wc != w)
+        ref = sp + k * (tau - fast) / Z_p
+        self.last = DriveCommand(wc, W0, setpoint=sp, saturated=wc != w, reference_speed=ref,
+                                 damping=Z_p / k)
         return self.last
 
     def impedance(self, s):
@@ -529,8 +546,8 @@ def drive_law_from_dict(raw: Any, params=None, setpoint: Optional[Setpoint] = No
     if name not in LAWS:
         raise ConfigError('law', name, ' | '.join(LAWS))
     cls = LAWS[name]
-    kw: dict[str, Any] = {k: raw[k] for k in ('J_TD', 'Z_p', 'period', 'anti_windup',
-                                             'filter_convention') if k in raw}
+    scalars = ('J_TD', 'Z_p', 'period', 'anti_windup', 'filter_convention')
+    kw: dict[str, Any] = {k: raw[k] for k in scalars if k in raw}
     if 'Z_p' not in kw and params is not None:
         kw['Z_p'] = pipe_impedance(params)
     kw['limits'] = MotorLimits.from_dict(raw.get('limits'))
