@@ -9,7 +9,7 @@ import os
 import signal
 import sys
 
-__all__ = ['sim', 'controller', 'recorder', 'replay']
+__all__ = ['sim', 'controller', 'recorder', 'replay', 'view']
 
 
 def _quiet_exit(*_):
@@ -46,3 +46,8 @@ def recorder() -> None:
 def replay() -> None:
     """``replay``: the bag replay node."""
     _main('replay')
+
+
+def view() -> None:
+    """``view``: the Foxglove live view node."""
+    _main('view')
