@@ -1,5 +1,6 @@
 """Bad input: every reader entry point gives one BagError line naming the file and the problem."""
 import pytest
+from mcap.reader import make_reader
 from std_msgs.msg import Float64
 
 from drill_twin.bag import BagReader, MessageWriter, bag_info, recover
@@ -11,6 +12,11 @@ def _small_bag(path, n=50):
         for i in range(n):
             bag.write_message('/drill/rop', Float64(data=float(i)), i * 10_000_000)
     return path
+
+
+def _chunk_index(path, i):
+    with open(path, 'rb') as f:
+        return make_reader(f).get_summary().chunk_indexes[i]
 
 
 def _error(path, call):
@@ -51,16 +57,46 @@ def test_truncated_file(tmp_path, read, keep):
     assert 'run1_0.mcap: is truncated or unfinished' in message and 'recover' in message
 
 
-def test_corrupt_summary_and_chunk(tmp_path):
+def test_corrupt_chunk_names_the_file_and_the_span(tmp_path):
+    bag = _small_bag(tmp_path / 'run1')
+    path = bag / 'run1_0.mcap'
+    index = _chunk_index(path, 3)
+    data = bytearray(path.read_bytes())
+    # Overwrite 64 bytes inside a compressed chunk; the footer and summary stay intact.
+    middle = index.chunk_start_offset + index.chunk_length // 2
+    data[middle:middle + 64] = b'\xff' * 64
+    path.write_bytes(bytes(data))
+    with BagReader(bag) as reader:   # opening reads only the summary: fine
+        assert reader.message_count == 50
+    message = _error(bag, lambda p: list(BagReader(p)))
+    span = f'{index.message_start_time / 1e9:.3f}..{index.message_end_time / 1e9:.3f} s'
+    assert message.startswith(f'{path}: the chunk at byte {index.chunk_start_offset} ({span}) '
+                              'is corrupt: ')
+    assert message.endswith('run `drill-twin bag recover` on it')
+    assert 'Zstd' not in message
+
+
+def test_flipped_bytes_in_an_uncompressed_chunk_fail_its_crc(tmp_path):
+    with MessageWriter(tmp_path / 'raw', chunk_size=512, compression='none') as bag:
+        for i in range(50):
+            bag.write_message('/drill/rop', Float64(data=float(i)), i * 10_000_000)
+    path = tmp_path / 'raw' / 'raw_0.mcap'
+    index = _chunk_index(path, 2)
+    data = bytearray(path.read_bytes())
+    data[index.chunk_start_offset + index.chunk_length - 3] ^= 0x01   # in the last message's data
+    path.write_bytes(bytes(data))
+    assert _error(path, lambda p: list(BagReader(p))).endswith(
+        'is corrupt: CRC mismatch; run `drill-twin bag recover` on it')
+
+
+def test_corrupt_summary_is_caught_by_its_crc(tmp_path):
     bag = _small_bag(tmp_path / 'run1')
     path = bag / 'run1_0.mcap'
     data = bytearray(path.read_bytes())
-    # Overwrite the middle of the data section (inside a compressed chunk) but keep the footer.
-    middle = len(data) // 3
-    data[middle:middle + 64] = b'\xff' * 64
+    data[-200] ^= 0x01   # inside the summary section (chunk indexes)
     path.write_bytes(bytes(data))
-    message = _error(bag, lambda p: list(BagReader(p)))
-    assert 'run1_0.mcap:' in message and 'corrupt' in message
+    message = _error(bag, bag_info)
+    assert 'has a corrupt MCAP header or summary (summary CRC mismatch)' in message
 
 
 def test_directory_problems(tmp_path):

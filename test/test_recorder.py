@@ -1,4 +1,7 @@
-"""Recorder node in a child process: round trip, SIGINT/SIGTERM finish, SIGKILL + recover."""
+"""Recorder node in a child process: round trip, SIGINT/SIGTERM finish, SIGKILL + recover, a full
+disk, bad parameters, and signals during start-up."""
+import os
+import random
 import signal
 import sys
 import time
@@ -6,6 +9,7 @@ import time
 import pytest
 import yaml
 from conftest import spin_until
+from test_bag_full_disk import tmpfs
 from geometry_msgs.msg import WrenchStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -191,3 +195,122 @@ def test_existing_bag_is_refused(tmp_path, child_process):
     assert f'recorder: error: {tmp_path / "taken"}: already exists' in out
     assert 'Traceback' not in out
     assert (tmp_path / 'taken' / 'metadata.yaml').read_text() == 'mine\n'
+
+
+# -- a full disk ---------------------------------------------------------------------------------
+
+def test_disk_full_while_recording(tmp_path, child_process, talker):
+    """The disk fills mid-recording: one error line, the bag finished with what is on disk."""
+    with tmpfs(tmp_path / 'disk', '2m') as disk:
+        bag = disk / 'full'
+        rec = _recorder(child_process, disk, 'full', '-p', 'topics:=[joint_states]')
+        talker.wait_matched([talker.joints])
+        rng = random.Random(3)
+        sent = []
+        deadline = time.monotonic() + 60
+        i = 0
+        while rec.proc.poll() is None and time.monotonic() < deadline:
+            msg = _joints(i)
+            msg.position = [rng.random() for _ in range(1000)]   # 8 kB that do not compress
+            talker.joints.publish(msg)
+            sent.append(list(msg.position))
+            i += 1
+            time.sleep(0.005)
+        code, out = rec.stop()
+        assert code == 1, out
+        assert 'Traceback' not in out
+        errors = [line for line in out.splitlines() if 'error' in line.lower()]
+        assert len(errors) == 1, out
+        head = (f'recorder: error: {bag}: cannot be written (No space left on device); '
+                'finished with the first ')
+        assert errors[0].startswith(head), errors[0]
+        kept = int(errors[0][len(head):].split()[0])
+        assert sorted(p.name for p in bag.iterdir()) == ['full_0.mcap', 'metadata.yaml']
+        with BagReader(bag) as reader:
+            records = list(reader)
+            assert reader.message_count == len(records) == kept
+        assert kept >= 100   # 2 MiB of 8 kB messages, less the last chunk or so
+        # every message is one that was sent, in order (compared decoded: Fast DDS leaves CDR
+        # padding uninitialised on the wire)
+        order = [round(deserialize(r.data, r.type_name).velocity[1] / 0.1) for r in records]
+        assert order == sorted(set(order)) and len(order) == kept
+        assert all(list(deserialize(r.data, r.type_name).position) == sent[i]
+                   for r, i in zip(records, order))
+        meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        assert meta['message_count'] == kept
+        with AnyReader([bag]) as reader:
+            assert sum(1 for _ in reader.messages()) == kept
+        with open(bag / 'full_0.mcap', 'rb') as f:
+            assert sum(1 for _ in make_reader(f).iter_messages()) == kept
+
+
+# -- configuration and start-up ------------------------------------------------------------------
+
+@pytest.mark.parametrize('param, shown', [
+    ('discovery_period:=0.0', 'discovery_period=0.0 is invalid; allowed: a number of seconds in '
+                              '[0.01, 60.0]'),
+    ('discovery_period:=-1.0', 'discovery_period=-1.0 is invalid'),
+    ('discovery_period:=1e9', 'discovery_period=1000000000.0 is invalid'),
+    ('discovery_period:=.nan', 'discovery_period=nan is invalid'),
+    ('discovery_period:=fast', "discovery_period='fast' is invalid"),
+    ('compression:=bz2', "compression='bz2' is invalid; allowed: one of zstd, lz4, none"),
+    ('bag_name:=a/b', "bag_name='a/b' is invalid"),
+    ('overwrite:=maybe', 'overwrite'),
+])
+def test_bad_parameters_are_refused_before_the_bag(tmp_path, child_process, ros_domain, param,
+                                                   shown):
+    # (not _recorder(): a second -p of one name does not replace a value of another type)
+    rec = child_process([sys.executable, '-m', 'drill_twin.nodes.recorder', '--ros-args',
+                         '-p', f'bag_dir:={tmp_path}', '-p', 'bag_name:=never', '-p', param])
+    rec.proc.wait(timeout=30)
+    code, out = rec.stop()
+    assert code == 2, out
+    assert out.count('\n') == 1 and 'Traceback' not in out, out
+    assert out.startswith('recorder: error: ') and shown in out, out
+    assert list(tmp_path.iterdir()) == []   # no bag, no directory: nothing blocks a retry
+
+
+def test_an_integer_discovery_period_is_accepted(tmp_path, child_process, ros_domain):
+    rec = _recorder(child_process, tmp_path, 'ok', '-p', 'discovery_period:=1')
+    deadline = time.monotonic() + 30
+    while not (tmp_path / 'ok').exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    code, out = rec.stop(signal.SIGINT)
+    assert code == 0, out
+    assert bag_info(tmp_path / 'ok').message_count == 0
+
+
+def _handles_sigterm(pid):
+    """Whether the process has a handler for SIGTERM (the recorder's main() installs it first)."""
+    try:
+        with open(f'/proc/{pid}/status') as f:
+            for line in f:
+                if line.startswith('SigCgt:'):
+                    return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('delay', [0.0, 0.1, 0.3, 1.5])
+def test_signal_during_start_up(tmp_path, child_process, ros_domain, sig, delay):
+    """From the moment main() runs -- imports, rclpy.init, the node, the bag -- a signal stops
+    the recorder with exit code 0 and no traceback, and never leaves an unfinished bag."""
+    if not os.path.exists('/proc/self/status'):
+        pytest.skip('needs /proc to see when the recorder has taken over the signals')
+    rec = _recorder(child_process, tmp_path, 'early')
+    deadline = time.monotonic() + 30
+    while not _handles_sigterm(rec.proc.pid) and time.monotonic() < deadline:
+        assert rec.proc.poll() is None, rec.proc.stdout.read()
+        time.sleep(0.002)
+    time.sleep(delay)
+    code, out = rec.stop(sig)
+    assert code == 0, out
+    assert 'Traceback' not in out and 'error' not in out.lower(), out
+    bag = tmp_path / 'early'
+    if bag.exists():   # recording had started: the bag is finished
+        assert sorted(p.name for p in bag.iterdir()) == ['early_0.mcap', 'metadata.yaml']
+        assert bag_info(bag).message_count == 0
+    else:
+        assert 'no bag was created' in out
