@@ -129,7 +129,12 @@ def run_two_inertia(law, duration, T_load=T0):
 
 
 def lock_in(t, x, f):
-    """Complex amplitude of `x` at `f` [Hz] over a window of whole periods."""
+    """Complex amplitude of `x` at `f` [Hz] over a window of (nearly) whole periods.
+
+    The mean is removed first: the invariants carry a large steady part (beta ~ 53 rad/s against
+    a 0.05 rad/s wave) that would leak through a window a fraction of a sample off whole periods.
+    """
+    x = np.asarray(x) - np.mean(x)
     return 2.0 * np.mean(x * np.exp(-2j * np.pi * f * t))
 
 
@@ -188,32 +193,64 @@ def test_nominal_state_is_a_fixed_point_under_every_law(plant):
 
 
 # -- closed loop: reflection of an incident wave --------------------------------------------
-def measured_reflection(law, f, duration=40.0, implicit=True, A=0.05):
-    """(measured, formula) complex r: incident alpha = ABAR + A sin(2 pi f t) on the line."""
-    n_cycles = int(20.0 * f)
-    t1 = duration - n_cycles / f
+def measured_reflection(law, f, duration=80.0, implicit=True, A=0.05):
+    """(measured, formula) complex r: incident alpha = ABAR + A sin(2 pi f t) on the line.
+
+    The window is the last ~20 s of whole periods; 60 s before it let SoftTorque's slowest
+    closed-loop pole (-0.26 1/s) forget the start.
+    """
     t, w, tau, beta, _ = run_line(law, duration, lambda t: ABAR + A * math.sin(2 * math.pi * f * t),
                                   implicit=implicit)
-    sel = t >= t1 - 1e-12
+    n_window = int(round(int(20.0 * f) / f / law.period))   # the last whole periods in ~20 s
+    sel = slice(len(t) - n_window, None)
     alpha = ABAR + A * np.sin(2 * np.pi * f * t[sel])
     r_meas = -lock_in(t[sel], beta[sel], f) / lock_in(t[sel], alpha, f)
     return r_meas, complex(reflection_coefficient(law, f, ZP))
 
 
 def test_measured_reflection_equals_the_formula():
-    """A sinusoidal incident wave at the first mode; r = -(beta amplitude)/(alpha amplitude)."""
+    """A sinusoidal incident wave at the first mode; r = -(beta amplitude)/(alpha amplitude).
+
+    Ts = 1 ms: the continuous formula within 2 % (complex), the sampled one within 0.05 %.
+    """
     print()
-    cases = {**laws(), 'impedance_matching_sampled_k0.5': ImpedanceMatching(
-        ImpedanceMatchingTuning(k=0.5), DriveConfig.for_params(P))}
+    drive = DriveConfig.for_params(P)
+    cases = {**laws(drive), 'impedance_matching_sampled_k0.5': ImpedanceMatching(
+        ImpedanceMatchingTuning(k=0.5), drive),
+        'z_torque_string_torque': ZTorque(ZTorqueTuning(use_string_torque=True), drive)}
     for name, law in cases.items():
         r_meas, r_formula = measured_reflection(law, F1, implicit='sampled' not in name)
         err = abs(r_meas - r_formula) / abs(r_formula)
-        print(f'{name:32s} |r| measured {abs(r_meas):.4f}, formula {abs(r_formula):.4f} at '
-              f'{F1:.4f} Hz (complex difference {100 * err:.2f} %)')
+        r_sampled = complex(reflection_coefficient(law, F1, ZP, sampled=True))
+        err_s = abs(r_meas - r_sampled) / abs(r_sampled)
+        print(f'{name:32s} |r| measured {abs(r_meas):.4f}, formula {abs(r_formula):.4f} '
+              f'({100 * err:.2f} %), sampled formula {abs(r_sampled):.4f} ({100 * err_s:.3f} %) '
+              f'at {F1:.4f} Hz')
         if name == 'impedance_matching':      # |r| ~ 0.05: compare in absolute terms
-            assert abs(r_meas - r_formula) < 0.005
+            assert abs(r_meas - r_formula) < 0.002
         else:
             assert err < 0.02, name
+            if 'sampled' not in name:
+                assert err_s < 5e-4, name
+
+
+@pytest.mark.parametrize('f', [F1, 6.14], ids=['first_mode', '6.14Hz'])
+def test_sampled_formula_holds_at_the_slowest_control_period(f):
+    """Ts = 10 ms: the sampled formula predicts what the coded law reflects; the continuous one
+    misses SoftTorque at its tuning (0.52 against 0.60) and Z-Torque's |r| > 1 at 6.14 Hz.
+    """
+    print()
+    drive = DriveConfig.for_params(P, period=1e-2)
+    for name, law in laws(drive).items():
+        if name == 'impedance_matching':
+            continue
+        r_meas, r_formula = measured_reflection(law, f)
+        r_sampled = complex(reflection_coefficient(law, f, ZP, sampled=True))
+        err_s = abs(r_meas - r_sampled) / abs(r_sampled)
+        print(f'Ts 10 ms {name:20s} |r| measured {abs(r_meas):.4f}, formula '
+              f'{abs(r_formula):.4f}, sampled formula {abs(r_sampled):.4f} ({100 * err_s:.3f} %) '
+              f'at {f:.4f} Hz')
+        assert err_s < (1e-3 if f < 1.0 else 1e-2), name
 
 
 def test_sampled_ideal_matching_at_k1_never_settles():

@@ -287,7 +287,7 @@ class LowPass:
     """
 
     def __init__(self, T: float, Ts: float, convention: str = 'corner_period') -> None:
-        self.tau = filter_tau(T, convention)
+        self.tau, self.Ts = filter_tau(T, convention), Ts
         self.a = math.exp(-Ts / self.tau) if self.tau > 0.0 else 0.0
         self.y = 0.0
 
@@ -300,8 +300,10 @@ class LowPass:
         self.y = self.a * self.y + (1.0 - self.a) * x
         return self.y
 
-    def response(self, s):
-        """Continuous transfer function 1 / (1 + s tau) at `s` [1/s]."""
+    def response(self, s, sampled: bool = False):
+        """Transfer function at `s` [1/s]: 1 / (1 + s tau), or the discrete one at z = e^(s Ts)."""
+        if sampled:
+            return (1.0 - self.a) / (1.0 - self.a * np.exp(-s * self.Ts))
         return 1.0 / (1.0 + s * self.tau)
 
 
@@ -313,7 +315,7 @@ class HighPass:
     """
 
     def __init__(self, T: float, Ts: float, convention: str = 'corner_period') -> None:
-        self.tau = filter_tau(T, convention)
+        self.tau, self.Ts = filter_tau(T, convention), Ts
         self.b = self.tau / (Ts + self.tau) if self.tau > 0.0 else 1.0
         self.y, self.x_prev, self.x_ref = 0.0, 0.0, 0.0
 
@@ -330,10 +332,13 @@ class HighPass:
         self.x_prev = x
         return self.y
 
-    def response(self, s):
-        """Continuous transfer function s tau / (1 + s tau) at `s` [1/s] (1 without a filter)."""
+    def response(self, s, sampled: bool = False):
+        """Transfer function at `s` [1/s]: s tau / (1 + s tau) (1 without a filter), or discrete."""
         if self.tau == 0.0:
             return 1.0 + 0.0 * s
+        if sampled:
+            zi = np.exp(-s * self.Ts)
+            return self.b * (1.0 - zi) / (1.0 - self.b * zi)
         return s * self.tau / (1.0 + s * self.tau)
 
 

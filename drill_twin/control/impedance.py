@@ -72,19 +72,23 @@ def string_first_mode(params) -> float:
     return brentq(g, 1e-9, w_pole * (1.0 - 1e-12)) / (2.0 * math.pi)
 
 
-def drive_impedance(law, s):
+def drive_impedance(law, s, sampled: bool = False):
     """Z_TD(s) [N m s/rad] the linearised `law` presents to the string, at complex `s` [1/s].
 
     PI-type laws: (J_TD - J_c) s + Kp + Ki / s; Z-Torque its linearisation with its filters
     (`ZTorque.impedance`); impedance matching Z_p / (k HP(s)). `law` is any object with an
-    ``impedance(s)`` method (the laws of `drill_twin.control.laws`); `s` a number or an array.
+    ``impedance(s, sampled)`` method (the laws of `drill_twin.control.laws`); `s` a number or an
+    array. ``sampled=True`` gives the law as coded at its period (discrete integrator, filters
+    and differences, the zero-order hold as a half-period delay): the continuous form is the
+    limit Ts -> 0.
     """
-    return law.impedance(np.asarray(s, dtype=complex) if np.ndim(s) else complex(s))
+    s = np.asarray(s, dtype=complex) if np.ndim(s) else complex(s)
+    return law.impedance(s, sampled)
 
 
-def reflection_coefficient(law, f, Z_p: float):
+def reflection_coefficient(law, f, Z_p: float, sampled: bool = False):
     """Complex torque reflection (Z_TD - Z_p) / (Z_TD + Z_p) at frequency `f` [Hz] (abs: |r|)."""
     s = 2j * np.pi * np.asarray(f, dtype=float)
-    Z = drive_impedance(law, s if np.ndim(s) else complex(s))
+    Z = drive_impedance(law, s, sampled)
     Z_p = _positive('Z_p', Z_p)
     return (Z - Z_p) / (Z + Z_p)

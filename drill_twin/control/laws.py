@@ -35,6 +35,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Union
 
+import numpy as np
+
 from drill_twin.control.base import ControlLaw
 from drill_twin.control.drive import (FILTER_CONVENTIONS, J_TD_DEFAULT, MOTOR_TORQUE, OMEGA,
                                       STRING_TORQUE, DriveCommand, HighPass, LowPass,
@@ -305,9 +307,13 @@ class _DriveLaw:
     def _command(self, sp, W0, value, saturated) -> DriveCommand:
         raise NotImplementedError
 
-    def impedance(self, s):
+    def impedance(self, s, sampled: bool = False):
         """Linearised Z_TD(s) [N m s/rad] (`drill_twin.control.impedance`)."""
         raise NotImplementedError
+
+    def _sampled(self, s):
+        """(z^-1, ZOH delay e^(-s Ts / 2)) at `s` for the sampled-data approximation."""
+        return np.exp(-s * self.period), np.exp(-0.5 * s * self.period)
 
     def __repr__(self) -> str:
         return f'{type(self).__name__}({self.tuning!r}, {self.drive!r})'
@@ -372,9 +378,20 @@ class _PILaw(_DriveLaw):
         self.last = DriveCommand(None, W0, motor_torque=tau, setpoint=sp, saturated=saturated)
         return self.last
 
-    def impedance(self, s):
-        """(J_TD - J_c) s + Kp + Ki / s [N m s/rad] at complex `s` [1/s]."""
-        return (self.drive.J_TD - self.J_c) * s + self.Kp + self.Ki / s
+    def impedance(self, s, sampled: bool = False):
+        """(J_TD - J_c) s + Kp + Ki / s [N m s/rad] at complex `s` [1/s].
+
+        `sampled`: the law as coded, J_TD s + e^(-s Ts/2) D(z), z = e^(s Ts), with
+        D = Kp + Ki Ts / (z - 1) - J_c (1 - 1/z) / Ts (forward-Euler integral, backward-difference
+        acceleration, zero-order hold as a half-period delay); valid well below 1 / (2 Ts).
+        """
+        J = self.drive.J_TD
+        if not sampled:
+            return (J - self.J_c) * s + self.Kp + self.Ki / s
+        zi, hold = self._sampled(s)
+        Ts = self.period
+        D = self.Kp + self.Ki * Ts * zi / (1.0 - zi) - self.J_c * (1.0 - zi) / Ts
+        return J * s + hold * D
 
 
 class StiffPI(_PILaw):
@@ -441,22 +458,33 @@ class ZTorque(_PILaw):
         self.tau0_feedback = self.f_lp(self.f_hp(self.tau0_hat))
         return sp - self.omega_hat - self.tuning.k * self.tau0_feedback / self.drive.Z_p, 0.0
 
-    def impedance(self, s):
+    def impedance(self, s, sampled: bool = False):
         """Z_TD(s) of the linearised loop with its filters (continuous equivalents).
 
         With omega_hat = F_enc omega, tau0_hat = F_vfd tau_m - c J s F_acc omega and
         H = k F_hp F_lp / Z_p: Z_TD = J s + C (F_enc - c H J s F_acc) / (1 + C H F_vfd),
         C = Kp + Ki / s; without filters (Js + C) / (1 + k C / Z_p) -> Z_p / k for a stiff C.
         With ``use_string_torque``: Z_TD = (J s + C F_enc) / (1 + C H).
+
+        `sampled`: the same with the discrete filters, C = Kp + Ki Ts / (z - 1), s -> (1 - 1/z) /
+        Ts in the acceleration, the measured motor torque one period old (1/z) and the hold as a
+        half-period delay (string torque measured: J s + hold C F_enc over 1 + hold C H).
         """
         tu, J = self.tuning, self.drive.J_TD
-        C = self.Kp + self.Ki / s
-        H = tu.k * self.f_hp.response(s) * self.f_lp.response(s) / self.drive.Z_p
+        if sampled:
+            zi, hold = self._sampled(s)
+            C = self.Kp + self.Ki * self.period * zi / (1.0 - zi)
+            d_dt, old = (1.0 - zi) / self.period, zi
+        else:
+            hold, C, d_dt, old = 1.0, self.Kp + self.Ki / s, s, 1.0
+        H = (tu.k * self.f_hp.response(s, sampled) * self.f_lp.response(s, sampled)
+             / self.drive.Z_p)
+        enc = self.f_enc.response(s, sampled)
         if tu.use_string_torque:
-            return (J * s + C * self.f_enc.response(s)) / (1.0 + C * H)
+            return (J * s + hold * C * enc) / (1.0 + hold * C * H)
         c = tu.inertia_correction
-        num = self.f_enc.response(s) - c * H * J * s * self.f_acc.response(s)
-        return J * s + C * num / (1.0 + C * H * self.f_vfd.response(s))
+        num = enc - c * H * J * d_dt * self.f_acc.response(s, sampled)
+        return J * s + hold * C * num / (1.0 + C * H * self.f_vfd.response(s, sampled) * old)
 
 
 class ImpedanceMatching(_DriveLaw):
@@ -511,8 +539,12 @@ class ImpedanceMatching(_DriveLaw):
                                  damping=Z_p / k)
         return self.last
 
-    def impedance(self, s):
-        """Z_p / (k HP(s)) [N m s/rad]: Z_p / k without the high-pass (r = 0 at k = 1)."""
+    def impedance(self, s, sampled: bool = False):
+        """Z_p / (k HP(s)) [N m s/rad]: Z_p / k without the high-pass (r = 0 at k = 1).
+
+        The implicit (matched-damper) form, which a solver applies at each of its steps: the
+        same with `sampled` (only the slow reference is sampled).
+        """
         return self.drive.Z_p / (self.tuning.k * self.f_hp.response(s))
 
 
