@@ -280,6 +280,19 @@ def _cmd_bag_recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_params(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from drill_twin.model.params import SPECS, describe_keys, load_params
+    if args.json:
+        defaults = load_params().as_dict()
+        _print_json({key: {**asdict(spec), 'default': defaults[key], 'allowed': spec.allowed()}
+                     for key, spec in SPECS.items()})
+    else:
+        print(describe_keys())
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='drill-twin', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
@@ -290,13 +303,23 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument('config', nargs='?', default=None,
                         help='parameter file (default: config/paper.yaml)')
         sp.add_argument('--set', action='append', metavar='KEY=VALUE',
-                        help='override a parameter for this run, e.g. --set C=896.1 (repeatable)')
+                        help='override a parameter for this run, e.g. --set C=896.1 (repeatable; '
+                        'every key with its unit and range: drill-twin params)')
         if model:
             sp.add_argument('--model', choices=['M1', 'M2'], help='model (default: the config)')
             sp.add_argument('--alpha', type=float, help='M2 wave-speed parameter in (0, 1]')
         sp.add_argument('--json', action='store_true', help='print JSON instead of text')
         return sp
 
+    sp = sub.add_parser('params', help='every parameter key: allowed values, unit, live or at '
+                        'reset, meaning', description='every parameter key (the schema of '
+                        'config/paper.yaml and --set)')
+    sp.set_defaults(func=_cmd_params)
+    sp.add_argument('--json', action='store_true', help='print JSON instead of text')
+    from drill_twin.sweep import add_arguments as sweep_arguments
+    sweep_arguments(sub.add_parser(
+        'sweep', help='operating maps: parameter sweeps and ensembles on a local pool or Dask',
+        description='operating maps: parameter sweeps and ensembles on a local pool or Dask'))
     add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
         '--count', type=int, default=6, help='how many (default 6)')
     sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)

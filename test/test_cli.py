@@ -56,6 +56,7 @@ def test_simulate_writes_series_metrics_and_plot(tmp_path):
     (['simulate', '--duration', '2e6', '--sample-period', '2e-4'], 'do not fit in memory'),
     (['live', '--rtf', '-1'], 'real_time_factor=-1.0 is invalid'),
     (['report', 'no/such/bag'], 'no/such/bag'),
+    (['sweep', 'no/such/spec.yaml'], 'no/such/spec.yaml'),
 ])
 def test_bad_input_is_one_line_and_exit_code_2(args, message, tmp_path):
     out = drill_twin(*args, cwd=tmp_path)
@@ -126,3 +127,13 @@ def test_a_file_that_is_not_text_is_one_line(tmp_path, command):
     assert out.returncode == 2, out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
     assert 'UTF-8' in out.stderr, out.stderr
+
+
+def test_params_lists_every_key_with_its_rule():
+    from drill_twin.model.params import SPECS
+    out = drill_twin('params', '--json')
+    assert out.returncode == 0, out.stderr
+    table = json.loads(out.stdout)
+    assert list(table) == list(SPECS)
+    assert table['alpha']['allowed'] == 'a number in [0.01, 1]' and table['alpha']['default'] == 1.0
+    assert table['W0']['live'] is True and table['N1']['live'] is False
