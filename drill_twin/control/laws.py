@@ -20,7 +20,7 @@ Choices, stated once:
 * Anti-windup by conditional integration (clamping): the integrator stops while the motor is at a
   limit and the error pushes further into it. It needs no tuning (back-calculation needs a
   tracking time per law, and these laws' Ki span 4.6e3 to 2.4e4), keeps the exact steady state
-  and is what drive firmware does. ``anti_windup: none`` is NORCE's behaviour (no anti-windup).
+  and adds no state to the published laws. ``anti_windup: none`` is NORCE's behaviour.
 * Bumpless start: at the first update the integrator takes the measured motor torque (else the
   measured string torque, else 0) and the filters their steady values, so a law that takes over
   a drive in the nominal state holds tau_m = T0 exactly (a fixed point).
