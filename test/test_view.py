@@ -68,6 +68,7 @@ class FoxgloveClient:
         self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
                           open_timeout=10, max_size=None, legacy=True)
         self.info = None
+        self.sessions = []                   # sessionId of every serverInfo
         self.channels = {}                   # topic -> advertised channel
         self.services = {}                   # name -> advertised service
         self.replies = {}                    # request id -> parameters
@@ -88,6 +89,7 @@ class FoxgloveClient:
             op = msg['op']
             if op == 'serverInfo':
                 self.info = msg
+                self.sessions.append(msg.get('sessionId'))
             elif op == 'advertise':
                 self.channels.update({c['topic']: c for c in msg['channels']})
             elif op == 'advertiseServices':
@@ -359,22 +361,34 @@ def test_pause_and_reset_through_the_protocol(twin, client):
     assert client.pump(lambda: len(client.messages[joints]) > start + 20, 5.0)
     after = [t for t, _, _ in client.messages[joints][start:]]
     assert min(after) < before and min(after) < 0.5e9   # simulated time started again at 0
+    assert len(set(client.sessions)) == 2   # a new session: Foxglove drops the old run's data
 
 
 # -- robustness ---------------------------------------------------------------------------------
+def view_subscribes(twin, topic):
+    """Return True while the view node has a ROS subscription to `topic`."""
+    infos = twin.monitor.node.get_subscriptions_info_by_topic(topic)
+    return any(info.node_name == 'view' for info in infos)
+
+
 def test_a_client_vanishing_mid_stream_leaves_the_twin_and_the_view_running(twin):
     joints = f'{NS}/{T.JOINT_STATES}'
     everything = [resolved(name) for name in T.STATE_TOPICS] + [T.CLOCK]
-    for _ in range(3):
+    mon = twin.monitor
+    # ROS subscriptions only while a client watches (as foxglove_bridge); /clock always
+    assert mon.spin_until(lambda: not view_subscribes(twin, joints), 5.0)
+    assert view_subscribes(twin, T.CLOCK)
+    for i in range(3):
         gone = FoxgloveClient(twin.port)
         gone.subscribe(everything)
         assert gone.pump(lambda: len(gone.messages[joints]) > 5, 5.0)
+        assert view_subscribes(twin, joints)
         gone.ws.socket.close()   # no close frame: the connection just ends
     slow = FoxgloveClient(twin.port)
     slow.subscribe(everything)   # and one that never reads again
     time.sleep(1.0)
     slow.ws.socket.close()
-    mon = twin.monitor
+    assert mon.spin_until(lambda: not view_subscribes(twin, joints), 5.0)   # all gone: dropped
     n = len(mon.records[joints])
     assert mon.spin_until(lambda: len(mon.records[joints]) > n + 50, 5.0)   # the twin steps on
     assert twin.view.alive() and twin.sim.alive()

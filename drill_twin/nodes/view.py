@@ -9,14 +9,17 @@ What a client gets:
 
 * **Channels**: every topic under the node's namespace that has a publisher (found again every
   ``discovery_period``), plus ``/clock`` and ``/diagnostics``; never ``/rosout`` or
-  ``/parameter_events``. Each is subscribed raw and forwarded unchanged: CDR bytes (encoding
+  ``/parameter_events``. A topic is subscribed in ROS (raw) while some client subscribes to its
+  channel, as foxglove_bridge does (/clock always), and forwarded unchanged: CDR bytes (encoding
   ``cdr``) with the ``ros2msg`` schema of ``drill_twin.bag.schema.message_definition`` (the
   text rosbag2 writes). The message time is the header stamp when the message starts with a
   ``std_msgs/Header`` (simulated time), the clock value for ``rosgraph_msgs/Clock``, else the
   receive time on the node's clock -- simulation time under ``use_sim_time:=true``, which the
   header-less topics therefore need. With ``use_sim_time`` the server also announces the
   simulated time (the protocol's ``time`` capability), so Foxglove's clock follows /clock. A
-  latched topic (``params``) is sent again when a client subscribes to it.
+  latched topic (``params``) is sent again when a client subscribes to it. When /clock goes
+  back (a reset of the simulator), the server starts a new session, so the clients drop what
+  they buffered and plot the new run from t = 0.
 * **Parameters**: the simulator's (node ``sim_node``, default ``sim`` in the namespace), named as
   foxglove_bridge names them, ``<node>.<parameter>`` (``/drill/sim.publish_rate``). Get and set
   are forwarded to the simulator's ROS parameter services, so a value is validated by the same
@@ -150,7 +153,10 @@ class _Listener(ServerListener):
         self._node = node
 
     def on_subscribe(self, client, channel) -> None:
-        self._node.resend_latched(channel.topic)
+        self._node.watch(client.id, channel.topic, True)
+
+    def on_unsubscribe(self, client, channel) -> None:   # also when the client is gone
+        self._node.watch(client.id, channel.topic, False)
 
     def on_get_parameters(self, client, param_names, request_id=None):
         return self._node.get_sim_parameters(list(param_names))
@@ -203,10 +209,14 @@ class ViewNode(Node):
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._lock = threading.Lock()
         self._channels: dict[str, Any] = {}       # ROS topic -> foxglove Channel
-        self._forwarding: dict[str, Any] = {}
+        self._routes: dict[str, tuple] = {}        # ROS topic -> (class, QoS, callback)
+        self._forwarding: dict[str, Any] = {}     # ROS topic -> subscription, while watched
+        self._watchers: dict[str, set[int]] = {}  # ROS topic -> ids of the clients watching
+        self._wake = self.create_guard_condition(self._update_subscriptions)
         self._skipped: set[str] = set()
         self._latched: dict[str, tuple[bytes, int]] = {}   # topic -> last (data, log time)
         self._types: dict[str, int] = {}          # simulator parameter -> rcl ParameterType
+        self._last_clock = -1                     # the last /clock [ns]
         self.forwarded = 0
         sim = self.sim_name
         self._get = self.create_client(GetParameters, f'{sim}/get_parameters')
@@ -263,11 +273,12 @@ class ViewNode(Node):
 
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
-            if name in self._forwarding or name in self._skipped or not self._selected(name):
+            if name in self._routes or name in self._skipped or not self._selected(name):
                 continue
             offered = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
             if offered:   # nothing to forward until something publishes
                 self._forward_topic(name, types, offered)
+        self._update_subscriptions()
 
     def _forward_topic(self, name: str, types: list, offered: list) -> None:
         type_name = types[0]
@@ -293,8 +304,32 @@ class ViewNode(Node):
         stamped = has_header(cls) or type_name == _CLOCK_TYPE
         callback = functools.partial(self._message, name, channel, stamped,
                                      type_name == _CLOCK_TYPE, latched)
-        self._forwarding[name] = self.create_subscription(cls, name, callback, qos, raw=True)
+        self._routes[name] = (cls, qos, callback)
         self.get_logger().info(f'serving {name} [{type_name}]')
+
+    def watch(self, client_id: int, topic: str, watching: bool) -> None:
+        """Note that a client (un)subscribed a channel; the executor thread (un)subscribes ROS."""
+        with self._lock:
+            clients = self._watchers.setdefault(topic, set())
+            (clients.add if watching else clients.discard)(client_id)
+        if watching:
+            self.resend_latched(topic)
+        try:
+            self._wake.trigger()
+        except Exception:   # the node is being destroyed: nothing to update any more
+            pass
+
+    def _update_subscriptions(self) -> None:
+        """Subscribe to the topics some client watches (and /clock); drop the others."""
+        with self._lock:
+            wanted = {t for t, clients in self._watchers.items() if clients}
+        wanted.add(topics.CLOCK)   # always: resets (new session) and the time capability
+        for name, (cls, qos, callback) in self._routes.items():
+            if name in wanted and name not in self._forwarding:
+                self._forwarding[name] = self.create_subscription(cls, name, callback, qos,
+                                                                  raw=True)
+            elif name not in wanted and name in self._forwarding:
+                self.destroy_subscription(self._forwarding.pop(name))
 
     def _message(self, name: str, channel, stamped: bool, clock: bool, latched: bool,
                  data: bytes, info=None) -> None:
@@ -306,21 +341,31 @@ class ViewNode(Node):
         if latched:
             with self._lock:
                 self._latched[name] = (data, log_time)
-        if clock and self._sim_time and self.server is not None:
-            self.server.broadcast_time(log_time)
+        if clock and self.server is not None:
+            if log_time < self._last_clock:   # simulated time went back: the sim was reset
+                self.server.clear_session()
+                self.get_logger().info(f'simulated time went back to {log_time * 1e-9:.3f} s '
+                                       '(a reset): new session, clients start afresh')
+            self._last_clock = log_time
+            if self._sim_time:
+                self.server.broadcast_time(log_time)
 
     def resend_latched(self, topic: str) -> None:
-        """Send the last message of a latched topic again (a client just subscribed to it)."""
+        """Send the last message of a latched topic again (a client just subscribed to it).
+
+        Only while the topic is subscribed: a new subscription gets the latched message from
+        DDS itself.
+        """
         with self._lock:
             last = self._latched.get(topic)
         channel = self._channels.get(topic)
-        if last is not None and channel is not None:
+        if last is not None and channel is not None and topic in self._forwarding:
             channel.log(last[0], log_time=last[1])
 
     @property
     def served_topics(self) -> list[str]:
-        """Names of the topics forwarded so far."""
-        return sorted(self._forwarding)
+        """Names of the topics advertised so far."""
+        return sorted(self._routes)
 
     # -- parameters (called on the server's threads) ---------------------------------------------
     def _qualified(self, name: str) -> str:
