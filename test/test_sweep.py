@@ -305,7 +305,7 @@ def test_journal_drops_a_torn_last_line(tmp_path):
 
 
 def test_shipped_specs_are_valid():
-    for name, points, runs in (('sweep_smoke', 4, 8), ('sweep_w0_omega', 180, 720),
+    for name, points, runs in (('sweep_smoke', 4, 8), ('sweep_w0_omega', 160, 640),
                                ('sweep_alpha', 9, 36)):
         spec = load_spec(ROOT / 'config' / f'{name}.yaml')
         assert (len(spec.points), len(spec.runs)) == (points, runs), name

@@ -29,7 +29,7 @@ __all__ = ['bench_spec', 'bench_engine', 'task_overhead', 'main']
 
 
 def bench_spec(points: int, duration: float, model: str = 'M2') -> dict:
-    """A W0 x Omega0 grid of about `points` points, one run each, as a spec mapping."""
+    """Return a spec mapping: a W0 x Omega0 grid of about `points` points, one run each."""
     n = max(1, round(math.sqrt(points)))
     m = max(1, math.ceil(points / n))
     return {'name': f'bench {n}x{m} {model}', 'set': {'model': model, 'alpha': 1.0},

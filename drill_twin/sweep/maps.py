@@ -63,6 +63,29 @@ def _facets(spec, points) -> list[tuple[str, Any]]:
     return out
 
 
+def _label_axis(ax, which: str, key: str) -> None:
+    from matplotlib.ticker import EngFormatter
+
+    unit = core.unit_of(key)
+    getattr(ax, f'set_{which}label')(f'{key} [{unit}]' if unit else key)
+    axis = ax.xaxis if which == 'x' else ax.yaxis
+    if unit == 'N':   # 150 k rather than 150000
+        axis.set_major_formatter(EngFormatter(sep=' '))
+
+
+def _limits(data: np.ndarray) -> tuple[float, float, str]:
+    """Colour limits that an outlier cell cannot squash the rest of the map into."""
+    finite = data[np.isfinite(data)]
+    if finite.size == 0:
+        return 0.0, 1.0, 'neither'
+    lo, hi = np.percentile(finite, [2, 98]) if finite.size >= 20 else (finite.min(), finite.max())
+    if hi <= lo:
+        lo, hi = finite.min(), finite.max() if finite.max() > finite.min() else finite.min() + 1
+    extend = {(False, False): 'neither', (True, False): 'min', (False, True): 'max',
+              (True, True): 'both'}[(bool(finite.min() < lo), bool(finite.max() > hi))]
+    return float(lo), float(hi), extend
+
+
 def _stability(spec, group, x: str, y: str, xs, ys, log_x: bool, log_y: bool):
     base = spec.points[int(group['point'].iloc[0])].params
     fx = (np.geomspace if log_x else np.linspace)(min(xs), max(xs), _FINE)
@@ -98,9 +121,11 @@ def _heat_maps(spec, df, directory: Path, plt) -> list[Path]:
         fx, fy, rate = _stability(spec, group, x, y, xs, ys, log_x, log_y)
         for ax, (c, label, unit, _scale) in zip(axes.flat, PANELS):
             data = np.ma.masked_invalid(fields[c])
+            lo, hi, extend = _limits(fields[c])
             mesh = ax.pcolormesh(_edges(xs, log_x), _edges(ys, log_y), data, cmap='viridis',
-                                 shading='flat')
-            fig.colorbar(mesh, ax=ax, label='' if unit == '-' else unit)
+                                 shading='flat', vmin=lo, vmax=hi)
+            ax.set_facecolor('0.85')   # cells without a value (every run failed, or undefined)
+            fig.colorbar(mesh, ax=ax, label='' if unit == '-' else unit, extend=extend)
             handles = []
             if xs.size >= 2 and ys.size >= 2 and np.nanmin(share) < 0.5 < np.nanmax(share):
                 ax.contour(xs, ys, share, levels=[0.5], colors='white', linewidths=2.0)
@@ -116,13 +141,18 @@ def _heat_maps(spec, df, directory: Path, plt) -> list[Path]:
                 ax.set_xscale('log')
             if log_y:
                 ax.set_yscale('log')
-            ax.set_xlabel(x)
-            ax.set_ylabel(y)
+            _label_axis(ax, 'x', x)
+            _label_axis(ax, 'y', y)
             ax.set_title(label)
             if handles:
                 ax.legend(handles=handles, loc='upper right', fontsize=7, facecolor='0.6',
                           framealpha=0.8)
         verdict = _verdict(rate)
+        finite = share[np.isfinite(share)]
+        if finite.size and (finite >= 0.5).all():
+            verdict += ('; ' if verdict else '\n') + 'at least half the runs stick at every point'
+        elif finite.size and (finite < 0.5).all():
+            verdict += ('; ' if verdict else '\n') + 'fewer than half the runs stick anywhere'
         fig.suptitle(f'{spec.name}{": " + title if title else ""} — {spec.runs_per_point} runs '
                      f'per point, {spec.duration:g} s from the {spec.start} state, metrics over '
                      f't > settle time{verdict}', fontsize=10)
@@ -136,12 +166,12 @@ def _heat_maps(spec, df, directory: Path, plt) -> list[Path]:
 def _label_regions(ax, fx, fy, rate) -> None:
     """Write 'linearly unstable' / 'stable' at the middle of each side of the boundary."""
     gx, gy = np.meshgrid(fx, fy)
-    for sign, text in ((1, 'linearly unstable'), (-1, 'linearly stable')):
+    for sign, text in ((1, 'linearly\nunstable'), (-1, 'linearly\nstable')):
         sel = np.isfinite(rate) & (np.sign(rate) == sign)
         if sel.sum() < 4:
             continue
-        j, i = np.argwhere(sel)[sel.sum() // 2]
-        ax.text(gx[j, i], gy[j, i], text, color='red', fontsize=8, ha='center', va='center',
+        ax.text(np.median(gx[sel]), np.median(gy[sel]), text, color='red', fontsize=8,
+                ha='center', va='center',
                 bbox={'facecolor': 'white', 'alpha': 0.6, 'lw': 0, 'pad': 1})
 
 
@@ -174,8 +204,8 @@ def _line_plots(spec, df, key: str, directory: Path, plt) -> list[Path]:
     for ax, (c, label, unit, scale) in zip(axes.flat, PANELS):
         if log:
             ax.set_xscale('log')
-        ax.set_xlabel(key)
-        ax.set_ylabel(unit)
+        _label_axis(ax, 'x', key)
+        ax.set_ylabel('' if unit == '-' else unit)
         ax.set_title(label)
         if spec.cases:
             ax.legend(fontsize=8)

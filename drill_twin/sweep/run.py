@@ -14,8 +14,8 @@ import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-__all__ = ['RunTask', 'load_base', 'vary', 'param_values', 'metric_names', 'run_tasks',
-           'growth_rate', 'estimated_cost', 'warm_up', 'worker_name']
+__all__ = ['RunTask', 'load_base', 'vary', 'param_values', 'unit_of', 'metric_names',
+           'run_tasks', 'growth_rate', 'estimated_cost', 'warm_up', 'worker_name']
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,17 @@ def vary(params, changes: Mapping[str, Any]):
 def param_values(params) -> dict[str, Any]:
     """Return the config keys of `params` and their values (what a run's identity is made of)."""
     return params.as_dict()
+
+
+def unit_of(key: str) -> str:
+    """Return the SI unit of a parameter key ('' if dimensionless or not declared)."""
+    try:
+        from drill_twin.model.params import SPECS
+
+        unit = SPECS[key].unit
+    except Exception:  # the schema moved or has no unit for it: label without one
+        return ''
+    return '' if unit in ('-', '') else unit
 
 
 def metric_names() -> list[str]:

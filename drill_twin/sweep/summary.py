@@ -130,6 +130,8 @@ def write_summary(spec, df, info: Mapping[str, Any], directory: str | Path) -> d
         'runs_total': len(spec.runs), **dict(info),
         'runs_in_table': int(len(runs)), 'runs_ok': int((runs['status'] == 'ok').sum()),
         'runs_failed': int(len(failed)),
+        'run_wall_time_total_s': float(runs['wall_time_s'].sum()),
+        'run_cpu_time_total_s': float(runs['cpu_time_s'].sum()),
         'failures': [{'point': int(r['point']), 'run': int(r['run']), 'error': r['error']}
                      for _, r in failed.head(50).iterrows()],
         'metric_ranges_over_points': metric_ranges,
@@ -149,7 +151,9 @@ def write_summary(spec, df, info: Mapping[str, Any], directory: str | Path) -> d
         f'reused from earlier sessions, wall time {format_duration(info.get("wall_time_s", 0))}'
         + (f', {info["runs_per_s"]:.3g} runs/s, {info["sim_s_per_wall_s"]:.3g} simulated s per '
            'wall s' if info.get('runs_per_s') else ''),
-        f'- in the table: {len(runs)} runs, {len(failed)} failed'
+        f'- in the table: {len(runs)} runs, {len(failed)} failed; their own wall time adds up '
+        f'to {format_duration(float(runs["wall_time_s"].sum()))} '
+        f'(CPU {format_duration(float(runs["cpu_time_s"].sum()))}) over all sessions'
         + ('' if info.get('complete') else ' (**incomplete**: run the same command to resume)'),
         f'- table: `{info.get("table", "sweep.parquet")}` — '
         f'`pandas.read_parquet("{info.get("table", "sweep.parquet")}")`; journal `runs.csv`',
