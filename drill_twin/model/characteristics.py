@@ -37,7 +37,9 @@ so each sub-step is one implicit solve of the form of `kernel.solve_bit` with F_
     M (v - v*) = k (W0 - W),        v* = (4 v_0 - v_-1) / 3,
 
 (I2 = 0: m' = k Z_c, omega* = down_1), with the depth of cut from the rock surface at the bit angle
-and position extrapolated to the end of the sub-step (2 y_0 - y_-1; `cutting.depth_of_cut`), then
+and position extrapolated to the end of the sub-step (2 y_0 - y_-1; `cutting.depth_of_cut`; with
+the `upwind` cutting scheme, whose surface cannot be read ahead of its time level, at the start
+of the sub-step, first order, as the element kernel does), then
 phi, U and the rock surface swept between the old and new bit angle (`cutting.advance_surface`).
 BDF2 is L-stable, as the stiff regularised law needs (c1 = 1e-5 m/s, c3 = 1e-3 rad/s), and second
 order, which the statistics need: with backward Euler (order 1, the element kernel's scheme, d at
@@ -86,7 +88,8 @@ from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model._jit import njit
 from drill_twin.model.bit_rock import (A, C1, C3, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2,
                                        contact, law_vector)
-from drill_twin.model.cutting import SCHEMES, advance_surface, depth_of_cut, initial_surface
+from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_of_cut,
+                                      initial_surface)
 from drill_twin.model.kernel import store_row
 from drill_twin.model.params import Params
 from drill_twin.model.signals import COLUMNS
@@ -441,9 +444,14 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
                 v_star = (4.0 * v - v_prev) / 3.0
                 U_bar, phi_bar = (4.0 * U - U_prev) / 3.0, (4.0 * phi - phi_prev) / 3.0
                 om_bar = (4.0 * om_b - om_prev) / 3.0
-                # depth of cut at the end of the sub-step, from the state extrapolated there
-                d = depth_of_cut(scheme, surf, cut, sector, 2.0 * phi - phi_prev, om_b,
-                                 2.0 * U - U_prev)
+                if scheme == CHARACTERISTIC:
+                    # depth of cut at the end of the sub-step, from the bit angle and position
+                    # extrapolated there (the rock-fixed surface ahead is not cut yet)
+                    d = depth_of_cut(scheme, surf, cut, sector, 2.0 * phi - phi_prev, om_b,
+                                     2.0 * U - U_prev)
+                else:
+                    # the upwind surface lives at the start of the sub-step: d there (first order)
+                    d = depth_of_cut(scheme, surf, cut, sector, phi, om_b, U)
             else:                     # backward Euler, d at the start (as kernel.advance)
                 k = h
                 v_star, U_bar, phi_bar, om_bar = v, U, phi, om_b
