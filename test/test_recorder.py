@@ -293,7 +293,28 @@ def _handles_sigterm(pid):
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-@pytest.mark.parametrize('delay', [0.0, 0.1, 0.3, 1.5])
+def test_signal_while_importing_rclpy(tmp_path, child_process, ros_domain, sig):
+    """A signal while the recorder imports rclpy: exit code 0, no traceback, no bag."""
+    env = dict(os.environ, PYTHONPROFILEIMPORTTIME='1')   # a stderr line per finished import
+    rec = child_process([sys.executable, '-m', 'drill_twin.nodes.recorder', '--ros-args',
+                         '-p', f'output:={tmp_path / "early"}'], env=env)
+    seen = []
+    for line in rec.proc.stdout:
+        seen.append(line)
+        if line.rstrip().endswith('rclpy.exceptions'):   # rclpy's __init__ is still running
+            break
+    else:
+        pytest.fail('rclpy was never imported:\n' + ''.join(seen))
+    code, out = rec.stop(sig)
+    out = ''.join(seen) + out
+    assert code == 0, out[-3000:]
+    assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-3000:]
+    assert 'recorder: stopped during start-up; no bag was created' in out
+    assert not (tmp_path / 'early').exists()
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('delay', [0.05, 0.3, 1.5])
 def test_signal_during_start_up(tmp_path, child_process, ros_domain, sig, delay):
     """From the moment main() runs -- imports, rclpy.init, the node, the bag -- a signal stops
     the recorder with exit code 0 and no traceback, and never leaves an unfinished bag."""
