@@ -278,7 +278,9 @@ def test_messages_decode_to_what_the_ros_topics_carry_at_the_same_stamps(twin, c
         assert msg.header.frame_id == 'bit' and math.isfinite(msg.wrench.torque.z)
     clock = client.decoded(T.CLOCK)
     assert clock and all(t == m.clock.sec * 10**9 + m.clock.nanosec for t, m in clock)
-    assert client.times and max(client.times) <= max(t for t, _ in clock)   # time capability
+    times = client.times   # the time capability: the view's simulated time, in step with /clock
+    assert len(times) > 10 and times == sorted(times)
+    assert max(t for t, _ in clock) - 0.2e9 < times[-1] < max(t for t, _ in clock) + 0.2e9
     latched = client.decoded(params)   # sent again to a late subscriber
     assert latched and 'model:' in latched[-1][1].data
 
@@ -375,9 +377,8 @@ def test_a_client_vanishing_mid_stream_leaves_the_twin_and_the_view_running(twin
     joints = f'{NS}/{T.JOINT_STATES}'
     everything = [resolved(name) for name in T.STATE_TOPICS] + [T.CLOCK]
     mon = twin.monitor
-    # ROS subscriptions only while a client watches (as foxglove_bridge); /clock always
+    # ROS subscriptions only while a client watches (as foxglove_bridge)
     assert mon.spin_until(lambda: not view_subscribes(twin, joints), 5.0)
-    assert view_subscribes(twin, T.CLOCK)
     for i in range(3):
         gone = FoxgloveClient(twin.port)
         gone.subscribe(everything)

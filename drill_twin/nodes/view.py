@@ -10,16 +10,16 @@ What a client gets:
 * **Channels**: every topic under the node's namespace that has a publisher (found again every
   ``discovery_period``), plus ``/clock`` and ``/diagnostics``; never ``/rosout`` or
   ``/parameter_events``. A topic is subscribed in ROS (raw) while some client subscribes to its
-  channel, as foxglove_bridge does (/clock always), and forwarded unchanged: CDR bytes (encoding
+  channel, as foxglove_bridge does, and forwarded unchanged: CDR bytes (encoding
   ``cdr``) with the ``ros2msg`` schema of ``drill_twin.bag.schema.message_definition`` (the
   text rosbag2 writes). The message time is the header stamp when the message starts with a
   ``std_msgs/Header`` (simulated time), the clock value for ``rosgraph_msgs/Clock``, else the
   receive time on the node's clock -- simulation time under ``use_sim_time:=true``, which the
   header-less topics therefore need. With ``use_sim_time`` the server also announces the
-  simulated time (the protocol's ``time`` capability), so Foxglove's clock follows /clock. A
-  latched topic (``params``) is sent again when a client subscribes to it. When /clock goes
-  back (a reset of the simulator), the server starts a new session, so the clients drop what
-  they buffered and plot the new run from t = 0.
+  simulated time every 50 ms (the protocol's ``time`` capability), so Foxglove's clock follows
+  /clock, and when simulated time goes back (a reset of the simulator) it starts a new session,
+  so the clients drop what they buffered and plot the new run from t = 0. A latched topic
+  (``params``) is sent again when a client subscribes to it.
 * **Parameters**: the simulator's (node ``sim_node``, default ``sim`` in the namespace), named as
   foxglove_bridge names them, ``<node>.<parameter>`` (``/drill/sim.publish_rate``). Get and set
   are forwarded to the simulator's ROS parameter services, so a value is validated by the same
@@ -76,6 +76,7 @@ GLOBAL_TOPICS = (topics.CLOCK, topics.DIAGNOSTICS)   # twin topics outside the n
 EXCLUDED_TOPICS = ('/rosout', '/parameter_events')
 _QUEUE_DEPTH = 100        # subscription history: room for a burst between two spins
 _CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
+_TICK = 0.05              # [s] wall: simulated time announced to clients this often
 _PARAM_EVENTS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 _SERVICES = {'reset': Trigger, 'pause': SetBool}   # the simulator's services, as Foxglove's
 
@@ -241,6 +242,8 @@ class ViewNode(Node):
                                  _PARAM_EVENTS_QOS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(float(period), self._discover, clock=wall)
+        if self._sim_time:
+            self.create_timer(_TICK, self._tick, clock=wall)
         self.get_logger().info(
             f'Foxglove WebSocket server on ws://{address}:{self.port} (subprotocol '
             f'{SUBPROTOCOL}); parameters and services of {sim}')
@@ -302,8 +305,7 @@ class ViewNode(Node):
                                    context=self._fg_context)
         self._channels[name] = channel
         stamped = has_header(cls) or type_name == _CLOCK_TYPE
-        callback = functools.partial(self._message, name, channel, stamped,
-                                     type_name == _CLOCK_TYPE, latched)
+        callback = functools.partial(self._message, name, channel, stamped, latched)
         self._routes[name] = (cls, qos, callback)
         self.get_logger().info(f'serving {name} [{type_name}]')
 
@@ -320,10 +322,9 @@ class ViewNode(Node):
             pass
 
     def _update_subscriptions(self) -> None:
-        """Subscribe to the topics some client watches (and /clock); drop the others."""
+        """Subscribe to the topics some client watches; drop the others."""
         with self._lock:
             wanted = {t for t, clients in self._watchers.items() if clients}
-        wanted.add(topics.CLOCK)   # always: resets (new session) and the time capability
         for name, (cls, qos, callback) in self._routes.items():
             if name in wanted and name not in self._forwarding:
                 self._forwarding[name] = self.create_subscription(cls, name, callback, qos,
@@ -331,8 +332,8 @@ class ViewNode(Node):
             elif name not in wanted and name in self._forwarding:
                 self.destroy_subscription(self._forwarding.pop(name))
 
-    def _message(self, name: str, channel, stamped: bool, clock: bool, latched: bool,
-                 data: bytes, info=None) -> None:
+    def _message(self, name: str, channel, stamped: bool, latched: bool, data: bytes,
+                 info=None) -> None:
         log_time = header_stamp_ns(data) if stamped else None
         if log_time is None or log_time < 0:
             log_time = max(self.get_clock().now().nanoseconds, 0)
@@ -341,14 +342,18 @@ class ViewNode(Node):
         if latched:
             with self._lock:
                 self._latched[name] = (data, log_time)
-        if clock and self.server is not None:
-            if log_time < self._last_clock:   # simulated time went back: the sim was reset
-                self.server.clear_session()
-                self.get_logger().info(f'simulated time went back to {log_time * 1e-9:.3f} s '
-                                       '(a reset): new session, clients start afresh')
-            self._last_clock = log_time
-            if self._sim_time:
-                self.server.broadcast_time(log_time)
+
+    def _tick(self) -> None:
+        """Announce simulated time; start a new session when it went back (a reset)."""
+        now = self.get_clock().now().nanoseconds
+        if self.server is None or now <= 0:
+            return
+        if now < self._last_clock:
+            self.server.clear_session()
+            self.get_logger().info(f'simulated time went back to {now * 1e-9:.3f} s (a '
+                                   'reset): new session, clients start afresh')
+        self._last_clock = now
+        self.server.broadcast_time(now)
 
     def resend_latched(self, topic: str) -> None:
         """Send the last message of a latched topic again (a client just subscribed to it).
