@@ -150,7 +150,7 @@ class PoolEngine(Engine):
 
         try:
             ctx = multiprocessing.get_context('forkserver')
-            ctx.set_forkserver_preload(['drill_twin.sweep.run'])
+            ctx.set_forkserver_preload(['drill_twin.sweep.run', 'drill_twin.batch'])
         except ValueError:  # no forkserver on this platform
             ctx = multiprocessing.get_context('spawn')
         return ProcessPoolExecutor(max_workers=self.slots, mp_context=ctx,
