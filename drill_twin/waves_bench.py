@@ -65,8 +65,10 @@ def _out_every(grid: ch.WaveGrid) -> int:
 
 def step_cost(p: Params, grid: ch.WaveGrid | None = None, duration: float = 100.0,
               repeats: int = 5) -> StepCost:
-    """Time the stepping of `duration` s of the paper scenario, outputs every ~1 ms (compiled
-    and warmed up first); the best of `repeats`."""
+    """Time the stepping of `duration` s of the paper scenario; the best of `repeats`.
+
+    Outputs every ~1 ms; compiled and warmed up first.
+    """
     grid = ch.build_grid(p) if grid is None else grid
     ch.WaveRun(p, grid).run(0.05)   # compile and warm up
     walls = []
@@ -107,8 +109,11 @@ def _elements(p: Params) -> Params:
 
 
 def wave_settings(p: Params, quick: bool = False) -> list[Setting]:
-    """The characteristics settings: dt = dx / c from 4 ms to 0.125 ms (BDF2, no sub-steps),
-    sub-steps at 2 and 1 ms, and backward Euler at 1 and 0.125 ms."""
+    """Return the characteristics settings of the study.
+
+    dt = dx / c from 4 ms to 0.125 ms (BDF2, no sub-steps), sub-steps at 2 and 1 ms, and backward
+    Euler at 1 and 0.125 ms.
+    """
     dts = (2e-3, 1e-3, 2.5e-4) if quick else (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)
     out = []
     for dt in dts:
@@ -128,7 +133,7 @@ def wave_settings(p: Params, quick: bool = False) -> list[Setting]:
 
 
 def element_settings(p: Params, n1s: tuple[int, ...] = (64, 128, 256)) -> list[Setting]:
-    """The element solver at N1 (dt of the config, 0.2 ms)."""
+    """Return the element-solver settings at N1 (dt of the config, 0.2 ms)."""
     q = _elements(p)
     return [Setting(f'elements, N1 = {n1} (dt = {q.dt * 1e3:g} ms)', 'elements',
                     q.replace(N1=n1), None) for n1 in n1s]

@@ -156,8 +156,10 @@ class WaveGrid:
         return np.arange(self.n_pipe + self.n_bha + 1) * self.dx
 
     def coefficients(self, J_TD: float = 0.0) -> np.ndarray:
-        """The step constants `advance_waves` reads (`coef`): dt, h, n_sub, Z_p, Z_c, I2, order,
-        and J_TD [kg m^2] for TOP_INERTIA."""
+        """Return the step constants `advance_waves` reads (`coef`).
+
+        dt, h, n_sub, Z_p, Z_c, I2, order, and J_TD [kg m^2] for TOP_INERTIA.
+        """
         return np.array([self.dt, self.h, float(self.n_sub), self.Z_pipe, self.Z_bha, self.I2,
                          float(self.order), J_TD])
 
@@ -174,7 +176,7 @@ def _common_divisor(L1: float, L2: float) -> float:
 
 def grid_for_dx(p: Params, dx: float, n_sub: int = DEFAULT_SUBSTEPS, I2: float | None = None,
                 order: int = DEFAULT_ORDER) -> WaveGrid:
-    """The grid with cell `dx` [m]; ConfigError unless dx divides L1 and L2 (to 1e-9).
+    """Return the grid with cell `dx` [m]; ConfigError unless dx divides L1 and L2 (to 1e-9).
 
     `I2` [kg m^2] overrides (1 - alpha) I (e.g. 0 to check the interface equation at alpha < 1).
     """
@@ -201,7 +203,7 @@ def grid_for_dx(p: Params, dx: float, n_sub: int = DEFAULT_SUBSTEPS, I2: float |
 
 def build_grid(p: Params, dt: float = DEFAULT_DT, n_sub: int = DEFAULT_SUBSTEPS,
                I2: float | None = None, order: int = DEFAULT_ORDER) -> WaveGrid:
-    """The coarsest grid with dt = dx / c <= `dt` [s] and dx dividing L1 and L2.
+    """Return the coarsest grid with dt = dx / c <= `dt` [s] and dx dividing L1 and L2.
 
     dx = g / m with g the largest common divisor of L1 and L2 (200 m for the paper's string) and
     m = ceil(g / (c dt)): at alpha = 1 and dt = 1 ms, dx = 3.125 m (64 cells in the BHA, 320 in
@@ -223,8 +225,9 @@ def top_speed(up_in, speed):
 
 @njit
 def top_inertia(up_in, omega0, tau_m, J_TD, Z_p, dt):
-    """Top boundary with the top-drive inertia J_TD omega' = tau_m - tau_s, tau_s = Z_p (omega -
-    up_in) the torque the string takes, by backward Euler over dt: (omega, down_out).
+    """Top boundary with the top-drive inertia, by backward Euler over dt: (omega, down_out).
+
+    J_TD omega' = tau_m - tau_s, with tau_s = Z_p (omega - up_in) the torque the string takes.
 
     omega0 [rad/s] is the top-drive speed at the start of the step, tau_m [N m] the motor torque,
     up_in the invariant arriving at the top at the end of the step.
@@ -243,8 +246,11 @@ def joint(down_pipe, up_bha, Z_p, Z_c):
 # -- the bit solve --------------------------------------------------------------------------------
 @njit
 def _axial(M, v_star, W0, d, omega, dt, law, v):
-    """v solving M (v - v_star) = dt (W0 - W(d, omega, v)) (W increases with v): safeguarded
-    Newton (Newton inside a shrinking bracket, bisection when it leaves it or stalls) from v."""
+    """Return v solving M (v - v_star) = dt (W0 - W(d, omega, v)), W increasing with v.
+
+    Safeguarded Newton (Newton inside a shrinking bracket, bisection when it leaves it or
+    stalls) from v.
+    """
     lo = v_star + dt * (W0 - contact(d, omega, 1.0e3, law)[0]) / M
     hi = v_star + dt * (W0 - contact(d, omega, -1.0e3, law)[0]) / M
     if not lo < hi:
@@ -274,8 +280,11 @@ def _axial(M, v_star, W0, d, omega, dt, law, v):
 
 @njit
 def _bit_bracketed(m, omega_star, M, v_star, W0, d, dt, law, om, v):
-    """The guaranteed path of `bit_solve`: safeguarded Newton in omega over the bracket the law's
-    torque bounds give (as kernel.solve_bit), v(omega) from `_axial` (f(omega) increases)."""
+    """Solve the bit step the guaranteed way (the fall-back of `bit_solve`).
+
+    Safeguarded Newton in omega over the bracket the law's torque bounds give (as
+    kernel.solve_bit), v(omega) from `_axial` (f(omega) increases).
+    """
     sigma_max = max(law[SIGMA1], law[SIGMA2])
     T_max = 0.5 * law[A] ** 2 * law[NB] * (law[EPS1] * d + law[MU] * law[GAMMA] * sigma_max
                                            * law[L])
@@ -332,7 +341,9 @@ def _step(x, w, ew, transformed, step, scale, c, stay):
 
 @njit
 def bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v):
-    """(omega_b, v, W, T) at the end of an implicit bit step, from the guess (om, v):
+    """Return (omega_b, v, W, T) at the end of an implicit bit step, from the guess (om, v).
+
+    The equations:
 
         m (omega_b - omega_star) = -dt T(d, omega_b, v),
         M (v - v_star) = dt (W0 - W(d, omega_b, v)),
@@ -380,11 +391,14 @@ def bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v):
                    abs(v_new - v) / max(abs(v_new), _V_SCALE))
         if size <= _TOL:
             return om, v, W, T   # the point evaluated: within the tolerance of the root
-        if it > 0 and size < size_old and size * size * size <= _TOL * size_old * size_old:
-            # converging, and the next step (size^2 / size_old^2 times this one, exact for
-            # quadratic convergence, an overestimate for slower) would be below the tolerance:
-            # the updated point is the root to the tolerance (W, T from the point evaluated)
-            return om_new, v_new, W, T
+        if (size_old <= 1e-3 and size <= 1e-3 * size_old
+                and size * size * size <= _TOL * size_old * size_old):
+            # converging quadratically close to the root, and the next step (size^2 / size_old^2
+            # times this one) would be below the tolerance:
+            # the updated point is the root to the tolerance; W, T there to first order in the
+            # step (the error, quadratic in it, is below the tolerance too)
+            d_om, d_v = om_new - om, v_new - v
+            return (om_new, v_new, W + W_om * d_om + W_v * d_v, T + T_om * d_om + T_v * d_v)
         size_old = size
         om, v = om_new, v_new
     if not (math.isfinite(om) and math.isfinite(v)):
@@ -396,9 +410,10 @@ def bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v):
 @njit
 def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, scheme, sector, M,
                   coef, top_mode, command, W0, n_steps, out_every, out, last):
-    """Advance the characteristic state n_steps wave steps in place; a row of `out` every
-    `out_every` steps (none if out_every <= 0), and the outputs of the state reached in `last`
-    (shape (1, len(COLUMNS)); also for n_steps = 0 and on an early stop).
+    """Advance the characteristic state n_steps wave steps in place.
+
+    A row of `out` every `out_every` steps (none if out_every <= 0), and the outputs of the state
+    reached in `last` (shape (1, len(COLUMNS)); also for n_steps = 0 and on an early stop).
 
     `command` is the top-drive speed [rad/s] (TOP_SPEED) or the motor torque [N m] (TOP_INERTIA),
     W0 the weight on bit [N], both held over the call; the other arguments are the state and
@@ -514,7 +529,7 @@ class WaveState:
     cut: np.ndarray
 
     def copy(self) -> WaveState:
-        """An independent copy (the arrays copied)."""
+        """Return an independent duplicate of the state (its arrays copied)."""
         return WaveState(self.grid, *(getattr(self, k).copy() for k in
                                       ('down_p', 'up_p', 'down_c', 'up_c', 'head', 'bnd', 'ax',
                                        'surf', 'cut')))
@@ -548,7 +563,7 @@ def _state_from_profile(grid: WaveGrid, omega: np.ndarray, tau: np.ndarray, omeg
 
 def initial_state(p: Params, grid: WaveGrid, start: str = 'paper', perturbation: float = 0.0
                   ) -> WaveState:
-    """The state at t = 0 of `start` (the element simulator's starts, on the characteristic grid).
+    """Return the state at t = 0 of `start` (the element simulator's starts, on this grid).
 
     'nominal': omega = Omega0 everywhere and tau = -T0 uniformly (pre-twisted: the exact nominal
     solution, a fixed point); the bit angle is the nominal twist -T0 / k_series.
