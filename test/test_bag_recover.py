@@ -263,7 +263,7 @@ def test_chunk_with_a_damaged_length_field(tmp_path):
     _flip(mcap, offset + 1, 8)   # the record length
     result = recover_bag(bag)
     assert [(x.offset, x.messages) for x in result.lost] == [(offset, len(lost))]
-    assert 'runs past the end of the data' in result.lost[0].reason
+    assert 'past the end of the data' in result.lost[0].reason
     assert _wrench_values(bag) == _kept_wrenches(lost)
 
 

@@ -122,8 +122,8 @@ def read_record_at(f, offset: int, limit: int) -> Tuple[int, bytes]:
         raise McapDamage(f'the file ends inside a record header at byte {offset}')
     opcode, length = struct.unpack('<BQ', prefix)
     if length > MAX_RECORD_LENGTH or offset + RECORD_PREFIX + length > limit:
-        raise McapDamage(f'the record at byte {offset} (opcode 0x{opcode:02x}, {length} bytes) '
-                         f'runs past the end of the data')
+        raise McapDamage(f'the record at byte {offset} (opcode 0x{opcode:02x}) claims {length} '
+                         'bytes, past the end of the data')
     body = f.read(length)
     if len(body) != length:
         raise McapDamage(f'the file ends inside the record at byte {offset}')
