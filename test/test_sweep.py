@@ -289,6 +289,31 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch, cap
     assert (table(out).query('kind == "run"').status == 'ok').all()
 
 
+def test_a_lost_task_is_not_journalled_and_a_rerun_retries_it(tmp_path, monkeypatch, capsys):
+    import drill_twin.sweep.run as core
+
+    real = core.run_tasks
+
+    def broken_worker(tasks):
+        if any(t.params.W0 == 250e3 for t in tasks):
+            raise ModuleNotFoundError("No module named 'drill_twin'")
+        return real(tasks)
+
+    monkeypatch.setattr(core, 'run_tasks', broken_worker)
+    spec = write_spec(tmp_path, SMALL)
+    out = tmp_path / 'out'
+    argv = [str(spec), '--out', str(out), '--serial', '--no-maps', '--quiet', '--batch', '1']
+    assert main(argv + ['--json']) == 1
+    summary = json.loads(capsys.readouterr().out)
+    assert summary['lost'] == 4 and summary['computed'] == 4 and not summary['complete']
+    assert "ModuleNotFoundError: No module named 'drill_twin'" in summary['lost_errors'][0]
+    assert len(list(csv.DictReader(open(out / 'runs.csv')))) == 4
+    monkeypatch.setattr(core, 'run_tasks', real)
+    assert main(argv + ['--json']) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary['computed'] == 4 and summary['reused'] == 4 and summary['complete']
+
+
 def test_journal_drops_a_torn_last_line(tmp_path):
     j = Journal(tmp_path)
     j.open()

@@ -111,6 +111,11 @@ def run_from_args(args: argparse.Namespace) -> int:
         print(json.dumps(summary, indent=2))
     else:
         print(_format(summary))
+    if summary.get('lost'):
+        print(f'{_PROG}: {summary["lost"]} runs were not computed ('
+              f'{"; ".join(summary.get("lost_errors", []))}); run the same command again to retry: '
+              f'{_resume_command(args, out)}', file=sys.stderr)
+        return 1
     return 0
 
 

@@ -9,7 +9,6 @@ writes the table and raises `Interrupted`.
 """
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -79,7 +78,8 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
     reused = total - len(todo)
     growth = {p.index: core.growth_rate(p.params) for p in spec.points}
     t_start = time.monotonic()
-    computed = failed = 0
+    computed = failed = lost = 0
+    lost_errors: list[str] = []
     bar = Progress(total, reused, enabled=progress)
     info: dict[str, Any] = {'out': str(out), 'table': str(out / 'sweep.parquet'),
                             'journal': str(out / JOURNAL)}
@@ -106,18 +106,18 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
             if item is not None:
                 tasks, results = item
                 if isinstance(results, BaseException):
+                    # the task, not a run, failed (a worker that cannot import drill_twin, a
+                    # task that killed its workers): nothing is journalled, a rerun retries
                     text = str(results).strip().splitlines()
-                    error = (f'{type(results).__name__}: {text[0]}' if text
-                             else type(results).__name__)
-                    results = [{'key': t.key, 'status': 'failed', 'error': error,
-                                'worker': '', 'wall_time_s': math.nan,
-                                'cpu_time_s': math.nan, 'kernel_time_s': math.nan}
-                               for t in tasks]
-                journal.record(results, seeds)
+                    lost += len(tasks)
+                    lost_errors.append(f'{type(results).__name__}: {text[0]}' if text
+                                       else type(results).__name__)
+                else:
+                    journal.record(results, seeds)
+                    computed += len(results)
+                    failed += sum(1 for r in results if r['status'] != 'ok')
                 last_result = time.monotonic()
-                computed += len(results)
-                failed += sum(1 for r in results if r['status'] != 'ok')
-            bar.update(computed, failed_before + failed, engine.running())
+            bar.update(computed, failed_before + failed, engine.running(), lost)
             if time.monotonic() - last_table > TABLE_EVERY:
                 write_table(build_table(spec, journal, growth), out)
                 last_table = time.monotonic()
@@ -129,7 +129,7 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
             df = build_table(spec, journal, growth)
             write_table(df, out)
             info.update(computed=computed, reused=reused, complete=False, interrupted=True,
-                        wall_time_s=time.monotonic() - t_start, maps=[])
+                        lost=lost, wall_time_s=time.monotonic() - t_start, maps=[])
             info.setdefault('engine', engine.describe())
             write_summary(spec, df, info, out)
         raise Interrupted(reused + computed, total, out) from None
@@ -148,7 +148,8 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
     info.update(computed=computed, reused=reused, failed_this_session=failed, wall_time_s=wall,
                 runs_per_s=computed / wall if computed and wall > 0 else None,
                 sim_s_per_wall_s=computed * spec.duration / wall if computed and wall > 0
-                else None, complete=True, interrupted=False)
+                else None, complete=lost == 0, interrupted=False, lost=lost,
+                lost_errors=sorted(set(lost_errors))[:10])
     info['maps'] = [str(p) for p in (_draw(spec, df, out) if maps else [])]
     return write_summary(spec, df, info, out)
 

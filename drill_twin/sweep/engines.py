@@ -98,7 +98,11 @@ class SerialEngine(Engine):
     def results(self, batches):
         for batch in batches:
             self._current = len(batch)
-            yield batch, core.run_tasks(batch)
+            try:
+                results = core.run_tasks(batch)
+            except Exception as exc:  # the task failed (not one of its runs), as on a worker
+                results = exc
+            yield batch, results
         self._current = 0
 
     def running(self) -> int:

@@ -41,7 +41,7 @@ class Progress:
         self.every = 0.5 if self.tty else every
         self.t0 = time.monotonic()
         self._last = -math.inf
-        self.done = self.failed = self.running = 0
+        self.done = self.failed = self.running = self.lost = 0
 
     def line(self) -> str:
         """Return the progress text now."""
@@ -52,13 +52,16 @@ class Progress:
         eta = left / rate if rate > 0 else math.nan
         earlier = f' ({self.reused} from before)' if self.reused else ''
         speed = f'{rate:.3g} runs/s' if math.isfinite(rate) else 'starting'
+        lost = f', {self.lost} lost (task errors)' if self.lost else ''
+        left -= self.lost
         return (f'sweep: {finished}/{self.total} runs done{earlier}, {self.running} running, '
-                f'{self.failed} failed; {speed}, elapsed {format_duration(elapsed)}, '
-                f'ETA {format_duration(eta) if left else "0 s"}')
+                f'{self.failed} failed{lost}; {speed}, elapsed {format_duration(elapsed)}, '
+                f'ETA {format_duration(eta) if left > 0 else "0 s"}')
 
-    def update(self, done: int, failed: int, running: int, force: bool = False) -> None:
+    def update(self, done: int, failed: int, running: int, lost: int = 0,
+               force: bool = False) -> None:
         """Record the counts; redraw if it is time (or `force`)."""
-        self.done, self.failed, self.running = done, failed, running
+        self.done, self.failed, self.running, self.lost = done, failed, running, lost
         now = time.monotonic()
         if not self.enabled or (not force and now - self._last < self.every):
             return
@@ -73,7 +76,7 @@ class Progress:
         """Write the last line (and end the redrawn one)."""
         if not self.enabled:
             return
-        self.update(self.done, self.failed, 0, force=True)
+        self.update(self.done, self.failed, 0, self.lost, force=True)
         if self.tty:
             self.stream.write('\n')
             self.stream.flush()
@@ -155,6 +158,8 @@ def write_summary(spec, df, info: Mapping[str, Any], directory: str | Path) -> d
         f'to {format_duration(float(runs["wall_time_s"].sum()))} '
         f'(CPU {format_duration(float(runs["cpu_time_s"].sum()))}) over all sessions'
         + ('' if info.get('complete') else ' (**incomplete**: run the same command to resume)'),
+        *([f'- **{info["lost"]} runs lost** to task errors (not journalled; a rerun retries '
+           f'them): {"; ".join(info.get("lost_errors", []))}'] if info.get('lost') else []),
         f'- table: `{info.get("table", "sweep.parquet")}` — '
         f'`pandas.read_parquet("{info.get("table", "sweep.parquet")}")`; journal `runs.csv`',
         '',
