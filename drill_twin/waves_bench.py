@@ -4,9 +4,11 @@
   several runs (the machine is shared), as ns per wave step and as a speed factor.
 * `convergence_study`: ensembles of perturbed runs (relative perturbations 0, 1e-6, 2e-6, ... of
   the initial bit and axial speeds, as `bench`) per numerical setting, the mean and its standard
-  error of the dominant frequency, omega max, omega mean, stick fraction and severity over
-  t > settle_time: the characteristics against the wave step dt = dx / c (the cell dx), the bit
-  sub-steps and the bit integration order, and for comparison the element solver against N1.
+  error (over the runs on the ensemble's main attractor: an occasional run sticks and slips on the
+  fourth mode instead of the fifth; those are counted apart) of the dominant frequency, omega
+  max, omega mean, stick fraction and severity over t > settle_time: the characteristics against
+  the wave step dt = dx / c (the cell dx), the bit sub-steps and the bit integration order, and
+  for comparison the element solver against N1.
 
 Outputs are compared at about the same sampling period (1 ms: every round(1 ms / dt) wave steps),
 since omega max and the stick fraction are read off the samples.
@@ -33,6 +35,7 @@ __all__ = ['STATISTICS', 'StepCost', 'step_cost', 'Setting', 'Row', 'wave_settin
 
 STATISTICS = ('dominant_frequency_hz', 'omega_max', 'omega_mean', 'stick_fraction', 'severity')
 SAMPLE_PERIOD = 1e-3  # [s] output period aimed at in every setting
+ATTRACTOR_BAND = 0.3  # [Hz] runs whose dominant frequency is this far from the median: elsewhere
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,9 @@ class Row:
     mean: dict
     std_error: dict
     wall_per_run: float          # [s]
-    values: list                 # per run, per statistic
+    values: list                 # per run, per statistic (all runs)
+    other_attractor: int = 0     # runs on another attractor (left out of mean and error)
+    other_frequencies: list = ()  # their dominant frequencies [Hz]
 
 
 def _elements(p: Params) -> Params:
@@ -161,10 +166,18 @@ def ensemble(setting: Setting, runs: int = 8, duration: float = 100.0) -> Row:
             values.append(_statistics(traj.t, traj.data, setting.params))
     wall = (time.perf_counter() - t0) / runs
     v = np.array(values)
-    mean = v.mean(axis=0)
-    se = v.std(axis=0, ddof=1) / math.sqrt(runs) if runs > 1 else np.full(v.shape[1], math.nan)
-    return Row(setting.label, runs, dict(zip(STATISTICS, mean.tolist())),
-               dict(zip(STATISTICS, se.tolist())), wall, v.tolist())
+    # M2 at alpha = 1 has coexisting attractors: most runs stick and slip on the fifth mode
+    # (6.1 Hz), an occasional one on the fourth (4.7 Hz). Statistics of the runs on the
+    # ensemble's own (median) attractor; the others are counted apart.
+    f = v[:, 0]
+    keep = np.abs(f - np.median(f)) < ATTRACTOR_BAND
+    kept = v[keep]
+    mean = kept.mean(axis=0)
+    se = (kept.std(axis=0, ddof=1) / math.sqrt(kept.shape[0]) if kept.shape[0] > 1
+          else np.full(v.shape[1], math.nan))
+    return Row(setting.label, int(keep.sum()), dict(zip(STATISTICS, mean.tolist())),
+               dict(zip(STATISTICS, se.tolist())), wall, v.tolist(), runs - int(keep.sum()),
+               sorted(f[~keep].tolist()))
 
 
 def convergence_study(p: Params, runs: int = 8, duration: float = 100.0, quick: bool = False,
@@ -182,7 +195,8 @@ def format_rows(rows: list[Row], header: bool = True, reference: Row | None = No
     """Markdown table: mean (standard error) per statistic, and the difference from `reference`."""
     lines = []
     if header:
-        lines.append('| setting | runs | ' + ' | '.join(STATISTICS) + ' | s/run |')
+        lines.append('| setting | runs (+ other attractor) | ' + ' | '.join(STATISTICS)
+                     + ' | s/run |')
         lines.append('|' + '---|' * (len(STATISTICS) + 3))
     for r in rows:
         cells = []
@@ -191,7 +205,9 @@ def format_rows(rows: list[Row], header: bool = True, reference: Row | None = No
             if reference is not None and reference is not r:
                 cell += f' {100 * (r.mean[s] / reference.mean[s] - 1):+.2f} %'
             cells.append(cell)
-        lines.append(f'| {r.label} | {r.runs} | ' + ' | '.join(cells)
+        other = (f' (+{r.other_attractor} at ' + ', '.join(f'{f:.2f}' for f in r.other_frequencies)
+                 + ' Hz)') if r.other_attractor else ''
+        lines.append(f'| {r.label} | {r.runs}{other} | ' + ' | '.join(cells)
                      + f' | {r.wall_per_run:.2f} |')
     return '\n'.join(lines)
 
