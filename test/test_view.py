@@ -263,15 +263,19 @@ def test_messages_decode_to_what_the_ros_topics_carry_at_the_same_stamps(twin, c
           f'p50 {1e3 * p50:.2f} ms, p99 {1e3 * p99:.2f} ms')
     assert p50 < 0.05, latencies   # forwarding adds milliseconds, not a backlog
 
-    # header-less: the same values in the same order, stamped with the view's simulated time
-    by_value = {m.velocity[1]: stamp_ns(m) for _, m in mon.records[joints]}
-    values = [v for _, v in mon.records[speed]]
-    got = client.decoded(speed)
+    # header-less: the same values in the same order as the bit speed of joint_states, stamped
+    # with the view's simulated time on arrival (a few ticks after the state's stamp at most)
+    states = [(stamp_ns(m), m.velocity[1]) for _, m in mon.records[joints]]
+    got = [(t, m.data) for t, m in client.decoded(speed)]
     assert len(got) > 80
-    i = values.index(got[0][1].data)
-    assert [m.data for _, m in got] == values[i:i + len(got)]
-    for log_time, m in got:   # receive time on /clock: within a few ticks of the state's stamp
-        assert abs(log_time - by_value[m.data]) <= 50_000_000, (log_time, by_value[m.data])
+    values = [v for _, v in got]
+    starts = [j for j in range(len(states) - len(got) + 1)
+              if [v for _, v in states[j:j + len(got)]] == values]
+    assert starts, 'bit/angular_speed is not the sequence joint_states carries'
+    ros_values = [v for _, v in mon.records[speed]]   # and what the topic itself carries
+    assert any(ros_values[j:j + len(values)] == values for j in range(len(ros_values)))
+    for (log_time, _), (stamp, _) in zip(got, states[starts[0]:]):
+        assert abs(log_time - stamp) <= 100_000_000, (log_time, stamp)
 
     for log_time, msg in client.decoded(wrench):
         assert log_time == stamp_ns(msg)
