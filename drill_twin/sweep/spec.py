@@ -325,12 +325,11 @@ def _parse(raw: dict[str, Any], path: Path) -> Spec:
         for case, changes in raw_cases.items():
             cases[case] = _mapping(f'cases.{case}', changes)
             varied += [k for k in cases[case] if k not in varied]
+    known = core.param_values(base_params)
     for key in varied:  # an unknown key fails here once, not once per point
-        if key not in core.param_values(base_params):
-            try:
-                core.vary(base_params, {key: core.param_values(base_params).get(key)})
-            except DrillTwinError as exc:
-                raise SpecError(f'{_where_is(key, axes, cases)}: {exc}') from None
+        if key not in known:
+            raise SpecError(f'{_where_is(key, axes, cases)}: unknown parameter key {key!r} (the '
+                            f'keys of config/paper.yaml: {", ".join(known)})')
 
     points: list[Point] = []
     for case in (list(cases) or [None]):
