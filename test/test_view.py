@@ -44,6 +44,7 @@ from drill_twin.nodes.view import SUBPROTOCOL
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUT = ROOT / 'config' / 'foxglove' / 'drill_twin.json'
 SIM, VIEW = 'drill_twin.nodes.sim', 'drill_twin.nodes.view'
+CONTROLLER = 'drill_twin.nodes.controller'
 NS = T.NAMESPACE
 SIM_NAME = f'{NS}/sim'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy (+ numba) on a loaded 2-core machine
@@ -171,11 +172,14 @@ def wait_for_port(child, timeout=START_TIMEOUT):
 
 @pytest.fixture(scope='module')
 def twin(tmp_path_factory):
-    """A simulator (100 Hz, real time) and a view on port 0, on a domain of their own."""
+    """A simulator (100 Hz, real time), its controller and a view on port 0, on their own domain."""
     domain = random.Random().randint(101, 232)
     env = ros_env(domain)
     logs = tmp_path_factory.mktemp('view')
-    sim = ChildNode('sim', node_command(SIM, NS, {'publish_rate': 100.0}), env, logs / 'sim.log')
+    sim = ChildNode('sim', node_command(SIM, NS, {'publish_rate': 100.0, 'severity_window': 2.0}),
+                    env, logs / 'sim.log')   # a short window: the metrics topics publish soon
+    controller = ChildNode('controller', node_command(CONTROLLER, NS, {'use_sim_time': True}),
+                           env, logs / 'controller.log')
     view = ChildNode('view', node_command(VIEW, NS, {'view_port': 0, 'use_sim_time': True,
                                                      'discovery_period': 0.2}),
                      env, logs / 'view.log')
@@ -193,10 +197,10 @@ def twin(tmp_path_factory):
     finally:
         if monitor is not None:
             monitor.close()
-        view_code, sim_code = view.stop(), sim.stop()
+        codes = view.stop(), controller.stop(), sim.stop()
         view_log = (logs / 'view.log').read_text()
         assert 'Traceback' not in view_log, view_log
-        assert (view_code, sim_code) == (0, 0), (view_log, (logs / 'sim.log').read_text())
+        assert codes == (0, 0, 0), (view_log, (logs / 'sim.log').read_text())
 
 
 @pytest.fixture
@@ -479,3 +483,28 @@ def test_the_layout_names_only_topics_and_fields_the_twin_publishes():
     assert {resolved(t) for t in wanted} <= drawn, sorted(drawn)
     kinds = {panel.split('!')[0] for panel in configs}
     assert {'Plot', 'StateTransitions', '3D', 'Parameters', 'CallService'} <= kinds
+
+
+def _value(msg, path):
+    for part in path.split('.'):
+        m = re.fullmatch(r'([a-z_0-9]+)(?:\[(\d+)\])?', part)
+        msg = getattr(msg, m.group(1))
+        if m.group(2) is not None:
+            msg = msg[int(m.group(2))]
+    return msg
+
+
+def test_every_layout_series_has_data_in_a_running_twin(twin, client):
+    layout = json.loads(LAYOUT.read_text())
+    series = [s['value'] for c in layout['configById'].values() for s in c.get('paths', [])]
+    routes = [(_check_path(path)[0], path) for path in series]
+    watched = sorted({topic for topic, _ in routes} - {MARKERS})
+    client.subscribe(watched)   # the metrics topics publish once a window is full: wait for it
+    assert client.pump(lambda: all(client.messages[t] for t in watched), 30.0), \
+        [t for t in watched if not client.messages[t]]
+    kinds = {**T.TOPICS, **T.COMMAND_TOPICS}
+    for topic, path in routes:
+        cls = message_class(kinds[topic[len(NS) + 1:]].type_name)
+        value = _value(deserialize_message(client.messages[topic][-1][1], cls),
+                       path[len(topic) + 1:])
+        assert isinstance(value, (int, float)) and math.isfinite(value), (path, value)
