@@ -247,6 +247,9 @@ class ViewNode(Node):
         self.get_logger().info(
             f'Foxglove WebSocket server on ws://{address}:{self.port} (subprotocol '
             f'{SUBPROTOCOL}); parameters and services of {sim}')
+        if address not in ('127.0.0.1', 'localhost', '::1'):
+            self.get_logger().warning(f'serving beyond this host on {address}: anyone who can '
+                                      'reach it can set parameters and reset the simulator')
         if not self._sim_time:
             self.get_logger().warning('use_sim_time is false: header-less topics are stamped '
                                       'with wall time, header stamps are simulated time; run '
