@@ -398,8 +398,10 @@ class ViewNode(Node):
         server = self.server
         if server is not None:
             server.publish_status(message, getattr(foxglove.StatusLevel, level), status_id)
-        log = self.get_logger()
-        (log.error if level == 'Error' else log.warning)(message)
+        if level == 'Error':   # one call site per severity (rclpy requires it)
+            self.get_logger().error(message)
+        else:
+            self.get_logger().warning(message)
 
     def _read(self, names: list[str]) -> list:
         """Return the foxglove Parameters of simulator parameters `names` (local names)."""
