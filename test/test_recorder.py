@@ -309,7 +309,7 @@ def test_signal_while_importing_rclpy(tmp_path, child_process, ros_domain, sig):
     out = ''.join(seen) + out
     assert code == 0, out[-3000:]
     assert 'Traceback' not in out and 'KeyboardInterrupt' not in out, out[-3000:]
-    assert 'recorder: stopped during start-up; no bag was created' in out
+    assert 'recorder: stopped during start-up; nothing was started' in out
     assert not (tmp_path / 'early').exists()
 
 
@@ -334,4 +334,4 @@ def test_signal_during_start_up(tmp_path, child_process, ros_domain, sig, delay)
         assert sorted(p.name for p in bag.iterdir()) == ['early_0.mcap', 'metadata.yaml']
         assert bag_info(bag).message_count == 0
     else:
-        assert 'no bag was created' in out
+        assert 'stopped during start-up; nothing was started' in out

@@ -113,9 +113,9 @@ def test_filter_offset_loop_and_sigterm(bag, child_process, listener):
     assert listener.joints == [] and listener.clock == []
 
 
-def _fails(child_process, *args):
+def _fails(child_process, *args, code=1):
     rep = _replay(child_process, *args)
-    assert rep.proc.wait(timeout=TIMEOUT) == 1
+    assert rep.proc.wait(timeout=TIMEOUT) == code
     out = rep.proc.stdout.read()
     assert 'Traceback' not in out
     errors = [line for line in out.splitlines() if line.startswith('replay: error: ')]
@@ -133,4 +133,4 @@ def test_bad_bags_give_one_line(tmp_path, bag, child_process):
     data = (bag / 'ref_0.mcap').read_bytes()
     (bag / 'ref_0.mcap').write_bytes(data[:len(data) // 2])
     assert 'ref_0.mcap: is truncated or unfinished' in _fails(child_process, str(bag))
-    assert 'no bag given' in _fails(child_process)
+    assert 'no bag given' in _fails(child_process, code=2)   # a bad argument (runtime policy)

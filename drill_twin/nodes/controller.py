@@ -7,7 +7,12 @@ last command (every ``heartbeat_period``), so the simulator sees a live controll
 simulated time stands still (paused). When simulated time jumps back (the simulator was reset),
 the law is reset and the command sent at once.
 """
+
 from __future__ import annotations
+
+if __name__ == '__main__':   # a signal during the imports below ends the process quietly
+    from drill_twin.nodes import entry
+    entry.quiet_start()
 
 import sys
 import time

@@ -9,18 +9,32 @@ import os
 import signal
 import sys
 
-__all__ = ['sim', 'controller', 'recorder', 'replay', 'view']
+_label = 'node'   # the executable's name, for the one line a signal during start-up prints
+__all__ = ['quiet_start', 'sim', 'controller', 'recorder', 'replay', 'view']
 
 
 def _quiet_exit(*_):
     # Nothing is open yet (no node, no file): end at once. sys.exit would raise SystemExit in the
     # middle of an extension's import, which Python reports as a traceback.
+    os.write(2, f'{_label}: stopped during start-up; nothing was started\n'.encode())
     os._exit(0)
 
 
-def _main(module: str) -> None:
+def quiet_start(label: str = '') -> None:
+    """Make SIGINT and SIGTERM end the process at once, quietly, until the runtime takes over.
+
+    The nodes' modules call it first thing when run as ``python -m drill_twin.nodes.<node>``;
+    `label` (default: the script's name) starts the one line it prints.
+    """
+    global _label
+    _label = label or os.path.splitext(os.path.basename(sys.argv[0] if sys.argv else ''))[0] \
+        or 'node'
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, _quiet_exit)
+
+
+def _main(module: str) -> None:
+    quiet_start(module)
     try:
         main = importlib.import_module(f'drill_twin.nodes.{module}').main
     except KeyboardInterrupt:

@@ -26,25 +26,40 @@ Exit codes (one line on stderr for every non-zero one, no traceback):
   the cause and what was kept;
 - 2: a bad configuration: an invalid parameter or ROS argument; nothing was created.
 """
+if __name__ == '__main__':   # a signal during the imports below ends the process quietly
+    from drill_twin.nodes import entry
+    entry.quiet_start()
+
 import functools
 import math
-import signal
 import sys
 import threading
 import time
+from pathlib import Path
+from typing import Dict, List, Optional
 
-__all__ = ['RecorderNode', 'main', 'DISCOVERY_PERIOD_MIN', 'DISCOVERY_PERIOD_MAX']  # noqa: F822
-# (RecorderNode: built on first access, by the module __getattr__ below)
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from drill_twin.bag.constants import COMPRESSIONS, DEFAULT_COMPRESSION, EXCLUDED_TOPICS
+from drill_twin.bag.qos import qos_to_yaml
+from drill_twin.bag.ros import has_header, header_stamp_ns, message_class
+from drill_twin.bag.writer import BagWriteError, BagWriter, TopicHandle
+from drill_twin.errors import BagError, ConfigError
+from drill_twin.nodes import runtime
+
+__all__ = ['RecorderNode', 'main', 'DISCOVERY_PERIOD_MIN', 'DISCOVERY_PERIOD_MAX']
 
 DISCOVERY_PERIOD_MIN = 0.01   # [s] wall time; shorter is a busy loop
 DISCOVERY_PERIOD_MAX = 60.0   # [s] wall time; longer would miss topics for minutes
 _QUEUE_DEPTH = 100        # subscription history: room for a burst between two spins
 _FLUSH_CHECK = 0.2        # [s] wall time between checks that the bag was flushed recently
-
-# Nothing heavy is imported at module level: rclpy and the bag modules are imported by main()
-# after it has taken over SIGINT and SIGTERM, so a signal during start-up is never a traceback.
-# RecorderNode is built on first use (module __getattr__).
-_NODE_CLASS = None
+_ACKED = '/joint_states'  # the stamps of this topic are acknowledged on ~/ack
 
 
 def _default_bag_name() -> str:
@@ -52,299 +67,222 @@ def _default_bag_name() -> str:
     return datetime.now(timezone.utc).strftime('run_%Y%m%dT%H%M%SZ')
 
 
-def _define_node_class() -> type:
-    """Import rclpy and the bag writer; define RecorderNode (once)."""
-    global _NODE_CLASS
-    if _NODE_CLASS is not None:
-        return _NODE_CLASS
-    from pathlib import Path
-    from typing import Dict, List, Optional
+class RecorderNode(Node):
+    """Record topics into one bag.
 
-    from rcl_interfaces.msg import ParameterDescriptor
-    from rclpy.clock import Clock, ClockType
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    from rclpy.node import Node
-    from rclpy.parameter import Parameter
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    Construction declares and checks the parameters and creates nothing; :meth:`start`
+    creates the bag and starts recording.
 
-    from ..bag.constants import COMPRESSIONS, DEFAULT_COMPRESSION, EXCLUDED_TOPICS
-    from ..bag.qos import qos_to_yaml
-    from ..bag.ros import has_header, header_stamp_ns, message_class
-    from ..bag.writer import BagWriteError, BagWriter, TopicHandle
-    from ..errors import BagError, ConfigError
+    Raises
+    ------
+    ConfigError, rclpy.exceptions.ParameterException
+        On an invalid parameter (from the constructor).
+    BagError
+        If the bag exists (and ``overwrite`` is false) or cannot be created (from
+        :meth:`start`).
 
-    class RecorderNode(Node):
-        """Record topics into one bag.
+    Attributes
+    ----------
+    failure : BagWriteError or None
+        Set when writing the bag failed; recording stopped and the bag was finished with
+        what had been written.
+    """
 
-        Construction declares and checks the parameters and creates nothing; :meth:`start`
-        creates the bag and starts recording.
+    def __init__(self) -> None:
+        super().__init__('recorder')
+        topics = self._declare('topics', Parameter.Type.STRING_ARRAY,
+                               'topics to record (relative names resolve in the node '
+                               'namespace); empty = every topic under the namespace') or []
+        bag_dir = self._declare('bag_dir', 'bags', 'directory that receives the bag directory')
+        bag_name = self._declare('bag_name', '',
+                                 'bag directory name; empty = run_<UTC timestamp>')
+        output = self._declare('output', '', 'the bag directory as one path; overrides '
+                               'bag_dir and bag_name when set')
+        self._overwrite = self._declare('overwrite', False,
+                                        'replace an existing bag of that name')
+        compression = self._declare('compression', DEFAULT_COMPRESSION,
+                                    f'chunk compression, one of {COMPRESSIONS}')
+        period = self._declare('discovery_period', 0.5,
+                               'wall time between topic discoveries [s], in '
+                               f'[{DISCOVERY_PERIOD_MIN}, {DISCOVERY_PERIOD_MAX}]',
+                               dynamic=True)
 
-        Raises
-        ------
-        ConfigError, rclpy.exceptions.ParameterException
-            On an invalid parameter (from the constructor).
-        BagError
-            If the bag exists (and ``overwrite`` is false) or cannot be created (from
-            :meth:`start`).
+        if compression not in COMPRESSIONS:
+            raise ConfigError('compression', compression, 'one of ' + ', '.join(COMPRESSIONS))
+        if isinstance(period, bool) or not isinstance(period, (int, float)) or not (
+                math.isfinite(period)
+                and DISCOVERY_PERIOD_MIN <= period <= DISCOVERY_PERIOD_MAX):
+            raise ConfigError('discovery_period', period, f'a number of seconds in '
+                              f'[{DISCOVERY_PERIOD_MIN}, {DISCOVERY_PERIOD_MAX}]')
+        if '/' in bag_name or bag_name in ('.', '..'):
+            raise ConfigError('bag_name', bag_name, 'a directory name without "/" '
+                              '(use output:=PATH for a path)')
+        self._wanted = {self._resolve(t) for t in topics} if topics else None
+        self._compression = compression
+        self._period = float(period)
+        self.bag_path = (Path(output) if output
+                         else Path(bag_dir) / (bag_name or _default_bag_name()))
+        self.bag: Optional[BagWriter] = None
+        self.failure: Optional[BagWriteError] = None
+        self.done = threading.Event()   # set on a failed write: the runtime then stops
+        self.exit_code = runtime.EXIT_OK
+        self._ack = None
+        self._recording: Dict[str, object] = {}
+        self._skipped: set = set()
 
-        Attributes
-        ----------
-        failure : BagWriteError or None
-            Set when writing the bag failed; recording stopped and the bag was finished with
-            what had been written.
-        """
+    def _declare(self, name: str, default, description: str, dynamic: bool = False):
+        """Declare a read-only parameter (a change needs a new bag) and return its value."""
+        descriptor = ParameterDescriptor(description=description, read_only=True,
+                                         dynamic_typing=dynamic)
+        return self.declare_parameter(name, default, descriptor).value
 
-        def __init__(self) -> None:
-            super().__init__('recorder')
-            topics = self._declare('topics', Parameter.Type.STRING_ARRAY,
-                                   'topics to record (relative names resolve in the node '
-                                   'namespace); empty = every topic under the namespace') or []
-            bag_dir = self._declare('bag_dir', 'bags', 'directory that receives the bag directory')
-            bag_name = self._declare('bag_name', '',
-                                     'bag directory name; empty = run_<UTC timestamp>')
-            output = self._declare('output', '', 'the bag directory as one path; overrides '
-                                   'bag_dir and bag_name when set')
-            self._overwrite = self._declare('overwrite', False,
-                                            'replace an existing bag of that name')
-            compression = self._declare('compression', DEFAULT_COMPRESSION,
-                                        f'chunk compression, one of {COMPRESSIONS}')
-            period = self._declare('discovery_period', 0.5,
-                                   'wall time between topic discoveries [s], in '
-                                   f'[{DISCOVERY_PERIOD_MIN}, {DISCOVERY_PERIOD_MAX}]',
-                                   dynamic=True)
+    def _resolve(self, topic: str) -> str:
+        try:
+            return self.resolve_topic_name(topic)
+        except _rclpy.RCLError:
+            raise ConfigError('topics', topic, 'valid topic names') from None
 
-            if compression not in COMPRESSIONS:
-                raise ConfigError('compression', compression, 'one of ' + ', '.join(COMPRESSIONS))
-            if isinstance(period, bool) or not isinstance(period, (int, float)) or not (
-                    math.isfinite(period)
-                    and DISCOVERY_PERIOD_MIN <= period <= DISCOVERY_PERIOD_MAX):
-                raise ConfigError('discovery_period', period, f'a number of seconds in '
-                                  f'[{DISCOVERY_PERIOD_MIN}, {DISCOVERY_PERIOD_MAX}]')
-            if '/' in bag_name or bag_name in ('.', '..'):
-                raise ConfigError('bag_name', bag_name, 'a directory name without "/" '
-                                  '(use output:=PATH for a path)')
-            self._wanted = {self._resolve(t) for t in topics} if topics else None
-            self._compression = compression
-            self._period = float(period)
-            self.bag_path = (Path(output) if output
-                             else Path(bag_dir) / (bag_name or _default_bag_name()))
-            self.bag: Optional[BagWriter] = None
-            self.failure: Optional[BagWriteError] = None
-            self._recording: Dict[str, object] = {}
-            self._skipped: set = set()
+    def start(self) -> None:
+        """Create the bag, start the timers and subscribe to what is there."""
+        self.bag = BagWriter(self.bag_path, overwrite=self._overwrite,
+                             compression=self._compression)
+        self._ack = self.create_publisher(ClockMsg, '~/ack', 10)
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self._period, self._discover_callback, clock=wall)
+        self.create_timer(_FLUSH_CHECK, self._flush_callback, clock=wall)
+        self.get_logger().info(f'recording into {self.bag.directory}')
+        self._discover_callback()
 
-        def _declare(self, name: str, default, description: str, dynamic: bool = False):
-            """Declare a read-only parameter (a change needs a new bag) and return its value."""
-            descriptor = ParameterDescriptor(description=description, read_only=True,
-                                             dynamic_typing=dynamic)
-            return self.declare_parameter(name, default, descriptor).value
+    def _failed(self, err: BagWriteError) -> None:
+        """Stop recording after a failed write (the writer already finished the bag)."""
+        if self.failure is None:
+            self.failure = err
+            print(f'recorder: error: {err}', file=sys.stderr, flush=True)
+            self.exit_code = runtime.EXIT_FAILED
+            self.done.set()
+        for subscription in self._recording.values():
+            self.destroy_subscription(subscription)
+        self._recording.clear()
 
-        def _resolve(self, topic: str) -> str:
-            try:
-                return self.resolve_topic_name(topic)
-            except _rclpy.RCLError:
-                raise ConfigError('topics', topic, 'valid topic names') from None
+    # -- discovery ---------------------------------------------------------------------------
 
-        def start(self) -> None:
-            """Create the bag, start the timers and subscribe to what is there."""
-            self.bag = BagWriter(self.bag_path, overwrite=self._overwrite,
-                                 compression=self._compression)
-            wall = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_timer(self._period, self._discover_callback, clock=wall)
-            self.create_timer(_FLUSH_CHECK, self._flush_callback, clock=wall)
-            self.get_logger().info(f'recording into {self.bag.directory}')
-            self._discover_callback()
+    def _selected(self, name: str) -> bool:
+        if self._ack is not None and name == self._ack.topic_name:   # our own acknowledgements
+            return False
+        if self._wanted is not None:
+            return name in self._wanted
+        if name in EXCLUDED_TOPICS or any(part.startswith('_') for part in name.split('/')):
+            return False
+        namespace = self.get_namespace().rstrip('/')
+        return not namespace or name.startswith(namespace + '/')
 
-        def _failed(self, err: BagWriteError) -> None:
-            """Stop recording after a failed write (the writer already finished the bag)."""
-            if self.failure is None:
-                self.failure = err
-            for subscription in self._recording.values():
-                self.destroy_subscription(subscription)
-            self._recording.clear()
-
-        # -- discovery ---------------------------------------------------------------------------
-
-        def _selected(self, name: str) -> bool:
-            if self._wanted is not None:
-                return name in self._wanted
-            if name in EXCLUDED_TOPICS or any(part.startswith('_') for part in name.split('/')):
-                return False
-            namespace = self.get_namespace().rstrip('/')
-            return not namespace or name.startswith(namespace + '/')
-
-        def _discover_callback(self) -> None:
-            if self.failure is not None or self.bag is None or self.bag.closed:
+    def _discover_callback(self) -> None:
+        if self.failure is not None or self.bag is None or self.bag.closed:
+            return
+        for name, types in self.get_topic_names_and_types():
+            if name in self._recording or name in self._skipped or not self._selected(name):
+                continue
+            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
+            if not offered:
+                continue  # nothing to record until something publishes
+            self._subscribe(name, types, offered)
+            if self.failure is not None:
                 return
-            for name, types in self.get_topic_names_and_types():
-                if name in self._recording or name in self._skipped or not self._selected(name):
-                    continue
-                offered = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
-                if not offered:
-                    continue  # nothing to record until something publishes
-                self._subscribe(name, types, offered)
-                if self.failure is not None:
-                    return
 
-        def _subscribe(self, name: str, types: List[str], offered: list) -> None:
-            type_name = types[0]
-            if len(types) > 1:
-                self.get_logger().warning(f'{name} has several types {types}; '
-                                          f'recording {type_name}')
+    def _subscribe(self, name: str, types: List[str], offered: list) -> None:
+        type_name = types[0]
+        if len(types) > 1:
+            self.get_logger().warning(f'{name} has several types {types}; '
+                                      f'recording {type_name}')
+        try:
+            cls = message_class(type_name)
+            handle = self.bag.add_topic(name, type_name, qos_to_yaml(offered))
+        except BagWriteError as err:
+            self._failed(err)
+            return
+        except (ValueError, BagError) as err:
+            self.get_logger().error(f'not recording {name}: {err}')
+            self._skipped.add(name)
+            return
+        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        qos = QoSProfile(
+            depth=_QUEUE_DEPTH,
+            reliability=(ReliabilityPolicy.RELIABLE if reliable
+                         else ReliabilityPolicy.BEST_EFFORT),
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                        else DurabilityPolicy.VOLATILE))
+        callback = functools.partial(self._message_callback, handle, has_header(cls))
+        self._recording[name] = self.create_subscription(cls, name, callback, qos, raw=True)
+        self.get_logger().info(f'recording {name} [{type_name}]')
+
+    # -- recording ---------------------------------------------------------------------------
+
+    def _message_callback(self, handle: TopicHandle, stamped: bool, data: bytes,
+                          info: dict) -> None:
+        log_time = header_stamp_ns(data) if stamped else None
+        if log_time is None:
+            log_time = self.get_clock().now().nanoseconds
+        publish_time = info.get('source_timestamp') or log_time
+        if self.bag is not None and not self.bag.closed:
             try:
-                cls = message_class(type_name)
-                handle = self.bag.add_topic(name, type_name, qos_to_yaml(offered))
+                self.bag.write(handle, data, log_time, publish_time)
             except BagWriteError as err:
                 self._failed(err)
                 return
-            except (ValueError, BagError) as err:
-                self.get_logger().error(f'not recording {name}: {err}')
-                self._skipped.add(name)
-                return
-            reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-            latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-            qos = QoSProfile(
-                depth=_QUEUE_DEPTH,
-                reliability=(ReliabilityPolicy.RELIABLE if reliable
-                             else ReliabilityPolicy.BEST_EFFORT),
-                durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                            else DurabilityPolicy.VOLATILE))
-            callback = functools.partial(self._message_callback, handle, has_header(cls))
-            self._recording[name] = self.create_subscription(cls, name, callback, qos, raw=True)
-            self.get_logger().info(f'recording {name} [{type_name}]')
+            if stamped and handle.topic.endswith(_ACKED):   # flow control (sim: ack_topic)
+                msg = ClockMsg()
+                msg.clock.sec, msg.clock.nanosec = divmod(log_time, 1_000_000_000)
+                self._ack.publish(msg)
 
-        # -- recording ---------------------------------------------------------------------------
-
-        def _message_callback(self, handle: TopicHandle, stamped: bool, data: bytes,
-                              info: dict) -> None:
-            log_time = header_stamp_ns(data) if stamped else None
-            if log_time is None:
-                log_time = self.get_clock().now().nanoseconds
-            publish_time = info.get('source_timestamp') or log_time
-            if self.bag is not None and not self.bag.closed:
-                try:
-                    self.bag.write(handle, data, log_time, publish_time)
-                except BagWriteError as err:
-                    self._failed(err)
-
-        def _flush_callback(self) -> None:
-            if self.bag is not None and not self.bag.closed:
-                try:
-                    self.bag.flush_if_due()
-                except BagWriteError as err:
-                    self._failed(err)
-
-        @property
-        def recorded_topics(self) -> List[str]:
-            """Names of the topics subscribed so far."""
-            return sorted(self._recording)
-
-        def drain(self, executor, quiet: float = 0.2, limit: float = 2.0) -> None:
-            """Spin until no message arrived for ``quiet`` [s] (at most ``limit`` [s] wall)."""
-            if self.bag is None:
-                return
-            end = time.monotonic() + limit
-            count, calm_since = self.bag.message_count, time.monotonic()
-            while (time.monotonic() < end and time.monotonic() - calm_since < quiet
-                   and self.failure is None):
-                executor.spin_once(timeout_sec=0.02)
-                if self.bag.message_count != count:
-                    count, calm_since = self.bag.message_count, time.monotonic()
-
-        def finish(self) -> Optional[Path]:
-            """Stop recording and finish the bag (idempotent); return its directory."""
-            for subscription in self._recording.values():
-                self.destroy_subscription(subscription)
-            self._recording.clear()
-            if self.bag is None or self.bag.closed:
-                return None
+    def _flush_callback(self) -> None:
+        if self.bag is not None and not self.bag.closed:
             try:
-                path = self.bag.close()
+                self.bag.flush_if_due()
             except BagWriteError as err:
                 self._failed(err)
-                return None
-            self.get_logger().info(f'bag finished: {path} ({self.bag.message_count} messages)')
-            return path
 
-        def destroy_node(self) -> None:
-            """Finish the bag, then destroy the node."""
-            self.finish()
-            super().destroy_node()
+    @property
+    def recorded_topics(self) -> List[str]:
+        """Names of the topics subscribed so far."""
+        return sorted(self._recording)
 
-    RecorderNode.__module__ = __name__
-    _NODE_CLASS = RecorderNode
-    return RecorderNode
+    def drain(self, executor, quiet: float = 0.2, limit: float = 2.0) -> None:
+        """Spin until no message arrived for ``quiet`` [s] (at most ``limit`` [s] wall)."""
+        if self.bag is None:
+            return
+        end = time.monotonic() + limit
+        count, calm_since = self.bag.message_count, time.monotonic()
+        while (time.monotonic() < end and time.monotonic() - calm_since < quiet
+               and self.failure is None):
+            executor.spin_once(timeout_sec=0.02)
+            if self.bag.message_count != count:
+                count, calm_since = self.bag.message_count, time.monotonic()
 
+    def finish(self) -> Optional[Path]:
+        """Stop recording and finish the bag (idempotent); return its directory."""
+        for subscription in self._recording.values():
+            self.destroy_subscription(subscription)
+        self._recording.clear()
+        if self.bag is None or self.bag.closed:
+            return None
+        try:
+            path = self.bag.close()
+        except BagWriteError as err:
+            self._failed(err)
+            return None
+        self.get_logger().info(f'bag finished: {path} ({self.bag.message_count} messages)')
+        return path
 
-def __getattr__(name: str):
-    if name == 'RecorderNode':
-        return _define_node_class()
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    def destroy_node(self) -> None:
+        """Finish the bag, then destroy the node."""
+        self.finish()
+        super().destroy_node()
 
 
 def main(args=None) -> int:
-    """Run the recorder until SIGINT/SIGTERM; return the exit code (module docstring)."""
-    early = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: early.set())
-    try:
-        return _run(args, early)
-    except KeyboardInterrupt:   # a SIGINT that found Python's handler (before ours): stop
-        return 0
-
-
-def _run(args, early: threading.Event) -> int:
-    import rclpy
-    from rclpy.exceptions import NameValidationException, ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from . import _ros_io as io
-    from ..errors import BagError, ConfigError
-
-    node_class = _define_node_class()
-    stop = io.signal_stop_event()
-    if early.is_set():
-        stop.set()
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as err:
-        print(f'recorder: error: invalid ROS arguments ({str(err).splitlines()[0]})',
-              file=sys.stderr)
-        return 2
-    node = None
-    try:
-        try:
-            node = node_class()
-        except (ConfigError, ParameterException, NameValidationException) as err:
-            print(f'recorder: error: {err}', file=sys.stderr)
-            return 2
-        if stop.is_set():
-            print('recorder: stopped during start-up; no bag was created', file=sys.stderr)
-            return 0
-        try:
-            node.start()
-        except BagError as err:
-            print(f'recorder: error: {err}', file=sys.stderr)
-            return 1
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        try:
-            while not stop.is_set() and node.failure is None:
-                executor.spin_once(timeout_sec=0.1)
-            node.drain(executor)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        node.finish()
-        if node.failure is not None:
-            print(f'recorder: error: {node.failure}', file=sys.stderr)
-            return 1
-        return 0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    """Run the recorder until SIGINT/SIGTERM (exit codes: module docstring, `runtime`)."""
+    return runtime.run('recorder', RecorderNode, args)
 
 
 if __name__ == '__main__':

@@ -10,6 +10,11 @@ nodes with ``use_sim_time:=true`` follow the bag. Without ``loop`` the node exit
 the bag; SIGINT and SIGTERM stop it cleanly (exit 0). A bad bag gives a one-line error, exit 1; a
 bad parameter (a ``start_offset`` past the end of the bag, no bag) exit 2 (`runtime`).
 """
+
+if __name__ == '__main__':   # a signal during the imports below ends the process quietly
+    from drill_twin.nodes import entry
+    entry.quiet_start()
+
 import sys
 import threading
 import time
@@ -202,11 +207,7 @@ def main(args=None) -> int:
     argv = list(sys.argv if args is None else args)
     positional = remove_ros_args(argv)[1:]
 
-    def make_node() -> ReplayNode:
-        node = ReplayNode(positional[0] if positional else '')
-        node.start()
-        return node
-    return runtime.run('replay', make_node, argv)
+    return runtime.run('replay', lambda: ReplayNode(positional[0] if positional else ''), argv)
 
 
 if __name__ == '__main__':

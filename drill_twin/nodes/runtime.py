@@ -10,10 +10,11 @@ Exit codes (all four nodes):
 
 Either way the reason is one line on stderr, ``<executable>: error: <reason>``.
 
-rclpy's own signal handlers are off: SIGINT and SIGTERM set a stop event, the spin loop ends
-within `_SPIN_TIMEOUT`, the node's `finish(executor)` (when it has one: the recorder drains its
-queue) runs, and the node is destroyed. A node may end the run itself by setting its `done`
-event and `exit_code`.
+rclpy's own signal handlers are off: SIGINT and SIGTERM set a stop event. The node is built; if
+no signal came meanwhile its `start()` runs (when it has one: the recorder creates its bag, replay
+starts playing); the spin loop ends within `_SPIN_TIMEOUT` of a signal; the node's
+`drain(executor)` (when it has one: the recorder writes what is queued) runs, and the node is
+destroyed. A node may end the run itself by setting its `done` event and `exit_code`.
 """
 from __future__ import annotations
 
@@ -68,9 +69,21 @@ def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = N
         return EXIT_CONFIG
     try:
         if stop.is_set():
+            print(f'{label}: stopped during start-up; nothing was started', file=sys.stderr)
             return EXIT_OK
         try:
             node = make_node()
+            if stop.is_set():   # a signal during start-up: nothing was started
+                node.destroy_node()
+                print(f'{label}: stopped during start-up; nothing was started', file=sys.stderr)
+                return EXIT_OK
+            start = getattr(node, 'start', None)
+            if start is not None:
+                try:
+                    start()
+                except BaseException:
+                    node.destroy_node()
+                    raise
         except _CONFIG_ERRORS as exc:
             if stop.is_set():
                 return EXIT_OK
@@ -92,9 +105,9 @@ def _spin(label: str, node: Node, stop: threading.Event) -> int:
     try:
         while not stop.is_set() and not done.is_set():
             executor.spin_once(timeout_sec=_SPIN_TIMEOUT)
-        finish = getattr(node, 'finish', None)
-        if finish is not None:
-            finish(executor)
+        drain = getattr(node, 'drain', None)
+        if drain is not None:
+            drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except DrillTwinError as exc:

@@ -12,7 +12,12 @@ exactly the values the node accepts; a refusal names key, value and range. A fai
 stepping thread (a model error, a bug) puts the node in the failed state: an ERROR diagnostic and
 one error line; a reset starts it again.
 """
+
 from __future__ import annotations
+
+if __name__ == '__main__':   # a signal during the imports below ends the process quietly
+    from drill_twin.nodes import entry
+    entry.quiet_start()
 
 import math
 import sys

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 import sys
 import threading
 from pathlib import Path
@@ -69,7 +70,8 @@ except ImportError as _exc:   # pragma: no cover - the venv and CI install it
 else:
     _IMPORT_ERROR = None
 
-__all__ = ['ViewNode', 'ViewError', 'main', 'SUBPROTOCOL', 'GLOBAL_TOPICS', 'EXCLUDED_TOPICS']
+__all__ = ['ViewNode', 'ViewError', 'main', 'served_port', 'SUBPROTOCOL', 'GLOBAL_TOPICS',
+           'EXCLUDED_TOPICS']
 
 SUBPROTOCOL = 'foxglove.sdk.v1'   # what foxglove-sdk 0.30 accepts (foxglove.websocket.v1 renamed)
 GLOBAL_TOPICS = (topics.CLOCK, topics.DIAGNOSTICS)   # twin topics outside the namespace
@@ -79,6 +81,18 @@ _CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 _TICK = 0.05              # [s] wall: simulated time announced to clients this often
 _PARAM_EVENTS_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 _SERVICES = {'reset': Trigger, 'pause': SetBool}   # the simulator's services, as Foxglove's
+
+
+_SERVING = re.compile(r'Foxglove WebSocket server on ws://(\S+):(\d+) ')
+
+
+def served_port(log_text: str) -> Optional[int]:
+    """Return the port a view logged it serves on (its first such line), or None.
+
+    For launchers that start the view with ``view_port:=0`` and read its log.
+    """
+    match = _SERVING.search(log_text)
+    return int(match.group(2)) if match else None
 
 
 class ViewError(DrillTwinError, OSError):
@@ -217,8 +231,9 @@ class ViewNode(Node):
         self._skipped: set[str] = set()
         self._latched: dict[str, tuple[bytes, int]] = {}   # topic -> last (data, log time)
         self._types: dict[str, int] = {}          # simulator parameter -> rcl ParameterType
-        self._last_clock = -1                     # the last /clock [ns]
-        self.forwarded = 0
+        self._last_clock = -1                     # simulated time last announced [ns]
+        self._statuses: set[str] = set()          # ids of the refusals on show
+        self.forwarded = 0                        # messages forwarded to the server
         sim = self.sim_name
         self._get = self.create_client(GetParameters, f'{sim}/get_parameters')
         self._set = self.create_client(SetParameters, f'{sim}/set_parameters')
@@ -264,8 +279,10 @@ class ViewNode(Node):
         """Stop the WebSocket server (clients are disconnected), then destroy the node."""
         server = getattr(self, 'server', None)
         if server is not None:
-            server.stop()
             self.server = None
+            server.stop()
+            print(f'[INFO] [{self.get_name()}]: stopped serving; {self.forwarded} messages '
+                  'forwarded', file=sys.stderr, flush=True)
         super().destroy_node()
 
     # -- topics ----------------------------------------------------------------------------------
@@ -398,6 +415,7 @@ class ViewNode(Node):
         server = self.server
         if server is not None:
             server.publish_status(message, getattr(foxglove.StatusLevel, level), status_id)
+            self._statuses.add(status_id)
         if level == 'Error':   # one call site per severity (rclpy requires it)
             self.get_logger().error(message)
         else:
@@ -471,7 +489,8 @@ class ViewNode(Node):
                 if response is not None:
                     for name, msg, result in zip(names, msgs, response.results):
                         status_id = f'param:{self._qualified(name)}'
-                        if result.successful:
+                        if result.successful and status_id in self._statuses:
+                            self._statuses.discard(status_id)
                             self.server.remove_status([status_id])
                         else:
                             value = parameter_value_to_python(msg.value)
