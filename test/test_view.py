@@ -39,7 +39,7 @@ from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 from drill_twin.model.params import SPECS
 from drill_twin.model.signals import JOINT_NAMES
 from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
-from drill_twin.nodes.view import SUBPROTOCOL
+from drill_twin.nodes.view import SUBPROTOCOL, served_port
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUT = ROOT / 'config' / 'foxglove' / 'drill_twin.json'
@@ -48,7 +48,6 @@ CONTROLLER = 'drill_twin.nodes.controller'
 NS = T.NAMESPACE
 SIM_NAME = f'{NS}/sim'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy (+ numba) on a loaded 2-core machine
-PORT_LINE = re.compile(r'ws://[0-9.]+:(\d+)')
 MARKERS = f'{NS}/markers'   # the 3-D panel's placeholder until the simulator publishes markers
 
 
@@ -162,9 +161,9 @@ class FoxgloveClient:
 def wait_for_port(child, timeout=START_TIMEOUT):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        match = PORT_LINE.search(child.output(100_000))
-        if match:
-            return int(match.group(1))
+        port = served_port(child.output(100_000))
+        if port is not None:
+            return port
         assert child.alive(), child.output()
         time.sleep(0.1)
     raise AssertionError('the view logged no port:\n' + child.output())
