@@ -223,7 +223,8 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         ctl_cfg['schedule_file'] = str(Path(schedule).resolve())
     specs = [('sim', 'drill_twin.nodes.sim', sim_cfg),
              ('controller', 'drill_twin.nodes.controller', ctl_cfg)]
-    if record is not None:
+    if record is not None:   # the sim steps only as fast as the recorder writes (flow control)
+        sim_cfg['ack_topic'] = 'recorder/ack'
         specs.append(('recorder', 'drill_twin.nodes.recorder',
                       {'output': str(Path(record).resolve()), 'use_sim_time': True}))
     specs += list(extra_nodes)

@@ -37,3 +37,18 @@ def test_bad_inputs_fail_before_anything_starts(tmp_path):
         run_live(duration=1.0, model='M3')
     with pytest.raises(ConfigError, match='schedule_file'):
         run_live(duration=1.0, schedule=tmp_path / 'missing.yaml')
+
+
+def test_a_recording_as_fast_as_possible_is_complete(ros_domain, tmp_path):
+    """At real-time factor 0 the simulator steps only as fast as the recorder writes (flow
+    control on the recorder's ~/ack): the bag holds every state the run published (issue 13)."""
+    from drill_twin.bag import bag_info
+    duration, rate = 5.0, 100.0
+    summary = run_live(duration=duration, real_time_factor=0.0, publish_rate=rate,
+                       record=tmp_path / 'bag', log_dir=tmp_path / 'logs',
+                       domain_id=int(ros_domain), sim_params={'model': 'M1'})
+    assert summary.exit_codes == {'sim': 0, 'controller': 0, 'recorder': 0}, summary.format()
+    counts = {t.name: t.message_count for t in bag_info(tmp_path / 'bag').topics}
+    assert summary.samples == int(duration * rate)
+    assert counts['/drill/joint_states'] == summary.samples
+    assert counts['/drill/bit/depth_of_cut'] == summary.samples
