@@ -36,6 +36,10 @@ taken, foxglove-sdk missing), 2 for a bad parameter.
 """
 from __future__ import annotations
 
+if __name__ == '__main__':   # a signal during the imports below ends the process quietly
+    from drill_twin.nodes import entry
+    entry.quiet_start()
+
 import functools
 import math
 import re
