@@ -273,11 +273,18 @@ def _cmd_bag_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_bag_recover(args: argparse.Namespace) -> int:
-    from drill_twin.bag import recover
+    from drill_twin.bag.recover import recover_bag
 
-    out = recover(args.path, args.out)
-    print(f'recovered bag: {out}')
-    return 0
+    result = recover_bag(args.path, args.out)
+    lost = result.lost_messages
+    if args.json:
+        _print_json({'bag': str(result.bag), 'action': result.action,
+                     'messages': result.messages, 'expected': result.expected,
+                     'lost_messages': lost, 'report': result.lines(),
+                     'damaged_original': str(result.damaged) if result.damaged else None})
+    else:
+        print('\n'.join(result.lines()))
+    return 0 if lost == 0 or (lost is None and not result.lost) else 1
 
 
 def _cmd_params(args: argparse.Namespace) -> int:
@@ -377,10 +384,13 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('path', help='bag directory, its metadata.yaml, or an .mcap file')
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')
     sp.set_defaults(func=_cmd_bag_info)
-    sp = bag_sub.add_parser('recover', help='rebuild a readable bag from a killed recorder')
+    sp = bag_sub.add_parser('recover', help='rebuild a readable bag from a killed recorder',
+                            epilog='exit code 0: nothing lost; 1: recovered, some messages '
+                            'lost; 2: no bag could be recovered')
     sp.add_argument('path', help='bag directory or .mcap file')
     sp.add_argument('-o', '--out', help='write the recovered bag here (default: repair in place, '
                     'keeping the original as <name>_0.mcap.damaged)')
+    sp.add_argument('--json', action='store_true', help='print JSON instead of text')
     sp.set_defaults(func=_cmd_bag_recover)
     return parser
 

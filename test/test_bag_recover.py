@@ -207,12 +207,11 @@ def test_corrupt_chunk_of_a_finished_bag_is_skipped_and_reported(tmp_path):
 
     done = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'bag', 'recover', str(bag)],
                           capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout == f'recovered bag: {bag}\n'
+    assert done.returncode == 1, done.stderr   # recovered, but messages were lost
     start = min(m.log_time for m in lost) / 1e9
     end = max(m.log_time for m in lost) / 1e9
-    lines = done.stderr.splitlines()
-    assert len(lines) == 2, done.stderr
+    lines = done.stdout.splitlines()
+    assert len(lines) == 2 and not done.stderr, (done.stdout, done.stderr)
     # the reason: a CRC mismatch, or zstd data that does not decompress, as the bytes fall
     assert lines[0].startswith(f'{mcap}: byte {offset}: {len(lost)} messages lost '
                                f'({start:.3f}..{end:.3f} s): corrupt chunk: ')
