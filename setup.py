@@ -13,6 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/foxglove', glob('config/foxglove/*.json')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -28,6 +29,7 @@ setup(
             'controller = drill_twin.nodes.entry:controller',
             'recorder = drill_twin.nodes.entry:recorder',
             'replay = drill_twin.nodes.entry:replay',
+            'view = drill_twin.nodes.entry:view',
         ],
     },
 )

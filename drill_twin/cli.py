@@ -180,9 +180,13 @@ def _cmd_live(args: argparse.Namespace) -> int:
             sys.stderr.write('\r' + p.format())
             sys.stderr.flush()
 
+    view = (args.view_address, args.view_port) if args.view else None
+    if view is not None:
+        print(f'Foxglove: open ws://{args.view_address}:{args.view_port} (layout '
+              'config/foxglove/drill_twin.json)', file=sys.stderr)
     summary = run_live(args.duration, config=config, schedule=args.schedule,
                        real_time_factor=args.rtf, publish_rate=args.rate, record=record,
-                       progress=progress)
+                       progress=progress, view=view)
     if not args.json and sys.stderr.isatty():
         sys.stderr.write('\n')
     clean = all(code == 0 for code in summary.exit_codes.values())
@@ -356,6 +360,12 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--schedule', help='controller schedule YAML (default: constant Omega0)')
     sp.add_argument('--record', help='bag directory to record (default out/live_<UTC time>)')
     sp.add_argument('--no-record', action='store_true', help='do not start the recorder')
+    sp.add_argument('--view', action='store_true', help='serve the run to Foxglove (WebSocket; '
+                    'layout config/foxglove/drill_twin.json)')
+    sp.add_argument('--view-address', default='127.0.0.1',
+                    help='address the view binds (default 127.0.0.1: this host only)')
+    sp.add_argument('--view-port', type=int, default=8765,
+                    help='port of the view (default 8765; 0 = any free port)')
     sp = add('bench-live', 'the simulator node in real time: achieved factor, overruns, jitter, '
              'CPU, memory', _cmd_bench_live)
     sp.add_argument('--duration', type=float, default=60.0, help='simulated time [s] (default 60)')

@@ -147,6 +147,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
              record: Optional[str | Path] = None, namespace: str = DEFAULT_NAMESPACE,
              sim_params: Optional[Mapping[str, Any]] = None,
              extra_nodes: Sequence[tuple[str, str, Mapping[str, Any]]] = (),
+             view: Optional[tuple[str, int]] = None,
              progress: Optional[Callable[[LiveProgress], None]] = None,
              log_dir: Optional[str | Path] = None, domain_id: Optional[int] = None,
              discovery: str = 'LOCALHOST', startup_timeout: float = 30.0) -> LiveSummary:
@@ -172,6 +173,8 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         Namespace of all nodes (topics are ``<namespace>/joint_states`` ...).
     sim_params : mapping, optional
         More simulator parameters (``{'alpha': 0.8}``).
+    view : (str, int), optional
+        Also serve the run to Foxglove on this address and port (``drill_twin.nodes.view``).
     extra_nodes : sequence of (name, module, params)
         More nodes to start in the namespace before the run (each must be up in time).
     progress : callable, optional
@@ -227,6 +230,9 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         sim_cfg['ack_topic'] = 'recorder/ack'
         specs.append(('recorder', 'drill_twin.nodes.recorder',
                       {'output': str(Path(record).resolve()), 'use_sim_time': True}))
+    if view is not None:   # the Foxglove live view on (address, port) (drill_twin.nodes.view)
+        specs.append(('view', 'drill_twin.nodes.view', {'use_sim_time': True,
+                      'view_address': str(view[0]), 'view_port': int(view[1])}))
     specs += list(extra_nodes)
     with _sigterm_as_interrupt():
         return _run(duration, params, specs, namespace, progress, log_dir, domain_id,
