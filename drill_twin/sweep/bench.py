@@ -99,8 +99,14 @@ def _format(rows: list[dict], spec_raw: dict, load: tuple) -> str:
     one = by.get('pool 1')
     for name in ('pool 2', 'dask local 2'):
         if one and name in by:
-            eff = by[name]['runs_per_s'] / (2 * one['runs_per_s'])
-            lines.append(f'scaling efficiency 1 -> 2 workers ({name}): {100 * eff:.0f} %')
+            two = by[name]
+            eff = two['runs_per_s'] / (2 * one['runs_per_s'])
+            # the same with each run's wall time replaced by its CPU time: what the engine would
+            # give if its workers had the cores to themselves (others' jobs share this machine)
+            share = (two['mean_run_s'] / two['mean_run_cpu_s']) / (one['mean_run_s']
+                                                                   / one['mean_run_cpu_s'])
+            lines.append(f'scaling efficiency 1 -> 2 workers ({name}): {100 * eff:.0f} % measured, '
+                         f'{100 * eff * share:.0f} % with the CPU the workers got')
     lines.append('(mean run: its own wall time on a worker, and its CPU time: a wall time above '
                  'the CPU time means the worker waited for a core; busy = sum of run times / '
                  '(workers x compute); task overhead from tasks without runs, and as a share of '
