@@ -9,6 +9,9 @@ N2: 64                  # nodes of the depth-of-cut grid over one blade sector 2
 cutting_scheme: characteristic  # characteristic (exact transport, no CFL limit) | upwind (first order, sub-cycled)
 M1_stiffness: printed   # printed: C below (Table 1) | series: pipe + BHA in series, the alpha -> 0 limit of M2
 dt: 2.0e-4              # largest physics step [s]; the simulator also keeps below the wave stability limit
+torsion_scheme: characteristics  # M2 torsion: characteristics (exact delay lines, wave_dt) | elements (N1 lumped elements, dt)
+wave_dt: 1.0e-3         # M2 characteristics: largest wave step dt = dx / c [s]; dx = 200 m / 64 = 3.125 m at alpha = 1
+bit_substeps: 1         # M2 characteristics: implicit bit steps per wave step [-]
 
 # Structure (Table 1)
 L1: 1000.0              # drill-pipe length [m]

@@ -2,8 +2,10 @@
 
 A stick-slip run is chaotic in detail (NOTES.md), so the statistics are compared as means over
 `runs` slightly perturbed runs (relative perturbations of 0, 1e-6, 2e-6 ... of the initial bit and
-axial speeds) at the configured step and at a step `refine` times smaller. The speed is that of the
-first run at the configured step, on one core (the kernel is single-threaded).
+axial speeds) at the configured step and at a step `refine` times smaller (M1 and M2 by elements:
+`dt`; M2 by characteristics: `wave_dt`, i.e. the cell dx = c dt). The speed is that of the first
+run at the configured step, on one core (the kernel is single-threaded). `bench_all` benchmarks
+M1, M2 by characteristics (the default) and M2 by elements side by side.
 """
 from __future__ import annotations
 
@@ -19,8 +21,9 @@ from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator
 
-__all__ = ['STATISTICS', 'ModelBench', 'bench_model', 'interpreted_speed', 'format_bench',
-           'as_dict', 'ConvergenceRow', 'convergence', 'format_convergence']
+__all__ = ['STATISTICS', 'ModelBench', 'bench_model', 'bench_all', 'interpreted_speed',
+           'format_bench', 'as_dict', 'ConvergenceRow', 'convergence', 'format_convergence',
+           'model_label']
 
 STATISTICS = ('dominant_frequency_hz', 'omega_max', 'omega_mean', 'stick_fraction', 'severity')
 
@@ -44,6 +47,18 @@ class ModelBench:
     z_score: dict[str, float]    # statistic -> (mean - fine_mean) / its standard error
 
 
+def model_label(p: Params) -> str:
+    """'M1', 'M2 characteristics' or 'M2 elements'."""
+    return p.model if p.model == 'M1' else f'M2 {p.torsion_scheme}'
+
+
+def _refined(p: Params, refine: int) -> Params:
+    """`p` with its step `refine` times smaller (wave_dt for the characteristics, else dt)."""
+    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
+        return p.replace(wave_dt=p.wave_dt / refine)
+    return p.replace(dt=p.dt / refine)
+
+
 def _ensemble(p: Params, duration: float, runs: int) -> tuple:
     results = [run_batch(p, duration, 'paper', perturbation=1e-6 * i) for i in range(runs)]
     stats = np.array([[getattr(r.metrics, s) for s in STATISTICS] for r in results])
@@ -56,16 +71,17 @@ def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int =
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
     Simulator(p).run(0.01)  # compile and warm up
     first, stats = _ensemble(p, duration, runs)
-    fine_p = p.replace(dt=p.dt / refine)
+    fine_p = _refined(p, refine)
     fine_first, fine_stats = _ensemble(fine_p, duration, runs)
     mean, fine_mean = stats.mean(axis=0), fine_stats.mean(axis=0)
     spread, fine_spread = stats.std(axis=0, ddof=1), fine_stats.std(axis=0, ddof=1)
     std_error = np.sqrt((spread ** 2 + fine_spread ** 2) / runs)
     with np.errstate(divide='ignore', invalid='ignore'):
         z = np.where(std_error > 0, (mean - fine_mean) / std_error, 0.0)
-    steps = duration / Simulator(p).max_step
+    step = Simulator(p).max_step
+    steps = duration / step
     return ModelBench(
-        model=p.model, duration=duration, dt=p.dt, speed_factor=first.speed_factor,
+        model=model_label(p), duration=duration, dt=step, speed_factor=first.speed_factor,
         step_cost_us=1e6 * first.wall_time / steps, fine_speed_factor=fine_first.speed_factor,
         runs=runs, mean=dict(zip(STATISTICS, mean.tolist())),
         spread=dict(zip(STATISTICS, spread.tolist())),
@@ -73,6 +89,15 @@ def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int =
         fine_spread=dict(zip(STATISTICS, fine_spread.tolist())),
         rel_diff=dict(zip(STATISTICS, ((mean - fine_mean) / np.abs(fine_mean)).tolist())),
         z_score=dict(zip(STATISTICS, z.tolist())))
+
+
+def bench_all(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4
+              ) -> list[ModelBench]:
+    """`bench_model` for M1, M2 by characteristics and M2 by elements (the other keys of `p`)."""
+    return [bench_model(p.replace(model='M1'), duration, runs, refine),
+            bench_model(p.replace(model='M2', torsion_scheme='characteristics'), duration, runs,
+                        refine),
+            bench_model(p.replace(model='M2', torsion_scheme='elements'), duration, runs, refine)]
 
 
 @dataclass(frozen=True)
@@ -86,11 +111,20 @@ class ConvergenceRow:
 
 def convergence(p: Params, duration: float = 100.0, runs: int = 3,
                 dts: tuple[float, ...] = (4e-4, 2e-4, 1e-4, 5e-5),
-                n2s: tuple[int, ...] = (32, 64, 128, 256)) -> list[ConvergenceRow]:
-    """Statistics of the paper scenario against the step dt, N2 and the cutting scheme."""
+                n2s: tuple[int, ...] = (32, 64, 128, 256),
+                wave_dts: tuple[float, ...] = (2e-3, 1e-3, 5e-4, 2.5e-4)
+                ) -> list[ConvergenceRow]:
+    """Statistics of the paper scenario against the step, N2 and the cutting scheme.
+
+    The step is dt (`dts`) for M1 and M2 by elements, wave_dt (`wave_dts`) for M2 by
+    characteristics (`drill_twin.waves_bench` has the fuller study, with standard errors).
+    """
     if runs < 2:
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
-    settings = [(f'dt = {dt:g} s', p.replace(dt=dt)) for dt in dts]
+    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
+        settings = [(f'wave_dt = {dt:g} s', p.replace(wave_dt=dt)) for dt in wave_dts]
+    else:
+        settings = [(f'dt = {dt:g} s', p.replace(dt=dt)) for dt in dts]
     settings += [(f'N2 = {n2}', p.replace(N2=n2)) for n2 in n2s]
     settings += [(f'N2 = {n2}, upwind', p.replace(N2=n2, cutting_scheme='upwind'))
                  for n2 in (64, 256)]
@@ -128,8 +162,9 @@ def format_bench(benches: list[ModelBench], interpreted: dict[str, float] | None
     """Format `bench_model` results as a readable report."""
     lines = []
     for b in benches:
-        lines.append(f'{b.model}: {b.speed_factor:.0f}x real time at dt = {b.dt:g} s '
-                     f'({b.step_cost_us:.2f} us per step; {b.fine_speed_factor:.0f}x at dt/4)'
+        lines.append(f'{b.model}: {b.speed_factor:.0f}x real time at dt = {b.dt:.4g} s '
+                     f'({1e3 * b.step_cost_us:.0f} ns per step; {b.fine_speed_factor:.0f}x at '
+                     'dt/4)'
                      + (f'; interpreted without numba: {interpreted[b.model]:.2f}x'
                         if interpreted and b.model in interpreted else ''))
         lines.append(f'  {"statistic (t > settle)":<24}{"mean at dt":>12}{"spread":>9}'

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq, fsolve
+from scipy.optimize import fsolve
 
 from drill_twin.errors import ConfigError
 from drill_twin.model import characteristics as ch
@@ -122,26 +122,6 @@ def test_the_top_drive_inertia_boundary_tends_to_the_imposed_speed():
 
 
 # -- free vibration ----------------------------------------------------------------------------
-def _roots_with_bit_inertia(p, I2, count=6):
-    """Top held, bit free with inertia I2: Zc (r cos a1 cos a2 - sin a1 sin a2)
-    = I2 w (sin a1 cos a2 + r cos a1 sin a2), a_j = w L_j / c, r = J1 / J2."""
-    d = p.derived
-    c, r = d.wave_speed, d.J1 / d.J2
-    zc = d.J2 * math.sqrt(p.G * p.alpha * p.rho)
-
-    def g(w):
-        a1, a2 = w * p.L1 / c, w * p.L2 / c
-        return (zc * (r * math.cos(a1) * math.cos(a2) - math.sin(a1) * math.sin(a2))
-                - I2 * w * (math.sin(a1) * math.cos(a2) + r * math.cos(a1) * math.sin(a2)))
-
-    roots, step, w = [], 0.002 * c / (p.L1 + p.L2), 1e-6
-    while len(roots) < count:
-        if g(w) * g(w + step) < 0:
-            roots.append(brentq(g, w, w + step, xtol=1e-14))
-        w += step
-    return np.array(roots) / (2 * math.pi)
-
-
 def _peaks(t, x, expected):
     """Refined spectral peaks of x near each expected frequency (Hann, 8x zero padding)."""
     x = x - x.mean()
@@ -176,13 +156,12 @@ def test_off_bottom_the_string_rings_at_its_continuous_frequencies(alpha, I2, dx
     out = run.run(400.0, out_every=1)
     late = out[:, 0] > 5.0
     assert np.all(out[late, T_BIT] == 0.0) and np.all(out[late, W_BIT] == 0.0)
-    if g.I2 == 0.0:
-        expected = continuous_frequencies(p, 6)
-        if alpha == 1.0:
-            np.testing.assert_allclose(expected, [0.4534, 1.7108, 3.1781, 4.6768, 6.1440, 7.4014],
-                                       atol=1e-4)
-    else:
-        expected = _roots_with_bit_inertia(p, g.I2)
+    # the roots of the interface equation with the bit inertia the grid carries (test_modal:
+    # the element chain converges to them)
+    expected = continuous_frequencies(p, 6, I2=g.I2)
+    if alpha == 1.0:
+        np.testing.assert_allclose(expected, [0.4534, 1.7108, 3.1781, 4.6768, 6.1440, 7.4014],
+                                   atol=1e-4)
     found = _peaks(out[late, 0], out[late, OMEGA], expected)
     np.testing.assert_allclose(found, expected, rtol=5e-4)
     if g.I2 == 0.0:       # exact delay lines and an exact free end: no error beyond the FFT's

@@ -1,5 +1,6 @@
 """The stepping core: the nominal fixed point and its instability, alpha -> 0, the paper scenario,
-and the stepping API (step equals run, commands, non-finite states)."""
+and the stepping API (step equals run, commands, non-finite states), for M1 and for M2 by both
+torsion schemes (characteristics, the default, and elements)."""
 import math
 
 import numpy as np
@@ -13,11 +14,14 @@ from drill_twin.model.simulator import Command, Simulator
 from drill_twin.model.stability import axial_chatter_root, measured_growth_rate
 
 PAPER = load_params()
-CASES = [(model, scheme) for model in ('M1', 'M2') for scheme in ('characteristic', 'upwind')]
+MODELS = ('M1', 'M2', 'M2e')   # M2e: M2 by elements
+CASES = [(model, scheme) for model in MODELS for scheme in ('characteristic', 'upwind')]
 
 
 def params(model, scheme='characteristic', **extra):
-    return PAPER.replace(model=model, cutting_scheme=scheme, **extra)
+    """The paper's parameters for `model` (M1, M2 by characteristics, or M2e: M2 by elements)."""
+    torsion = 'elements' if model == 'M2e' else 'characteristics'
+    return PAPER.replace(model=model[:2], cutting_scheme=scheme, torsion_scheme=torsion, **extra)
 
 
 @pytest.mark.parametrize('model, scheme', CASES)
@@ -25,7 +29,7 @@ def test_nominal_state_is_a_fixed_point(model, scheme):
     p = params(model, scheme)
     sim = Simulator(p, start='nominal')
     r = sim.rates()
-    mass = sim.chain.mass[1:]
+    mass = sim.node_inertia
     # every second time derivative vanishes to round-off, relative to the forces that balance
     assert np.max(np.abs(r['omega_dot'] * mass)) < 1e-13 * p.derived.T0
     assert abs(r['v_dot'] * p.M) < 1e-13 * p.W0
@@ -50,7 +54,7 @@ def test_axial_chatter_root_is_the_known_delay_root():
     assert s.real > 0                    # the nominal state is linearly unstable
 
 
-@pytest.mark.parametrize('model', ['M1', 'M2'])
+@pytest.mark.parametrize('model', MODELS)
 def test_tiny_perturbation_of_nominal_grows_at_the_chatter_rate(model):
     p = params(model)
     traj = Simulator(p, start='nominal', perturbation=1e-9).run(4.0, 1e-3)
@@ -60,8 +64,10 @@ def test_tiny_perturbation_of_nominal_grows_at_the_chatter_rate(model):
         # M1's torsion (0.32 Hz) is far below the 6.8 Hz axial chatter: the axial root rules.
         assert rate == pytest.approx(expected, rel=0.1)
     else:
-        # M2's fifth and sixth torsional modes (6.1, 7.4 Hz) couple to it and speed it up.
+        # M2's fifth and sixth torsional modes (6.1, 7.4 Hz) couple to it and speed it up: the
+        # coupled delay root is 9.243 /s (test_characteristics), the elements at N1 = 64 9.2 /s.
         assert expected < rate < 2 * expected
+        assert rate == pytest.approx(9.243, rel=0.02)
 
 
 def statistics(result):
@@ -77,7 +83,7 @@ def test_m2_tends_to_m1_with_series_stiffness_as_alpha_tends_to_zero():
 
 @pytest.fixture(scope='module')
 def paper_runs():
-    return {model: run_batch(params(model), 100.0) for model in ('M1', 'M2')}
+    return {model: run_batch(params(model), 100.0) for model in MODELS}
 
 
 def test_paper_scenario_reaches_stick_slip(paper_runs):
@@ -92,19 +98,43 @@ def test_m1_stick_slip_is_slower_than_its_natural_frequency(paper_runs):
     assert 0.8 * f_nat < f_dom < f_nat   # a period is a slip near the natural period plus a stick
 
 
-def test_m2_dominant_frequency_is_among_the_higher_modes(paper_runs):
-    f_dom = paper_runs['M2'].metrics.dominant_frequency_hz
+@pytest.mark.parametrize('model', ['M2', 'M2e'])
+def test_m2_dominant_frequency_is_among_the_higher_modes(paper_runs, model):
+    f_dom = paper_runs[model].metrics.dominant_frequency_hz
     assert f_dom > 4.0
-    modes = natural_frequencies(PAPER, 7)
+    modes = natural_frequencies(params(model), 7)
     assert np.min(np.abs(modes - f_dom)) < 0.1 * f_dom   # close to a torsional mode (the 5th here)
 
 
-def test_step_is_the_same_physics_as_run():
-    p = params('M2')
-    batch = Simulator(p).run(2.0, 0.01)
+def test_both_m2_torsion_schemes_stick_and_slip_alike(paper_runs):
+    # Single runs of a chaotic system: the frequency agrees closely, the rest within the scatter
+    # of single runs (the ensemble study of drill_twin.waves_bench: README).
+    a, b = paper_runs['M2'].metrics, paper_runs['M2e'].metrics
+    assert a.dominant_frequency_hz == pytest.approx(b.dominant_frequency_hz, rel=0.01)
+    assert a.omega_mean == pytest.approx(b.omega_mean, rel=0.01)
+    assert a.stick_fraction == pytest.approx(b.stick_fraction, rel=0.25)
+
+
+@pytest.mark.parametrize('model', MODELS)
+def test_step_is_the_same_physics_as_run(model):
+    p = params(model)
     sim = Simulator(p)
-    stepped = np.array([sim.step(0.01).omega for _ in range(200)])
+    period = 10 * sim.max_step if sim.waves else 0.01   # characteristics: grid times only
+    batch = sim.run(2.0, period)
+    sim.reset()
+    stepped = np.array([sim.step(period).omega for _ in range(len(batch.t))])
     np.testing.assert_array_equal(stepped, batch['omega'])
+
+
+def test_characteristics_step_carries_the_remainder_to_whole_wave_steps():
+    sim = Simulator(params('M2'))
+    dt = sim.max_step
+    assert sim.waves and dt == pytest.approx(200.0 / 64 / math.sqrt(PAPER.G / PAPER.rho))
+    times = [sim.step(0.01).t for _ in range(1000)]
+    assert np.all(np.abs(np.array(times) - 0.01 * np.arange(1, 1001)) <= dt / 2 + 1e-12)
+    assert all(round(t / dt) * dt == pytest.approx(t, abs=1e-12) for t in times)
+    traj = sim.run(1.0, 1e-3)                      # samples every round(1 ms / dt) steps
+    np.testing.assert_allclose(np.diff(traj.t), dt, rtol=1e-9)
 
 
 def test_top_drive_command_sets_the_mean_bit_speed():
@@ -140,15 +170,20 @@ def test_a_step_too_long_for_the_cutting_ends_the_run_saying_when():
         sim.run(5.0, 0.01)
 
 
-def test_a_state_that_stops_being_finite_ends_the_run_saying_when():
-    sim = Simulator(params('M2'))
+@pytest.mark.parametrize('model', ['M2', 'M2e'])
+def test_a_state_that_stops_being_finite_ends_the_run_saying_when(model):
+    sim = Simulator(params(model))
     sim.step(0.1)
-    sim._om[5] = math.nan   # no public input can do this: the commands and parameters are checked
+    # no public input can do this: the commands and parameters are checked
+    if sim.waves:
+        sim._wave.down_c[:] = math.nan
+    else:
+        sim._om[5] = math.nan
     with pytest.raises(ModelError, match=r'stopped at t = 0\.1\d+ s: omega is no longer finite'):
         sim.run(1.0)
 
 
-@pytest.mark.parametrize('model', ['M1', 'M2'])
+@pytest.mark.parametrize('model', MODELS)
 def test_off_bottom_the_string_rings_at_its_natural_frequencies(model):
     """W0 = 0 lifts the bit off the rock (W = T = 0): the pre-twisted string then vibrates freely,
     and the time-domain kernel must ring at the frequencies of the linearised chain (modal)."""
@@ -163,7 +198,7 @@ def test_off_bottom_the_string_rings_at_its_natural_frequencies(model):
     modes = natural_frequencies(p, 5)
     f1 = dominant_frequency(traj.t, traj['omega'], t_start=10.0).frequency
     assert f1 == pytest.approx(modes[0], rel=2e-3)   # refined peak of a 110 s window: ~1e-4
-    if model == 'M2':   # the higher modes show as spectral peaks, each within a bin of its mode
+    if model != 'M1':   # the higher modes show as spectral peaks, each within a bin of its mode
         s = spectrum(traj.t, traj['omega'], t_start=10.0)
         for f in modes[1:]:
             band = np.abs(s.freq - f) < 0.05 * f

@@ -95,9 +95,9 @@ from drill_twin.model.params import Params
 from drill_twin.model.signals import COLUMNS
 
 __all__ = ['TOP_SPEED', 'TOP_INERTIA', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS', 'DEFAULT_ORDER',
-           'WaveGrid', 'build_grid', 'grid_for_dx', 'WaveState', 'nominal_state', 'paper_state',
-           'initial_state', 'profile', 'advance_waves', 'bit_solve', 'top_speed', 'top_inertia',
-           'joint', 'WaveRun']
+           'WaveGrid', 'build_grid', 'grid_for_dx', 'common_divisor', 'WaveState',
+           'nominal_state', 'paper_state', 'initial_state', 'profile', 'advance_waves', 'bit_solve',
+           'top_speed', 'top_inertia', 'joint', 'WaveRun']
 
 TOP_SPEED, TOP_INERTIA = 0, 1
 #: default target wave step [s]: the grid takes the largest dt = dx / c <= DEFAULT_DT with dx
@@ -164,8 +164,11 @@ class WaveGrid:
                          float(self.order), J_TD])
 
 
-def _common_divisor(L1: float, L2: float) -> float:
-    """Largest g with L1 / g and L2 / g integers (below _MAX_DENOMINATOR); ConfigError if none."""
+def common_divisor(L1: float, L2: float) -> float:
+    """Return the largest g with L1 / g and L2 / g integers (ConfigError if there is none).
+
+    The integers must lie below _MAX_DENOMINATOR.
+    """
     ratio = Fraction(L1 / L2).limit_denominator(_MAX_DENOMINATOR)
     if abs(float(ratio) - L1 / L2) > 1e-12 * (L1 / L2):
         raise ConfigError('L1', L1, f'a length commensurate with L2 = {L2:g} m (L1 / L2 a ratio of '
@@ -211,7 +214,7 @@ def build_grid(p: Params, dt: float = DEFAULT_DT, n_sub: int = DEFAULT_SUBSTEPS,
     """
     if not (math.isfinite(dt) and dt > 0.0):
         raise ConfigError('dt', dt, 'a finite step > 0 s')
-    g = _common_divisor(p.L1, p.L2)
+    g = common_divisor(p.L1, p.L2)
     m = max(1, math.ceil(g / (p.derived.wave_speed * dt) * (1.0 - 1e-12)))
     return grid_for_dx(p, g / m, n_sub, I2, order)
 

@@ -46,6 +46,9 @@ class Spec:
         The allowed words of a 'choice'.
     live : bool
         Applies at once on a running simulator (the held command); otherwise at the next reset.
+    legacy : optional
+        For a key added after runs were recorded: the value a mapping without it (the parameters
+        a bag carries, an older config) stands for. None: the key is required.
     """
 
     kind: str
@@ -57,6 +60,7 @@ class Spec:
     high_open: bool = False
     choices: tuple[str, ...] = ()
     live: bool = False
+    legacy: Any = None
 
     def allowed(self) -> str:
         """Return the allowed values in words, e.g. 'a number in (0, 1]'."""
@@ -94,17 +98,18 @@ class Spec:
 
 
 def _num(unit: str, description: str, low: float, high: float, *, low_open: bool = False,
-         high_open: bool = False, live: bool = False) -> Any:
+         high_open: bool = False, live: bool = False, legacy: Any = None) -> Any:
     return field(metadata={'spec': Spec('float', unit, description, low, high, low_open,
-                                        high_open, live=live)})
+                                        high_open, live=live, legacy=legacy)})
 
 
-def _int(unit: str, description: str, low: int, high: int) -> Any:
-    return field(metadata={'spec': Spec('int', unit, description, low, high)})
+def _int(unit: str, description: str, low: int, high: int, *, legacy: Any = None) -> Any:
+    return field(metadata={'spec': Spec('int', unit, description, low, high, legacy=legacy)})
 
 
-def _word(description: str, *choices: str) -> Any:
-    return field(metadata={'spec': Spec('choice', '', description, choices=choices)})
+def _word(description: str, *choices: str, legacy: Any = None) -> Any:
+    return field(metadata={'spec': Spec('choice', '', description, choices=choices,
+                                        legacy=legacy)})
 
 
 @dataclass(frozen=True)
@@ -147,6 +152,14 @@ class Params:
     M1_stiffness: str = _word('M1 spring: printed (C of Table 1) | series (pipe + BHA, the '
                               'alpha -> 0 limit of M2)', 'printed', 'series')
     dt: float = _num('s', 'largest physics step', 1e-6, 1e-2)
+    # (legacy: runs recorded before these keys existed were stepped by the elements)
+    torsion_scheme: str = _word('M2 torsion: characteristics (exact delay lines of the wave '
+                                'equation, wave_dt) | elements (lumped finite elements, N1, dt)',
+                                'characteristics', 'elements', legacy='elements')
+    wave_dt: float = _num('s', 'M2 characteristics: largest wave step dt = dx / c (the cell dx is '
+                          'the largest dividing both L1 and L2)', 1e-6, 1e-2, legacy=1e-3)
+    bit_substeps: int = _int('-', 'M2 characteristics: implicit bit steps per wave step', 1, 64,
+                             legacy=1)
     # structure (Table 1)
     L1: float = _num('m', 'drill-pipe length', 1.0, 2e4)
     L2: float = _num('m', 'BHA length', 1.0, 5e3)
@@ -204,14 +217,18 @@ class Params:
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any]) -> Params:
-        """Build from a mapping of the config keys: all are required, unknown keys are errors."""
+        """Build from a mapping of the config keys: all are required, unknown keys are errors.
+
+        Keys with a `Spec.legacy` value (added after runs were recorded) may be missing: they
+        take that value, the one those runs were made with.
+        """
         for key in raw:
             if key not in SPECS:
                 raise ConfigError(key, raw[key], 'a key of config/paper.yaml: ' + ', '.join(SPECS))
-        missing = [n for n in SPECS if n not in raw]
+        missing = [n for n in SPECS if n not in raw and SPECS[n].legacy is None]
         if missing:
             raise ConfigError(missing[0], None, 'a value (the key is missing from the config)')
-        return cls(**{n: raw[n] for n in SPECS})
+        return cls(**{n: raw[n] if n in raw else SPECS[n].legacy for n in SPECS})
 
     def replace(self, **changes: Any) -> Params:
         """Return a copy with some keys changed (validated again)."""
@@ -266,6 +283,9 @@ def _cross_check(p: Params) -> None:
     if p.Omega0 > p.top_drive_speed_max:
         raise ConfigError('Omega0', p.Omega0,
                           f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
+    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
+        from drill_twin.model.characteristics import common_divisor
+        common_divisor(p.L1, p.L2)   # ConfigError unless a cell can divide both sections
     w_contact = p.sigma1 * p.a * p.l * p.nb
     if p.W0 <= w_contact:
         raise ConfigError('W0', p.W0, f'> sigma1 a l nb = {w_contact:.1f} N: below it the '

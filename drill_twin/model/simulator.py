@@ -1,7 +1,15 @@
 """One stepping API over M1 and M2: state, commands, `step`, `run`, outputs.
 
-The same `Simulator` serves batch runs (`run`) and the real-time node (`step`); both call the one
-compiled kernel. Time is float seconds of simulated time; everything is SI.
+The same `Simulator` serves batch runs (`run`) and the real-time node (`step`); both call one
+compiled driver: M1 and M2 with `torsion_scheme: elements` the element kernel (`kernel.advance`),
+M2 with `torsion_scheme: characteristics` (the default) the exact delay lines of
+`characteristics.advance_waves`. Time is float seconds of simulated time; everything is SI.
+
+With characteristics the step is the wave grid's dt = dx / c (fixed; `max_step`), and outputs exist
+only at grid times: `run` samples every round(sample_period / dt) steps (a period within dt / 2 of
+the one asked), and `step(duration)` advances whole steps, carrying the remainder to the next call,
+so that repeated `step(0.01)` calls advance 0.01 s on average (and never more than dt / 2 apart
+from the time asked).
 """
 from __future__ import annotations
 
@@ -12,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from drill_twin.errors import ConfigError, ModelError
+from drill_twin.model import characteristics as waves
 from drill_twin.model import kernel
 from drill_twin.model.bit_rock import contact, law_vector
 from drill_twin.model.cutting import SCHEMES, depth_of_cut, initial_surface, surface_slope
@@ -19,7 +28,8 @@ from drill_twin.model.params import Command, Params, check_command
 from drill_twin.model.signals import COLUMNS, BitState, column
 from drill_twin.model.torsion import build_chain
 
-__all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS']
+__all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS',
+           'uses_characteristics']
 
 STARTS = ('paper', 'nominal')
 MAX_STEPS = 10 ** 10      # a run of more physics steps is refused before it starts
@@ -27,6 +37,11 @@ _STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability 
 _CHUNK_STEPS = 100_000    # physics steps per kernel call at most: Ctrl-C and checks between calls
 _PROGRESS_EVERY = 1.0     # [s] of simulated time between progress calls in `run`
 _PLAUSIBLE = {'omega': 1e4, 'v': 100.0, 'U': 1e5}   # |value| beyond these is no drilling [SI]
+
+
+def uses_characteristics(p: Params) -> bool:
+    """Whether `p` is stepped by the characteristics (M2 with torsion_scheme characteristics)."""
+    return p.model == 'M2' and p.torsion_scheme == 'characteristics'
 
 
 @dataclass(frozen=True)
@@ -79,25 +94,36 @@ class Simulator:
         if not math.isfinite(perturbation):
             raise ConfigError('perturbation', perturbation, 'a finite number')
         p, d = self.params, self.params.derived
-        self.chain = build_chain(p)
         self._law = law_vector(p)
         self._scheme = SCHEMES[p.cutting_scheme]
-        self.max_step = min(p.dt, _STABILITY_MARGIN * self.chain.stable_step())
-        n = self.chain.n
-        if self.start == 'nominal':
-            self._phi = self.chain.nominal_twist(d.T0)
-            self._om = np.full(n + 1, p.Omega0)
-        else:  # (18), (19): untwisted, speed rising linearly with depth to (1 + dOmega0) Omega0
-            self._phi = np.zeros(n + 1)
-            self._om = p.Omega0 * (1.0 + p.dOmega0 * self.chain.x / (p.L1 + p.L2))
-        self._om[n] *= 1.0 + perturbation
-        self._ax = np.array([0.0, 0.0, d.V0 * (1.0 + perturbation), d.d0, p.W0, d.T0])
-        self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n], 0.0,
-                                                d.d0)
-        self._mass, self._kel = self.chain.mass, self.chain.stiffness
+        self.waves = uses_characteristics(p)
+        if self.waves:
+            self.chain = None
+            self.grid = waves.build_grid(p, p.wave_dt, p.bit_substeps)
+            self._wave = waves.initial_state(p, self.grid, self.start, perturbation)
+            self._coef = self.grid.coefficients()
+            self._ax = self._wave.ax
+            self.max_step = self.grid.dt
+        else:
+            self.grid = None
+            self.chain = build_chain(p)
+            self.max_step = min(p.dt, _STABILITY_MARGIN * self.chain.stable_step())
+            n = self.chain.n
+            if self.start == 'nominal':
+                self._phi = self.chain.nominal_twist(d.T0)
+                self._om = np.full(n + 1, p.Omega0)
+            else:  # (18), (19): untwisted, speed rising linearly with depth to (1 + dOmega0) Omega0
+                self._phi = np.zeros(n + 1)
+                self._om = p.Omega0 * (1.0 + p.dOmega0 * self.chain.x / (p.L1 + p.L2))
+            self._om[n] *= 1.0 + perturbation
+            self._ax = np.array([0.0, 0.0, d.V0 * (1.0 + perturbation), d.d0, p.W0, d.T0])
+            self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n],
+                                                    0.0, d.d0)
+            self._mass, self._kel = self.chain.mass, self.chain.stiffness
         self._command = Command(p.Omega0, p.W0)
         self._last_row = np.empty((1, len(COLUMNS)))
         self._no_rows = np.empty((0, len(COLUMNS)))
+        self._t_target = 0.0   # simulated time `step` aims at (characteristics: whole steps)
         self._last = self._advance(0, 0.0)  # outputs of the initial state (no step taken)
 
     @property
@@ -120,10 +146,19 @@ class Simulator:
     def _advance(self, n_steps: int, dt: float, out: np.ndarray | None = None,
                  out_every: int = 0) -> BitState:
         out = self._no_rows if out is None else out
-        done = kernel.advance(self._phi, self._om, self._mass, self._kel, self._ax, self._surf,
-                              self._cut, self._law, self._scheme, self.params.derived.sector,
-                              self.params.M, self._command.top_drive_speed, self._command.W0, dt,
-                              n_steps, out_every, out, self._last_row)
+        if self.waves:
+            w = self._wave
+            done = waves.advance_waves(w.down_p, w.up_p, w.down_c, w.up_c, w.head, w.bnd, w.ax,
+                                       w.surf, w.cut, self._law, self._scheme,
+                                       self.params.derived.sector, self.params.M, self._coef,
+                                       waves.TOP_SPEED, self._command.top_drive_speed,
+                                       self._command.W0, n_steps, out_every, out, self._last_row)
+        else:
+            done = kernel.advance(self._phi, self._om, self._mass, self._kel, self._ax,
+                                  self._surf, self._cut, self._law, self._scheme,
+                                  self.params.derived.sector, self.params.M,
+                                  self._command.top_drive_speed, self._command.W0, dt, n_steps,
+                                  out_every, out, self._last_row)
         state = BitState(*self._last_row[0])
         if done < n_steps:
             bad = [name for name in ('omega', 'v', 'U', 'T', 'W')
@@ -161,13 +196,25 @@ class Simulator:
         return self._last
 
     def step(self, duration: float) -> BitState:
-        """Advance by `duration` [s] in equal steps of at most `max_step`; return the outputs."""
+        """Advance by `duration` [s] in equal steps of at most `max_step`; return the outputs.
+
+        With characteristics the step is fixed: whole steps of `max_step` up to the grid time
+        nearest to the time asked for so far (the remainder is carried to the next call).
+        """
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ConfigError('duration', duration, 'a finite time >= 0 s')
+        if self.waves:
+            self._t_target += duration
+            n = max(0, int(math.floor((self._t_target - self.t) / self.max_step + 0.5)))
+            _check_steps(n, duration, self.max_step)
+            if n > 0:
+                self._last = self._advance_chunked(n, self.max_step)
+            return self._last
         n = math.ceil(duration / self.max_step - 1e-9)
         _check_steps(n, duration, self.max_step)
         if n > 0:
             self._last = self._advance_chunked(n, duration / n)
+        self._t_target = self.t
         return self._last
 
     def run(self, duration: float, sample_period: float = 1e-3,
@@ -179,11 +226,17 @@ class Simulator:
         for key, value in (('duration', duration), ('sample_period', sample_period)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(key, value, 'a finite time > 0 s')
-        per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
-        dt = sample_period / per_sample
+        asked = sample_period
+        if self.waves:   # outputs at grid times only: the nearest whole number of steps
+            per_sample = max(1, int(round(sample_period / self.max_step)))
+            dt = self.max_step
+            sample_period = per_sample * dt
+        else:
+            per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
+            dt = sample_period / per_sample
         samples = int(round(duration / sample_period))
         if samples < 1:
-            raise ConfigError('sample_period', sample_period, f'<= duration = {duration:g} s')
+            raise ConfigError('sample_period', asked, f'<= duration = {duration:g} s')
         _check_steps(samples * per_sample, duration, dt)
         try:
             data = np.empty((samples, len(COLUMNS)))
@@ -197,28 +250,74 @@ class Simulator:
             self._last = self._advance_chunked(len(rows) * per_sample, dt, rows, per_sample)
             if progress is not None:
                 progress((start + len(rows)) * sample_period, duration)
+        self._t_target = self.t
         return Trajectory(data=data, params=self.params, start=self.start)
 
     # -- checks ---------------------------------------------------------------------------------
+    @property
+    def node_inertia(self) -> np.ndarray:
+        """Inertia lumped at the nodes 1..n that `rates` balances [kg m^2].
+
+        Elements: the chain's node masses. Characteristics: alpha rho J dx at the grid nodes (the
+        joint node half of each section), alpha rho J2 dx / 2 + I2 at the bit.
+        """
+        if not self.waves:
+            return self.chain.mass[1:]
+        p, g = self.params, self.grid
+        J = np.where(g.x[1:] < p.L1, p.derived.J1, p.derived.J2)
+        m = p.alpha * p.rho * J * g.dx
+        m[g.n_pipe - 1] = p.alpha * p.rho * (p.derived.J1 + p.derived.J2) * g.dx / 2
+        m[-1] = p.alpha * p.rho * p.derived.J2 * g.dx / 2 + g.I2
+        return m
+
+    def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x [m], omega [rad/s], tau [N m]) along the string at its nodes now, x down, 0 at top.
+
+        tau = G J dPhi/dx (negative while the string is twisted by the drive: -tau(0) is the
+        surface torque). Characteristics: the grid nodes, exact values. Elements: the chain's
+        nodes, tau the mean of the two elements' torques at a node (the end element's at the
+        ends).
+        """
+        if self.waves:
+            return waves.profile(self._wave)
+        element = self._kel[1:] * (self._phi[1:] - self._phi[:-1])
+        tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
+        return self.chain.x.copy(), self._om.copy(), tau
+
     def rates(self) -> dict[str, np.ndarray | float]:
         """Time derivatives of the state now (the continuous model, not the step).
 
         'omega_dot' (nodes 1..n) [rad/s^2], 'v_dot' [m/s^2], and 'd_dot' [m/s]: the rate of the
         depth of cut, v minus the slope of the uncut surface the blade meets times omega.
+        Characteristics: 'omega_dot' is the torque balance of `node_inertia` at the grid nodes,
+        (tau_i+1 - tau_i-1) / 2 (central differences of the exact nodal torques) and
+        -T - (tau_N-1 + tau_N) / 2 at the bit.
         """
-        n, phi, om, kel, mass = self.chain.n, self._phi, self._om, self._kel, self._mass
-        t, U, v = self._ax[:3]
-        d = depth_of_cut(self._scheme, self._surf, self._cut, self.params.derived.sector,
-                         phi[n], om[n], U)
-        W, T = contact(d, om[n], v, self._law)[:2]
-        k = np.append(kel, 0.0)
-        torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
-        torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
-        slope = surface_slope(self._scheme, self._surf, self._cut, self.params.derived.sector,
-                              phi[n])
-        return {'omega_dot': (torque_in - torque_out) / mass[1:],
+        if self.waves:
+            w = self._wave
+            x, om, tau = waves.profile(w)
+            U, v, phi = w.ax[1], w.ax[2], w.bnd[waves.B_PHI]
+            surf, cut = w.surf, w.cut
+            torque = np.empty(x.size - 1)
+            torque[:-1] = 0.5 * (tau[2:] - tau[:-2])
+        else:
+            n, phi_n, om, kel = self.chain.n, self._phi, self._om, self._kel
+            U, v, phi = self._ax[1], self._ax[2], phi_n[n]
+            surf, cut = self._surf, self._cut
+        sector = self.params.derived.sector
+        d = depth_of_cut(self._scheme, surf, cut, sector, phi, om[-1], U)
+        W, T = contact(d, om[-1], v, self._law)[:2]
+        if self.waves:
+            torque[-1] = -T - 0.5 * (tau[-2] + tau[-1])
+        else:
+            k = np.append(kel, 0.0)
+            torque_in = k[1:n + 1] * (phi_n[:n] - phi_n[1:])
+            torque_out = np.append(k[2:n + 1] * (phi_n[1:n] - phi_n[2:]), T)
+            torque = torque_in - torque_out
+        slope = surface_slope(self._scheme, surf, cut, sector, phi)
+        return {'omega_dot': torque / self.node_inertia,
                 'v_dot': (self._command.W0 - W) / self.params.M,
-                'd_dot': v - slope * om[n]}
+                'd_dot': v - slope * om[-1]}
 
 
 def _check_steps(n_steps: int, duration: float, dt: float) -> None:
