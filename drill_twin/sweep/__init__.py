@@ -104,6 +104,12 @@ def run_from_args(args: argparse.Namespace) -> int:
         print(f'{_PROG}: interrupted; {exc}; resume with: {_resume_command(args, out)}',
               file=sys.stderr)
         return 130
+    except OSError as exc:   # the output directory cannot be written (permissions, disk full)
+        from drill_twin.sweep.spec import SweepError
+        where = exc.filename or out
+        kept = (f'; the finished runs are in {out / "runs.csv"}'
+                if (out / 'runs.csv').is_file() else '')
+        raise SweepError(f'{where}: {exc.strerror or exc}{kept}') from None
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, old)
