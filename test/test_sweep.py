@@ -27,10 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL = {'name': 'small', 'set': {'model': 'M2'},
          'axes': {'W0': [150.0e3, 250.0e3], 'Omega0': [10.0, 36.0]},
          'runs': 2, 'duration': 4.0, 'settle_time': 2.0, 'maps': ['Omega0', 'W0']}
-# 2 x 2 points x 3 runs of 20 s: long enough to be killed half way
-RESUMABLE = {'name': 'resumable', 'set': {'model': 'M2'},
-             'axes': {'W0': [160.0e3, 220.0e3], 'Omega0': [12.0, 20.0]},
-             'runs': 3, 'duration': 20.0, 'settle_time': 10.0}
+# 2 x 2 points x 3 runs of 30 s of M1 (about 0.1 s each): long enough to be stopped half way
+RESUMABLE = {'name': 'resumable', 'set': {'model': 'M1'},
+             'axes': {'W0': [160.0e3, 200.0e3], 'Omega0': [12.0, 20.0]},
+             'runs': 3, 'duration': 30.0, 'settle_time': 15.0}
 
 
 def write_spec(directory, spec, name='spec.yaml'):
@@ -72,10 +72,11 @@ def test_serial_sweep_writes_table_maps_and_summary(small_reference):
     # one row per point: mean, spread, min, max of every metric over its runs
     for _, p in points.iterrows():
         mine = runs[runs.point == p.point]
-        assert p.severity == pytest.approx(mine.severity.mean())
-        assert p.severity_std == pytest.approx(mine.severity.std(ddof=1))
-        assert p.severity_sem == pytest.approx(mine.severity.std(ddof=1) / 2 ** 0.5)
+        assert p.omega_mean == pytest.approx(mine.omega_mean.mean())
+        assert p.omega_max_std == pytest.approx(mine.omega_max.std(ddof=1))
+        assert p.omega_max_sem == pytest.approx(mine.omega_max.std(ddof=1) / 2 ** 0.5)
         assert p.stick_fraction_max == mine.stick_fraction.max()
+        assert p.rop_mean_min == mine.rop_mean.min()
         assert p.n_stick == (mine.stick_fraction > 0).sum()
     # the linear growth rate of the nominal state: unstable at 10 rad/s, stable at 36 rad/s
     assert (points[points.Omega0 == 10.0].growth_rate > 0).all()
@@ -139,7 +140,7 @@ def test_resume_after_sigkill_recomputes_nothing_finished(tmp_path):
 
 
 def test_ctrl_c_stops_quickly_keeps_runs_and_says_how_to_resume(tmp_path):
-    spec = write_spec(tmp_path, RESUMABLE)
+    spec = write_spec(tmp_path, {**RESUMABLE, 'runs': 6})
     out = tmp_path / 'interrupted'
     proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.sweep', str(spec), '--out',
                              str(out), '--workers', '2', '--batch', '1'], cwd=ROOT,
@@ -160,7 +161,7 @@ def test_ctrl_c_stops_quickly_keeps_runs_and_says_how_to_resume(tmp_path):
     last = err.strip().splitlines()[-1]
     assert 'interrupted' in last and f'resume with: drill-twin sweep {spec} --out {out}' in last
     done = len(list(csv.DictReader(open(journal))))
-    assert 1 <= done < 12
+    assert 1 <= done < 24
     assert len(table(out).query('kind == "run"')) == done   # the table holds what is done
 
 
@@ -312,6 +313,20 @@ def test_a_lost_task_is_not_journalled_and_a_rerun_retries_it(tmp_path, monkeypa
     assert main(argv + ['--json']) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary['computed'] == 4 and summary['reused'] == 4 and summary['complete']
+
+
+def test_batches_hold_about_a_second_of_work_and_shrink_at_the_end():
+    from drill_twin.sweep.engines import BatchSizer
+
+    spec = parse_spec({'runs': 400, 'duration': 10.0})
+    front = spec.runs[0].task
+    sizer = BatchSizer(slots=2)
+    assert sizer.next(400, front) >= 1                          # from the static estimate
+    sizer.observe([{'wall_time_s': 0.01}] * 10)                 # runs of 10 ms came back
+    assert sizer.next(400, front) == 100                        # 1 s of work per task
+    assert sizer.next(40, front) == 10                          # the tail: 2 tasks per slot
+    assert sizer.next(3, front) == 1
+    assert BatchSizer(slots=2, size=7).next(400, front) == 7    # --batch 7
 
 
 def test_journal_drops_a_torn_last_line(tmp_path):

@@ -42,7 +42,7 @@ def bench_spec(points: int, duration: float, model: str = 'M2') -> dict:
 def task_overhead(engine, tasks: int = 200) -> float:
     """Wall time per task [s] of `tasks` tasks that hold no run, pipelined on `engine`."""
     t0 = time.perf_counter()
-    for _ in engine.results([[] for _ in range(tasks)]):
+    for _ in engine.map([[] for _ in range(tasks)]):
         pass
     return (time.perf_counter() - t0) / tasks
 

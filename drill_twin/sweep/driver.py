@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from drill_twin.sweep import run as core
-from drill_twin.sweep.engines import Engine, batches_of
+from drill_twin.sweep.engines import BatchSizer, Engine
 from drill_twin.sweep.spec import Spec, SpecError
 from drill_twin.sweep.summary import Progress, write_summary
 from drill_twin.sweep.table import JOURNAL, Journal, build_table, write_table
@@ -22,6 +22,7 @@ from drill_twin.sweep.table import JOURNAL, Journal, build_table, write_table
 __all__ = ['Interrupted', 'check_out_dir', 'run_sweep', 'TABLE_EVERY']
 
 TABLE_EVERY = 5.0   # [s] between rewrites of the table while the sweep runs
+_TICK = 0.5         # [s] the longest wait for a result before the progress line is redrawn
 
 
 class Interrupted(KeyboardInterrupt):
@@ -94,17 +95,27 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
         journal.open()
         info['engine'] = engine.describe() if started else 'none (nothing to compute)'
         _write_spec(spec, out)
-        parts = batches_of(todo, engine.slots if started else 1, batch or spec.batch)
-        info.update(tasks=len(parts), batch=max((len(b) for b in parts), default=0),
-                    slots=engine.slots if started else 0)
+        slots = engine.slots if started else 0
+        sizer = BatchSizer(slots, batch or spec.batch)
+        queue = list(reversed(todo))   # taken from the end: pop() is cheap
+        tasks_sent = biggest = 0
+
+        def feed() -> None:   # keep every worker slot busy, plus one task queued for each
+            nonlocal tasks_sent, biggest
+            while queue and engine.in_flight() < 2 * slots:
+                size = sizer.next(len(queue), queue[-1])
+                engine.submit([queue.pop() for _ in range(size)])
+                tasks_sent += 1
+                biggest = max(biggest, size)
+
         failed_before = sum(1 for r in spec.runs if r.task.key in journal.rows
                             and journal.rows[r.task.key]['status'] != 'ok'
                             and r.task.key in done_keys)
         bar.update(0, failed_before, 0, force=True)
         last_table = time.monotonic()
-        for item in (engine.results(parts) if parts else ()):
-            if item is not None:
-                tasks, results = item
+        feed()
+        while engine.in_flight():
+            for tasks, results in engine.finished(_TICK):
                 if isinstance(results, BaseException):
                     # the task, not a run, failed (a worker that cannot import drill_twin, a
                     # task that killed its workers): nothing is journalled, a rerun retries
@@ -114,9 +125,11 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
                                        else type(results).__name__)
                 else:
                     journal.record(results, seeds)
+                    sizer.observe(results)
                     computed += len(results)
                     failed += sum(1 for r in results if r['status'] != 'ok')
                 last_result = time.monotonic()
+            feed()
             bar.update(computed, failed_before + failed, engine.running(), lost)
             if time.monotonic() - last_table > TABLE_EVERY:
                 write_table(build_table(spec, journal, growth), out)
@@ -145,6 +158,7 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
     df = build_table(spec, journal, growth)
     info['table'] = str(write_table(df, out))
     info['compute_s'] = last_result - t_compute
+    info.update(tasks=tasks_sent, batch=biggest, slots=slots)
     info.update(computed=computed, reused=reused, failed_this_session=failed, wall_time_s=wall,
                 runs_per_s=computed / wall if computed and wall > 0 else None,
                 sim_s_per_wall_s=computed * spec.duration / wall if computed and wall > 0

@@ -1,9 +1,10 @@
 """Where the runs execute: in this process, a local process pool, or a Dask cluster.
 
 Every engine takes batches of `RunTask` (several runs per task, so the cost of sending one stays a
-small fraction of its work) and yields ``(batch, results)`` as batches finish, in any order, or
-``None`` about twice a second while nothing finished (so progress can be redrawn). A batch whose
-task itself failed (not a run: a run's exception is a result) comes back with the exception.
+small fraction of its work): `submit(batch)`, then `finished(timeout)` returns the batches that
+finished, as ``(batch, results)``, in any order, waiting at most `timeout` seconds for one. A batch
+whose task itself failed (not a run: a run's exception is a result) comes back with the exception.
+`BatchSizer` cuts the work into batches of about a second each, from the run times it observes.
 
 - `SerialEngine`: one after the other in this process (tests, debugging).
 - `PoolEngine`: `concurrent.futures.ProcessPoolExecutor` over N local processes (forkserver), each
@@ -27,11 +28,11 @@ from typing import Iterator
 from drill_twin.sweep import run as core
 from drill_twin.sweep.spec import SpecError, SweepError
 
-__all__ = ['Engine', 'SerialEngine', 'PoolEngine', 'DaskEngine', 'make_engine', 'batches_of',
+__all__ = ['Engine', 'SerialEngine', 'PoolEngine', 'DaskEngine', 'BatchSizer', 'make_engine',
            'default_workers']
 
-_TICK = 0.5          # [s] between progress ticks while nothing finishes
 _POOL_RESTARTS = 2   # a pool whose processes die is restarted this often, then the sweep stops
+Finished = tuple  # (batch, list of result dicts | exception)
 
 
 def default_workers() -> int:
@@ -42,20 +43,36 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def batches_of(tasks: list[core.RunTask], slots: int, size: int | None = None,
-               target: float = 1.0) -> list[list[core.RunTask]]:
-    """Cut `tasks` (in order) into batches of `size` runs, by default about `target` s of work.
+class BatchSizer:
+    """How many runs the next task holds: about `target` seconds of work, from observed run times.
 
-    The automatic size is also kept small enough to give every worker slot at least 4 batches,
-    so the load stays balanced and an interruption loses little.
+    Until a run has come back the estimate is `run.estimated_cost`; a fixed `size` overrides it.
+    Near the end the batches shrink so that every worker slot still gets work (no long tail).
     """
-    if not tasks:
-        return []
-    if size is None:
-        cost = sum(core.estimated_cost(t.params, t.duration) for t in tasks) / len(tasks)
-        size = max(1, round(target / cost))
-        size = max(1, min(size, math.ceil(len(tasks) / (4 * max(1, slots)))))
-    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+
+    def __init__(self, slots: int, size: int | None = None, target: float = 1.0) -> None:
+        self.slots, self.size, self.target = max(1, slots), size, target
+        self._time = self._runs = 0.0
+
+    def observe(self, results: list[dict]) -> None:
+        """Learn from finished runs (their own wall times)."""
+        for r in results:
+            t = r.get('wall_time_s')
+            if isinstance(t, float) and math.isfinite(t):
+                self._time += t
+                self._runs += 1
+
+    def next(self, remaining: int, front: core.RunTask) -> int:
+        """Return the size of the next batch, `front` being the first of `remaining` runs."""
+        if remaining <= 0:
+            return 0
+        if self.size is not None:
+            return min(self.size, remaining)
+        cost = (self._time / self._runs if self._runs else
+                core.estimated_cost(front.params, front.duration))
+        size = max(1, round(self.target / max(cost, 1e-6)))
+        tail = max(1, math.ceil(remaining / (2 * self.slots)))
+        return min(size, tail, remaining)
 
 
 class Engine:
@@ -67,14 +84,28 @@ class Engine:
     def start(self) -> None:
         """Connect or start workers (raise SpecError if that is impossible)."""
 
-    def results(self, batches: list[list[core.RunTask]]
-                ) -> Iterator[tuple[list[core.RunTask], object] | None]:
-        """Yield (batch, list of result dicts or an exception) as batches finish."""
+    def submit(self, batch: list[core.RunTask]) -> None:
+        """Send one task: the runs of `batch`, one after the other, on one worker."""
+        raise NotImplementedError
+
+    def finished(self, timeout: float) -> list[Finished]:
+        """Return the batches that finished, waiting up to `timeout` [s] for at least one."""
+        raise NotImplementedError
+
+    def in_flight(self) -> int:
+        """Return how many submitted batches have not come back."""
         raise NotImplementedError
 
     def running(self) -> int:
         """Return the runs in flight now (an estimate where the engine cannot tell)."""
         return 0
+
+    def map(self, batches: list[list[core.RunTask]]) -> Iterator[Finished]:
+        """Submit every batch at once and yield them as they finish."""
+        for batch in batches:
+            self.submit(batch)
+        while self.in_flight():
+            yield from self.finished(0.5)
 
     def close(self, interrupted: bool = False) -> None:
         """Stop the workers; `interrupted`: now, dropping the runs in flight."""
@@ -90,20 +121,30 @@ class SerialEngine(Engine):
     name = 'serial'
 
     def __init__(self) -> None:
+        self._queue: list[list[core.RunTask]] = []
         self._current = 0
 
     def start(self) -> None:
         core.warm_up()
 
-    def results(self, batches):
-        for batch in batches:
-            self._current = len(batch)
-            try:
-                results = core.run_tasks(batch)
-            except Exception as exc:  # the task failed (not one of its runs), as on a worker
-                results = exc
-            yield batch, results
-        self._current = 0
+    def submit(self, batch):
+        self._queue.append(batch)
+
+    def finished(self, timeout):
+        if not self._queue:
+            return []
+        batch = self._queue.pop(0)
+        self._current = len(batch)
+        try:
+            results = core.run_tasks(batch)
+        except Exception as exc:  # the task failed (not one of its runs), as on a worker
+            results = exc
+        finally:
+            self._current = 0
+        return [(batch, results)]
+
+    def in_flight(self):
+        return len(self._queue)
 
     def running(self) -> int:
         return self._current
@@ -147,6 +188,7 @@ class PoolEngine(Engine):
         self.slots = workers
         self._executor = None
         self._pending: dict = {}
+        self._restarts = 0
 
     def _new_executor(self):
         import multiprocessing
@@ -166,38 +208,43 @@ class PoolEngine(Engine):
         for future in [self._executor.submit(_pool_ready) for _ in range(self.slots)]:
             future.result()
 
-    def results(self, batches):
+    def submit(self, batch):
+        self._pending[self._executor.submit(core.run_tasks, batch)] = batch
+
+    def finished(self, timeout):
         from concurrent.futures import FIRST_COMPLETED, wait
         from concurrent.futures.process import BrokenProcessPool
 
-        restarts = 0
-        self._pending = {self._executor.submit(core.run_tasks, b): b for b in batches}
-        while self._pending:
-            done, _ = wait(list(self._pending), timeout=_TICK, return_when=FIRST_COMPLETED)
-            if not done:
-                yield None
-                continue
-            broken = False
-            for future in done:
-                batch = self._pending.pop(future)
-                try:
-                    yield batch, future.result()
-                except BrokenProcessPool:
-                    broken = True
-                    self._pending[future] = batch
-                except Exception as exc:  # the task itself failed: its runs are failures
-                    yield batch, exc
-            if broken:
-                restarts += 1
-                if restarts > _POOL_RESTARTS:
-                    raise SweepError(f'worker processes died {restarts} times (killed, out of '
-                                     'memory, or a crash in the kernel); the finished runs are '
-                                     'kept: run the same command again to resume')
-                logging.getLogger(__name__).warning('a worker process died; restarting the pool')
-                left = list(self._pending.values())
-                self._executor.shutdown(wait=False, cancel_futures=True)
-                self._executor = self._new_executor()
-                self._pending = {self._executor.submit(core.run_tasks, b): b for b in left}
+        if not self._pending:
+            return []
+        done, _ = wait(list(self._pending), timeout=timeout, return_when=FIRST_COMPLETED)
+        out, broken = [], False
+        for future in done:
+            batch = self._pending.pop(future)
+            try:
+                out.append((batch, future.result()))
+            except BrokenProcessPool:
+                broken = True
+                self._pending[future] = batch
+            except Exception as exc:  # the task itself failed: reported, not journalled
+                out.append((batch, exc))
+        if broken:
+            self._restarts += 1
+            if self._restarts > _POOL_RESTARTS:
+                raise SweepError(f'worker processes died {self._restarts} times (killed, out of '
+                                 'memory, or a crash in the kernel); the finished runs are '
+                                 'kept: run the same command again to resume')
+            logging.getLogger(__name__).warning('a worker process died; restarting the pool')
+            left = list(self._pending.values())
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = self._new_executor()
+            self._pending = {}
+            for batch in left:
+                self.submit(batch)
+        return out
+
+    def in_flight(self):
+        return len(self._pending)
 
     def running(self) -> int:
         busy = [b for f, b in self._pending.items() if f.running()][:self.slots]
@@ -232,6 +279,8 @@ class DaskEngine(Engine):
         self.connect_timeout, self.worker_timeout = connect_timeout, worker_timeout
         self.cluster = self.client = None
         self._pending: dict = {}
+        self._finished = None
+        self._count = 0
         self._local = None
         if address.startswith('local:') or address == 'local':
             text = address.partition(':')[2]
@@ -278,6 +327,9 @@ class DaskEngine(Engine):
                             f'{self.worker_timeout:g} s (start some: dask worker '
                             f'{self.address} --nthreads 1)') from None
         self.client.run(core.warm_up)
+        from distributed import as_completed
+
+        self._finished = as_completed()
 
     @property
     def slots(self) -> int:
@@ -286,27 +338,30 @@ class DaskEngine(Engine):
         except Exception:  # a client that went away: say one, the count is only for batching
             return 1
 
-    def results(self, batches):
-        from distributed import as_completed
+    def submit(self, batch):
+        future = self.client.submit(core.run_tasks, batch, pure=False, priority=-self._count)
+        self._count += 1
+        self._pending[future] = batch
+        self._finished.add(future)
 
-        self._pending = {self.client.submit(core.run_tasks, b, pure=False, priority=-i): b
-                         for i, b in enumerate(batches)}
-        finished = as_completed(list(self._pending))
-        while self._pending:
-            ready = finished.next_batch(block=False)
-            if not ready:
-                time.sleep(0.05)
-                if time.monotonic() - getattr(self, '_tick', 0.0) > _TICK:
-                    self._tick = time.monotonic()
-                    yield None
-                continue
-            for future in ready:
-                batch = self._pending.pop(future)
-                try:
-                    yield batch, future.result()
-                except Exception as exc:  # e.g. KilledWorker: the task killed workers 3 times
-                    yield batch, exc
-                future.release()
+    def finished(self, timeout):
+        deadline = time.monotonic() + timeout
+        ready = self._finished.next_batch(block=False)
+        while not ready and self._pending and time.monotonic() < deadline:
+            time.sleep(0.01)
+            ready = self._finished.next_batch(block=False)
+        out = []
+        for future in ready:
+            batch = self._pending.pop(future)
+            try:
+                out.append((batch, future.result()))
+            except Exception as exc:  # e.g. KilledWorker: the task killed workers 3 times
+                out.append((batch, exc))
+            future.release()
+        return out
+
+    def in_flight(self):
+        return len(self._pending)
 
     def running(self) -> int:
         sizes = sorted((len(b) for b in self._pending.values()), reverse=True)

@@ -144,10 +144,10 @@ def growth_rate(params) -> float:
 
 
 def estimated_cost(params, duration: float) -> float:
-    """Estimate the wall time [s] of one run on one core (to size the batches sent to workers).
+    """Estimate the wall time [s] of one run on one core (to size the first batches).
 
-    From the README's benchmark: about 0.6 us per physics step for M1, 0.9 us for M2 at N1 = 64
-    (the chain grows with N1), plus the metrics.
+    A rough prior, on the slow side (about 0.6 us per physics step for M1, 0.9 us for M2 at
+    N1 = 64, plus the metrics): once runs come back, `engines.BatchSizer` uses their times.
     """
     values = params.as_dict()
     step = float(values.get('dt', 2e-4))
