@@ -33,7 +33,7 @@ def bench_spec(points: int, duration: float, model: str = 'M2') -> dict:
     n = max(1, round(math.sqrt(points)))
     m = max(1, math.ceil(points / n))
     return {'name': f'bench {n}x{m} {model}', 'set': {'model': model, 'alpha': 1.0},
-            'axes': {'W0': {'start': 150.0e3, 'stop': 250.0e3, 'num': n},
+            'axes': {'W0': {'start': 150.0e3, 'stop': 210.0e3, 'num': n},
                      'Omega0': {'start': 8.0, 'stop': 24.0, 'num': m}},
             'runs': 1, 'duration': duration, 'settle_time': duration / 2, 'start': 'paper',
             'sample_period': 0.01}
