@@ -49,11 +49,11 @@ convergence study of `drill_twin.waves_bench`, README).
 The implicit solve is `bit_solve`, not `kernel.solve_bit`: the same two equations and the same
 tolerance, by Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1) coordinates
 where the law's regularisations are steep, warm-started from the last solution, with a bracketed
-safeguarded Newton (`_bit_bracketed`) as the guaranteed fall-back. At the default step it is
-about 2.8x faster than solve_bit (270 against 755 ns per solve on the solves of a 100 s paper run,
-about 2.5 evaluations of the law each) and converged on all of them; solve_bit left 19 of those
-100 542 solves unconverged (stick steps where its Newton cycles inside its bracket until its 200
-iterations run out; test_characteristics checks both).
+safeguarded Newton (`_bit_bracketed`) as the guaranteed fall-back (0.9 % of the solves). At the
+default step it is 2.7x faster than solve_bit (285 against 755 ns per solve on the solves of a
+100 s paper run, 3.2 evaluations of the law each on average) and converged on all of them;
+solve_bit left 19 of those 100 542 solves unconverged (stick steps where its Newton cycles inside
+its bracket until its 200 iterations run out; test_characteristics checks both).
 
 Outputs (`kernel.store_row`, the columns of `signals.SIGNALS`) exist only at grid times t = k dt: a
 row every `out_every` wave steps (the 'last' row after every call). The surface torque is the
