@@ -82,7 +82,7 @@ class LiveSession:
         return {c.name: str(c.log_path) for c in self.children}
 
     def child(self, name: str) -> ChildNode:
-        """The child node called `name`."""
+        """Return the child node called `name`."""
         return next(c for c in self.children if c.name == name)
 
     def check_alive(self, when: str = '') -> None:

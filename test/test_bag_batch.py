@@ -1,8 +1,8 @@
 """Batch runs written in-process: the live topics, QoS and messages, every sample, readable.
 
 The simulator node and the batch writer build their messages with the same pure functions
-(drill_twin.interface.messages); one test publishes through the node's publishers and compares the bytes a
-subscriber receives with the bytes in a batch bag.
+(drill_twin.interface.messages); one test publishes through the node's publishers and compares
+the bytes a subscriber receives with the bytes in a batch bag.
 """
 from dataclasses import replace
 

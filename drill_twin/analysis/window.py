@@ -80,7 +80,7 @@ class MetricsWindow:
 
     @classmethod
     def of(cls, params, period: float = 1.0) -> MetricsWindow:
-        """The window of a `Params` (severity_window, omega_stick, bounce_W)."""
+        """Build the window of a `Params` (severity_window, omega_stick, bounce_W)."""
         return cls(params.severity_window, period, omega_stick=params.omega_stick,
                    bounce_W=params.bounce_W)
 

@@ -25,7 +25,7 @@ def _qos(profile) -> str:
 
 
 def topic_table() -> str:
-    """The topic table: every topic the simulator publishes and the commands it takes."""
+    """Return the topic table: every topic the simulator publishes and every command it takes."""
     rows = ['| topic | type | content | units | rate | QoS |', '|---|---|---|---|---|---|']
     for direction, table in (('', T.TOPICS), ('in: ', T.COMMAND_TOPICS)):
         for name, topic in table.items():
@@ -36,7 +36,7 @@ def topic_table() -> str:
 
 
 def parameter_table() -> str:
-    """The parameter table: every `Params` key and the sim node's own keys."""
+    """Return the parameter table: every `Params` key and the sim node's own keys."""
     rows = ['| key | allowed | applies | meaning |', '|---|---|---|---|']
     for name, spec in SPECS.items():
         rows.append(f'| `{name}` | {_cell(spec.allowed())} | '

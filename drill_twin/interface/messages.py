@@ -54,8 +54,10 @@ def clock_msg(t: float) -> Clock:
 
 
 def regime_code(state, params) -> int:
-    """The bit/regime value of a `BitState`: stick 1 | backward 2 | bounce 4 (thresholds of
-    `params`, definitions of `drill_twin.analysis.regimes`)."""
+    """Return the bit/regime value of a `BitState`: stick 1 | backward 2 | bounce 4.
+
+    The thresholds are those of `params`, the definitions `drill_twin.analysis.regimes`.
+    """
     stick, backward, bounce = regime_flags(state.omega, state.W, state.W0,
                                            omega_stick=params.omega_stick,
                                            bounce_W=params.bounce_W)

@@ -85,7 +85,7 @@ def column(name: str) -> int:
 
 
 def signal(name: str) -> Signal:
-    """The `Signal` called `name` (KeyError naming the known ones otherwise)."""
+    """Return the `Signal` called `name` (KeyError naming the known ones otherwise)."""
     try:
         return _BY_NAME[name]
     except KeyError:
@@ -93,5 +93,5 @@ def signal(name: str) -> Signal:
 
 
 def csv_header() -> str:
-    """The CSV header line: ``name [unit]`` per column."""
+    """Return the CSV header line: ``name [unit]`` per column."""
     return ','.join(f'{s.name} [{s.unit}]' for s in SIGNALS)

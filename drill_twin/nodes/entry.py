@@ -43,22 +43,22 @@ def _main(module: str) -> None:
 
 
 def sim() -> None:
-    """``sim``: the simulator node."""
+    """Run ``sim``, the simulator node."""
     _main('sim')
 
 
 def controller() -> None:
-    """``controller``: the surface controller node."""
+    """Run ``controller``, the surface controller node."""
     _main('controller')
 
 
 def recorder() -> None:
-    """``recorder``: the bag recorder node."""
+    """Run ``recorder``, the bag recorder node."""
     _main('recorder')
 
 
 def replay() -> None:
-    """``replay``: the bag replay node."""
+    """Run ``replay``, the bag replay node."""
     _main('replay')
 
 

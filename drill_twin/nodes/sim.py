@@ -57,7 +57,7 @@ _TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
 
 
 def descriptor(spec: Spec, read_only: bool = False) -> ParameterDescriptor:
-    """The ROS ParameterDescriptor of a `Spec`: its range, and its unit and rule in words."""
+    """Build the ROS ParameterDescriptor of a `Spec`: its range, and its unit and rule in words."""
     when = 'live' if spec.live else 'read-only' if read_only else 'applies at the next reset'
     text = f'{spec.description} [{spec.unit}]; {when}' if spec.unit else \
         f'{spec.description}; {when}'
@@ -196,9 +196,12 @@ class SimNode(Node):
                 return None
 
     def _held_back(self, period: float) -> bool:
-        """Flow control: True while the next tick would run more than `ack_ticks` ticks ahead of
-        what the acknowledging node (`ack_topic`) has confirmed; off without acks for
-        `ack_timeout` (warned once), on again with the next one."""
+        """Tell whether flow control holds the next tick back.
+
+        True while the next tick would run more than `ack_ticks` ticks ahead of what the
+        acknowledging node (`ack_topic`) has confirmed; off without acks for `ack_timeout`
+        (warned once), on again with the next one.
+        """
         if not self._cfg['ack_topic']:
             return False
         ahead = self._sim.t + period - self._ack_t
@@ -243,7 +246,7 @@ class SimNode(Node):
             self._io.publish_metrics(metrics)
 
     def _loop_error(self, exc: BaseException) -> None:
-        """An exception escaped the stepping thread: the node is failed until a reset."""
+        """Fail the node until a reset: an exception escaped the stepping thread."""
         with self._sim_lock:
             self._state = f'{_LOOP_FAILED}{type(exc).__name__}: {exc}'
         if not self.context.ok():   # shutting down: publishing on a dead context fails
@@ -343,8 +346,10 @@ class SimNode(Node):
         return out
 
     def _on_set_callback(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Validate with the declared rules (`Params` for the model keys); the reason names key,
-        value and range."""
+        """Validate with the declared rules (`Params` for the model keys).
+
+        The reason of a refusal names key, value and range.
+        """
         cfg = dict(self._cfg, **{p.name: p.value for p in parameters})
         reason = ''
         try:
@@ -394,7 +399,7 @@ class SimNode(Node):
         return 'paused' if paused else self._state
 
     def diagnostics(self) -> DiagnosticArray:
-        """The /diagnostics message now: level ERROR when failed, WARN on overruns or slips."""
+        """Build the /diagnostics message now: ERROR when failed, WARN on overruns or slips."""
         s = self._loop.stats()
         wall, cpu = time.monotonic(), time.process_time()
         dwall, dcpu = wall - self._stats_mark[0], cpu - self._stats_mark[1]
