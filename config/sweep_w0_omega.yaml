@@ -4,8 +4,9 @@
 #   runs = 640 runs of 100 s; see the README for the wall time)
 # The maps overlay the stick-slip boundary and the linear stability boundary of the nominal state
 # (the axial regenerative chatter root of model/stability.py: Re s = 0 at Omega0 = 29 rad/s for
-# nb = 4, whatever W0). W0 stops at 210 kN: from 220 kN on, M1 at low speed leaves the range where
-# the model holds (the stuck bit advances metres per second with no depth of cut); M2 does not.
+# nb = 4, whatever W0). W0 stops at 210 kN: at high W0 and low speed the stuck bit advances
+# metres per second into the rock (M2 from 200 kN at Omega0 <= 8 rad/s, M1 from 220 kN), where the
+# model has left its range; those corner cells are outliers in the ROP and MSE maps.
 name: W0 x Omega0
 description: >-
   Weight on bit x top-drive speed for M2 (alpha = 1) and M1 (printed C), 4 runs per point of
