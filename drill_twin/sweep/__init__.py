@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import signal
 import sys
@@ -113,10 +114,10 @@ def run_from_args(args: argparse.Namespace) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, old)
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(_format(summary))
+    try:
+        print(json.dumps(summary, indent=2) if args.json else _format(summary), flush=True)
+    except BrokenPipeError:   # stdout closed early (| head): the sweep itself is done
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     if summary.get('lost'):
         print(f'{_PROG}: {summary["lost"]} runs were not computed ('
               f'{"; ".join(summary.get("lost_errors", []))}); run the same command again to retry: '

@@ -78,7 +78,9 @@ def _limits(data: np.ndarray) -> tuple[float, float, str]:
     finite = data[np.isfinite(data)]
     if finite.size == 0:
         return 0.0, 1.0, 'neither'
-    lo, hi = np.percentile(finite, [2, 98]) if finite.size >= 20 else (finite.min(), finite.max())
+    q1, q3 = np.percentile(finite, [25, 75])
+    lo = max(finite.min(), q1 - 3 * (q3 - q1))   # Tukey's far-out fences
+    hi = min(finite.max(), q3 + 3 * (q3 - q1))
     if hi <= lo:
         lo, hi = finite.min(), finite.max() if finite.max() > finite.min() else finite.min() + 1
     extend = {(False, False): 'neither', (True, False): 'min', (False, True): 'max',
