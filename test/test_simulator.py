@@ -126,13 +126,20 @@ def test_step_is_the_same_physics_as_run(model):
     np.testing.assert_array_equal(stepped, batch['omega'])
 
 
-def test_characteristics_step_carries_the_remainder_to_whole_wave_steps():
+def test_characteristics_step_reports_the_time_asked_from_the_grid_around_it():
     sim = Simulator(params('M2'))
     dt = sim.max_step
     assert sim.waves and dt == pytest.approx(200.0 / 64 / math.sqrt(PAPER.G / PAPER.rho))
-    times = [sim.step(0.01).t for _ in range(1000)]
-    assert np.all(np.abs(np.array(times) - 0.01 * np.arange(1, 1001)) <= dt / 2 + 1e-12)
-    assert all(round(t / dt) * dt == pytest.approx(t, abs=1e-12) for t in times)
+    grid = Simulator(params('M2')).run(10.1, dt)   # every grid state, past 10 s
+    states = [sim.step(0.01) for _ in range(1000)]
+    t = np.array([s.t for s in states])
+    np.testing.assert_allclose(t, 0.01 * np.arange(1, 1001), rtol=0, atol=1e-12)   # uniform
+    grid_t = sim._ax[0]
+    assert 0.0 <= grid_t - t[-1] < dt                       # the grid is at most a step ahead
+    # the outputs are the grid states interpolated linearly to the time asked
+    for name in ('omega', 'v', 'T', 'phi'):
+        np.testing.assert_allclose([getattr(s, name) for s in states],
+                                   np.interp(t, grid.t, grid[name]), rtol=1e-12, atol=1e-9)
     traj = sim.run(1.0, 1e-3)                      # samples every round(1 ms / dt) steps
     np.testing.assert_allclose(np.diff(traj.t), dt, rtol=1e-9)
 

@@ -5,11 +5,13 @@ compiled driver: M1 and M2 with `torsion_scheme: elements` the element kernel (`
 M2 with `torsion_scheme: characteristics` (the default) the exact delay lines of
 `characteristics.advance_waves`. Time is float seconds of simulated time; everything is SI.
 
-With characteristics the step is the wave grid's dt = dx / c (fixed; `max_step`), and outputs exist
-only at grid times: `run` samples every round(sample_period / dt) steps (a period within dt / 2 of
-the one asked), and `step(duration)` advances whole steps, carrying the remainder to the next call,
-so that repeated `step(0.01)` calls advance 0.01 s on average (and never more than dt / 2 apart
-from the time asked).
+With characteristics the step is the wave grid's dt = dx / c (fixed; `max_step`), and the model's
+states exist only at grid times: `run` samples every round(sample_period / dt) steps (a period
+within dt / 2 of the one asked). `step(duration)` keeps the time asked for so far, advances the
+grid to the first grid time at or after it, and returns the outputs interpolated linearly in time
+between the two grid states around it, stamped with the time asked: repeated `step(0.01)` calls
+give outputs at exactly 0.01 s apart (as the live node publishes them), from a model that stays
+on its grid (at most one step, < 1 ms, ahead of the outputs; the remainder carries over).
 """
 from __future__ import annotations
 
@@ -123,13 +125,17 @@ class Simulator:
         self._command = Command(p.Omega0, p.W0)
         self._last_row = np.empty((1, len(COLUMNS)))
         self._no_rows = np.empty((0, len(COLUMNS)))
-        self._t_target = 0.0   # simulated time `step` aims at (characteristics: whole steps)
+        self._t_target = 0.0   # simulated time `step` has been asked for so far
         self._last = self._advance(0, 0.0)  # outputs of the initial state (no step taken)
+        self._prev_row = self._last_row.copy()   # characteristics: the grid state before
 
     @property
     def t(self) -> float:
-        """Simulated time [s]."""
-        return float(self._ax[0])
+        """Simulated time [s] of the outputs (`state`).
+
+        With characteristics the model's own grid time may be up to one step ahead after `step`.
+        """
+        return float(self._last.t) if self.waves else float(self._ax[0])
 
     @property
     def command(self) -> Command:
@@ -198,23 +204,38 @@ class Simulator:
     def step(self, duration: float) -> BitState:
         """Advance by `duration` [s] in equal steps of at most `max_step`; return the outputs.
 
-        With characteristics the step is fixed: whole steps of `max_step` up to the grid time
-        nearest to the time asked for so far (the remainder is carried to the next call).
+        With characteristics the step is fixed: the grid advances to the first grid time at or
+        after the time asked for so far, and the outputs are interpolated to that time (module
+        docstring).
         """
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ConfigError('duration', duration, 'a finite time >= 0 s')
         if self.waves:
-            self._t_target += duration
-            n = max(0, int(math.floor((self._t_target - self.t) / self.max_step + 0.5)))
-            _check_steps(n, duration, self.max_step)
-            if n > 0:
-                self._last = self._advance_chunked(n, self.max_step)
-            return self._last
+            return self._step_waves(duration)
         n = math.ceil(duration / self.max_step - 1e-9)
         _check_steps(n, duration, self.max_step)
         if n > 0:
             self._last = self._advance_chunked(n, duration / n)
-        self._t_target = self.t
+        self._t_target = float(self._ax[0])
+        return self._last
+
+    def _step_waves(self, duration: float) -> BitState:
+        dt = self.max_step
+        self._t_target += duration
+        target = self._t_target
+        n = max(0, math.ceil((target - float(self._ax[0])) / dt - 1e-9))
+        _check_steps(n, duration, dt)
+        if n > 1:
+            self._advance_chunked(n - 1, dt)
+        if n > 0:
+            self._prev_row[:] = self._last_row   # the grid state before the last step
+            self._advance(1, dt)
+        prev, last = self._prev_row[0], self._last_row[0]
+        span = last[0] - prev[0]
+        w = (target - prev[0]) / span if span > 0.0 else 1.0
+        row = last.copy() if w >= 1.0 - 1e-9 else prev + w * (last - prev)
+        row[0] = target
+        self._last = BitState(*row)
         return self._last
 
     def run(self, duration: float, sample_period: float = 1e-3,
@@ -250,7 +271,7 @@ class Simulator:
             self._last = self._advance_chunked(len(rows) * per_sample, dt, rows, per_sample)
             if progress is not None:
                 progress((start + len(rows)) * sample_period, duration)
-        self._t_target = self.t
+        self._t_target = float(self._ax[0])
         return Trajectory(data=data, params=self.params, start=self.start)
 
     # -- checks ---------------------------------------------------------------------------------
