@@ -1,4 +1,4 @@
-# The quick check a newcomer runs first (about 10 s on 2 cores, most of it starting the workers):
+# The quick check a newcomer runs first (a few seconds on 2 cores, most of it starting workers):
 #   drill-twin sweep config/sweep_smoke.yaml            -> out/sweep_smoke/
 # 2 x 2 points (weight on bit x top-drive speed) x 2 runs of 10 s of M2 (alpha = 1) from the
 # paper's initial state. One point on each side of the linear stability boundary of the nominal
@@ -9,7 +9,7 @@ set:
   model: M2
   alpha: 1.0
 axes:
-  W0: [150.0e+3, 250.0e+3]     # [N]; must exceed sigma1 a l nb = 130.6 kN (nb = 4)
+  W0: [150.0e+3, 190.0e+3]     # [N]; must exceed sigma1 a l nb = 130.6 kN (nb = 4)
   Omega0: [10.0, 36.0]         # [rad/s]
 maps: [Omega0, W0]             # heat-map axes: x, y
 runs: 2                        # runs per point, each with its own seed
