@@ -42,9 +42,11 @@ the `upwind` cutting scheme, whose surface cannot be read ahead of its time leve
 of the sub-step, first order, as the element kernel does), then
 phi, U and the rock surface swept between the old and new bit angle (`cutting.advance_surface`).
 BDF2 is L-stable, as the stiff regularised law needs (c1 = 1e-5 m/s, c3 = 1e-3 rad/s), and second
-order, which the statistics need: with backward Euler (order 1, the element kernel's scheme, d at
-the start of the step) the stick fraction is 2.6 % low at dt = 1 ms; with BDF2 0.5 % (the
-convergence study of `drill_twin.waves_bench`, README).
+order for smooth motion. The motion has kinks (stick/slip, wearflat contact, wave fronts), across
+which BDF2 carries the old slope, so the statistics converge at first order; at dt = 1 ms the
+stick fraction is 1.5 % low with BDF2 and 3.0 % low with backward Euler (order 1, the element
+kernel's scheme, d at the start of the step), against the finest grid (the convergence study of
+`drill_twin.waves_bench`, README).
 
 The implicit solve is `bit_solve`, not `kernel.solve_bit`: the same two equations and the same
 tolerance, by Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1) coordinates
