@@ -8,8 +8,10 @@ import pytest
 
 from drill_twin.batch import run_batch
 from drill_twin.errors import ConfigError, ModelError
+from drill_twin.model.characteristics import WaveRun
 from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import load_params
+from drill_twin.model.signals import COLUMNS, column
 from drill_twin.model.simulator import Command, Simulator
 from drill_twin.model.stability import axial_chatter_root, measured_growth_rate
 
@@ -119,10 +121,9 @@ def test_both_m2_torsion_schemes_stick_and_slip_alike(paper_runs):
 def test_step_is_the_same_physics_as_run(model):
     p = params(model)
     sim = Simulator(p)
-    period = 10 * sim.max_step if sim.waves else 0.01   # characteristics: grid times only
-    batch = sim.run(2.0, period)
+    batch = sim.run(2.0, 0.01)
     sim.reset()
-    stepped = np.array([sim.step(period).omega for _ in range(len(batch.t))])
+    stepped = np.array([sim.step(0.01).omega for _ in range(200)])
     np.testing.assert_array_equal(stepped, batch['omega'])
 
 
@@ -130,18 +131,19 @@ def test_characteristics_step_reports_the_time_asked_from_the_grid_around_it():
     sim = Simulator(params('M2'))
     dt = sim.max_step
     assert sim.waves and dt == pytest.approx(200.0 / 64 / math.sqrt(PAPER.G / PAPER.rho))
-    grid = Simulator(params('M2')).run(10.1, dt)   # every grid state, past 10 s
+    grid = WaveRun(params('M2')).run(10.1, out_every=1)   # every grid state, past 10 s
+    grid_t, grid_col = grid[:, 0], {name: grid[:, column(name)] for name in COLUMNS}
     states = [sim.step(0.01) for _ in range(1000)]
     t = np.array([s.t for s in states])
     np.testing.assert_allclose(t, 0.01 * np.arange(1, 1001), rtol=0, atol=1e-12)   # uniform
-    grid_t = sim._ax[0]
-    assert 0.0 <= grid_t - t[-1] < dt                       # the grid is at most a step ahead
+    assert 0.0 <= sim._ax[0] - t[-1] < dt                   # the grid is at most a step ahead
     # the outputs are the grid states interpolated linearly to the time asked
     for name in ('omega', 'v', 'T', 'phi'):
         np.testing.assert_allclose([getattr(s, name) for s in states],
-                                   np.interp(t, grid.t, grid[name]), rtol=1e-12, atol=1e-9)
-    traj = sim.run(1.0, 1e-3)                      # samples every round(1 ms / dt) steps
-    np.testing.assert_allclose(np.diff(traj.t), dt, rtol=1e-9)
+                                   np.interp(t, grid_t, grid_col[name]), rtol=1e-12, atol=1e-9)
+    traj = sim.run(1.0, 1e-3)                      # samples at the times asked, too
+    np.testing.assert_allclose(traj.t, 10.0 + 1e-3 * np.arange(1, 1001), rtol=0, atol=1e-9)
+    assert traj.t.size == 1000
 
 
 def test_top_drive_command_sets_the_mean_bit_speed():

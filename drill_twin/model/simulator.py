@@ -6,12 +6,15 @@ M2 with `torsion_scheme: characteristics` (the default) the exact delay lines of
 `characteristics.advance_waves`. Time is float seconds of simulated time; everything is SI.
 
 With characteristics the step is the wave grid's dt = dx / c (fixed; `max_step`), and the model's
-states exist only at grid times: `run` samples every round(sample_period / dt) steps (a period
-within dt / 2 of the one asked). `step(duration)` keeps the time asked for so far, advances the
+states exist only at grid times. `step(duration)` keeps the time asked for so far, advances the
 grid to the first grid time at or after it, and returns the outputs interpolated linearly in time
-between the two grid states around it, stamped with the time asked: repeated `step(0.01)` calls
-give outputs at exactly 0.01 s apart (as the live node publishes them), from a model that stays
-on its grid (at most one step, < 1 ms, ahead of the outputs; the remainder carries over).
+between the two grid states around it, stamped with the time asked; `run` samples the same way at
+multiples of `sample_period`. So outputs come at exactly the times asked (repeated `step(0.01)`
+calls 0.01 s apart, as the live node publishes them; `run(100, 1e-3)` 100 000 rows), from a model
+that stays on its grid (at most one step, < 1 ms, ahead of the outputs). At the default grid
+(dt = 0.995 ms) a 1 ms sample lies within 0.005 ms of a grid time, so the samples are the grid
+states almost everywhere; the convergence study (`waves_bench`) samples the grid states
+themselves.
 """
 from __future__ import annotations
 
@@ -39,6 +42,8 @@ _STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability 
 _CHUNK_STEPS = 100_000    # physics steps per kernel call at most: Ctrl-C and checks between calls
 _PROGRESS_EVERY = 1.0     # [s] of simulated time between progress calls in `run`
 _PLAUSIBLE = {'omega': 1e4, 'v': 100.0, 'U': 1e5}   # |value| beyond these is no drilling [SI]
+_WAVE_CHUNK = 10.0        # [s] of simulated time per interpolation block of `run` (no progress)
+_GRID_TOL = 1e-9          # characteristics: a time within this many steps of a grid time is it
 
 
 def uses_characteristics(p: Params) -> bool:
@@ -223,20 +228,42 @@ class Simulator:
         dt = self.max_step
         self._t_target += duration
         target = self._t_target
-        n = max(0, math.ceil((target - float(self._ax[0])) / dt - 1e-9))
+        n = max(0, math.ceil((target - float(self._ax[0])) / dt - _GRID_TOL))
         _check_steps(n, duration, dt)
         if n > 1:
             self._advance_chunked(n - 1, dt)
         if n > 0:
             self._prev_row[:] = self._last_row   # the grid state before the last step
             self._advance(1, dt)
-        prev, last = self._prev_row[0], self._last_row[0]
-        span = last[0] - prev[0]
-        w = (target - prev[0]) / span if span > 0.0 else 1.0
-        row = last.copy() if w >= 1.0 - 1e-9 else prev + w * (last - prev)
-        row[0] = target
+        row = _interpolate(self._prev_row, self._last_row, np.array([target]))[0]
         self._last = BitState(*row)
         return self._last
+
+    def _run_waves(self, rows: np.ndarray, sample_period: float) -> None:
+        """Fill `rows` with the outputs at the next len(rows) sample times.
+
+        Those are the times `step` would reach with steps of `sample_period`; each row comes
+        from the grid states around its time, as in `step`.
+        """
+        dt = self.max_step
+        targets = np.empty(len(rows))
+        t = self._t_target
+        for i in range(len(rows)):   # accumulated as `step` accumulates them
+            t += sample_period
+            targets[i] = t
+        self._t_target = t
+        n = max(0, math.ceil((t - float(self._ax[0])) / dt - _GRID_TOL))
+        grid = np.empty((n + 2, len(COLUMNS)))
+        grid[0], grid[1] = self._prev_row[0], self._last_row[0]
+        if n > 0:
+            self._advance_chunked(n, dt, grid[2:], 1)
+        # the first grid state at or after each target (as `step` advances to it), and the one
+        # before it
+        after = np.searchsorted(grid[:, 0], targets - _GRID_TOL * dt, side='left')
+        after = np.clip(after, 1, n + 1)
+        rows[:] = _interpolate(grid[after - 1], grid[after], targets)
+        self._prev_row[0], self._last_row[0] = grid[-2], grid[-1]
+        self._last = BitState(*rows[-1])
 
     def run(self, duration: float, sample_period: float = 1e-3,
             progress: Callable[[float, float], None] | None = None) -> Trajectory:
@@ -247,17 +274,15 @@ class Simulator:
         for key, value in (('duration', duration), ('sample_period', sample_period)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(key, value, 'a finite time > 0 s')
-        asked = sample_period
-        if self.waves:   # outputs at grid times only: the nearest whole number of steps
-            per_sample = max(1, int(round(sample_period / self.max_step)))
+        if self.waves:   # the grid's step; outputs interpolated to the sample times
+            per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
             dt = self.max_step
-            sample_period = per_sample * dt
         else:
             per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
             dt = sample_period / per_sample
         samples = int(round(duration / sample_period))
         if samples < 1:
-            raise ConfigError('sample_period', asked, f'<= duration = {duration:g} s')
+            raise ConfigError('sample_period', sample_period, f'<= duration = {duration:g} s')
         _check_steps(samples * per_sample, duration, dt)
         try:
             data = np.empty((samples, len(COLUMNS)))
@@ -265,13 +290,18 @@ class Simulator:
             raise ConfigError('duration', duration, f'fewer samples than {samples:.3g} (one every '
                               f'{sample_period:g} s do not fit in memory): shorten the run or '
                               'sample less often') from None
-        chunk = max(1, int(_PROGRESS_EVERY / sample_period))
+        every = _PROGRESS_EVERY if progress is not None or not self.waves else _WAVE_CHUNK
+        chunk = max(1, int(every / sample_period))
         for start in range(0, samples, chunk):
             rows = data[start:start + chunk]
-            self._last = self._advance_chunked(len(rows) * per_sample, dt, rows, per_sample)
+            if self.waves:
+                self._run_waves(rows, sample_period)
+            else:
+                self._last = self._advance_chunked(len(rows) * per_sample, dt, rows, per_sample)
             if progress is not None:
                 progress((start + len(rows)) * sample_period, duration)
-        self._t_target = float(self._ax[0])
+        if not self.waves:
+            self._t_target = float(self._ax[0])
         return Trajectory(data=data, params=self.params, start=self.start)
 
     # -- checks ---------------------------------------------------------------------------------
@@ -339,6 +369,21 @@ class Simulator:
         return {'omega_dot': torque / self.node_inertia,
                 'v_dot': (self._command.W0 - W) / self.params.M,
                 'd_dot': v - slope * om[-1]}
+
+
+def _interpolate(before: np.ndarray, after: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Return output rows at `targets` [s], linear in time between grid rows.
+
+    `before` and `after` hold one pair of grid rows per target, or one pair for all; a target
+    within `_GRID_TOL` steps of the row after takes that row itself.
+    """
+    before, after = np.atleast_2d(before), np.atleast_2d(after)
+    span = after[:, :1] - before[:, :1]
+    w = np.where(span > 0.0, (targets[:, None] - before[:, :1]) / np.where(span > 0.0, span, 1.0),
+                 1.0)
+    rows = np.where(w >= 1.0 - _GRID_TOL, after, before + w * (after - before))
+    rows[:, 0] = targets
+    return rows
 
 
 def _check_steps(n_steps: int, duration: float, dt: float) -> None:
