@@ -99,6 +99,7 @@ from drill_twin.model.signals import COLUMNS
 __all__ = ['TOP_SPEED', 'TOP_INERTIA', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS', 'DEFAULT_ORDER',
            'WaveGrid', 'build_grid', 'grid_for_dx', 'common_divisor', 'WaveState',
            'nominal_state', 'paper_state', 'initial_state', 'profile', 'advance_waves', 'bit_solve',
+           'interpolate_rows',
            'top_speed', 'top_inertia', 'joint', 'WaveRun']
 
 TOP_SPEED, TOP_INERTIA = 0, 1
@@ -515,6 +516,31 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
     head[0], head[1], head[2] = hp, hc, count
     ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = count * dt, U, v, d, W, T
     return done
+
+
+@njit
+def interpolate_rows(grid, targets, tol, out):
+    """Output rows at increasing `targets` [s] from increasing grid rows (column 0 the time).
+
+    Each target takes the first grid row at or after it (to `tol` of a step) and the row before,
+    linear in time between them; a target within `tol` steps of that row takes it itself. Row 0
+    of `grid` is the state before row 1; targets before row 1 are read between rows 0 and 1.
+    """
+    k = 1
+    last = grid.shape[0] - 1
+    for i in range(targets.shape[0]):
+        target = targets[i]
+        while k < last and grid[k, 0] < target - tol * (grid[k, 0] - grid[k - 1, 0]):
+            k += 1
+        span = grid[k, 0] - grid[k - 1, 0]
+        w = (target - grid[k - 1, 0]) / span if span > 0.0 else 1.0
+        if w >= 1.0 - tol:
+            for c in range(grid.shape[1]):
+                out[i, c] = grid[k, c]
+        else:
+            for c in range(grid.shape[1]):
+                out[i, c] = grid[k - 1, c] + w * (grid[k, c] - grid[k - 1, c])
+        out[i, 0] = target
 
 
 # -- state ----------------------------------------------------------------------------------------

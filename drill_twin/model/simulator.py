@@ -235,8 +235,10 @@ class Simulator:
         if n > 0:
             self._prev_row[:] = self._last_row   # the grid state before the last step
             self._advance(1, dt)
-        row = _interpolate(self._prev_row, self._last_row, np.array([target]))[0]
-        self._last = BitState(*row)
+        grid = np.concatenate((self._prev_row, self._last_row))
+        row = np.empty((1, len(COLUMNS)))
+        waves.interpolate_rows(grid, np.array([target]), _GRID_TOL, row)
+        self._last = BitState(*row[0])
         return self._last
 
     def _run_waves(self, rows: np.ndarray, sample_period: float) -> None:
@@ -259,9 +261,7 @@ class Simulator:
             self._advance_chunked(n, dt, grid[2:], 1)
         # the first grid state at or after each target (as `step` advances to it), and the one
         # before it
-        after = np.searchsorted(grid[:, 0], targets - _GRID_TOL * dt, side='left')
-        after = np.clip(after, 1, n + 1)
-        rows[:] = _interpolate(grid[after - 1], grid[after], targets)
+        waves.interpolate_rows(grid, targets, _GRID_TOL, rows)
         self._prev_row[0], self._last_row[0] = grid[-2], grid[-1]
         self._last = BitState(*rows[-1])
 
@@ -369,21 +369,6 @@ class Simulator:
         return {'omega_dot': torque / self.node_inertia,
                 'v_dot': (self._command.W0 - W) / self.params.M,
                 'd_dot': v - slope * om[-1]}
-
-
-def _interpolate(before: np.ndarray, after: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Return output rows at `targets` [s], linear in time between grid rows.
-
-    `before` and `after` hold one pair of grid rows per target, or one pair for all; a target
-    within `_GRID_TOL` steps of the row after takes that row itself.
-    """
-    before, after = np.atleast_2d(before), np.atleast_2d(after)
-    span = after[:, :1] - before[:, :1]
-    w = np.where(span > 0.0, (targets[:, None] - before[:, :1]) / np.where(span > 0.0, span, 1.0),
-                 1.0)
-    rows = np.where(w >= 1.0 - _GRID_TOL, after, before + w * (after - before))
-    rows[:, 0] = targets
-    return rows
 
 
 def _check_steps(n_steps: int, duration: float, dt: float) -> None:
