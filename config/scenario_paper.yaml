@@ -1,4 +1,9 @@
-# The paper's two simulations, reproduced by `drill-twin paper` (drill_twin/paper.py).
+# The paper's two simulations, reproduced by `drill-twin paper` (drill_twin/paper.py), with nb = 5
+# blades (W0 = 172 kN as in config/paper.yaml, so d0 = 0.17 mm): the blade count that reproduces
+# the paper (NOTES.md, "Which nb reproduces the paper"). M2 at alpha = 1 then sticks and slips near
+# the sixth mode (the paper: 7.40 Hz) and alpha = 0.40 already behaves like M1, as in Fig. 5.
+# The twin's everyday nb = 4 (d0 = 1 mm): config/scenario_paper_nb4.yaml.
+#
 # Simulation 1 (Fig. 5): M2 at alpha = 1.00, 0.80, 0.40 and M1. Simulation 2 (Figs. 6-9): M1
 # against M2 at alpha = 1.00, the same two runs again (each run is simulated once).
 # SI units. Every run starts from `config` and applies its `overrides` (keys of config/paper.yaml).
@@ -11,15 +16,15 @@ bag_rate: 100.0         # the bags hold every k-th sample, k = 1 / (bag_rate sam
 
 runs:
   - name: M2_alpha1.00
-    overrides: {model: M2, alpha: 1.0}
+    overrides: {model: M2, alpha: 1.0, nb: 5}
     reference_hz: 7.40          # the paper: "close to the sixth natural frequency (7.40Hz)"
     reference_text: sixth natural frequency
   - name: M2_alpha0.80
-    overrides: {model: M2, alpha: 0.8}
+    overrides: {model: M2, alpha: 0.8, nb: 5}
   - name: M2_alpha0.40
-    overrides: {model: M2, alpha: 0.4}
+    overrides: {model: M2, alpha: 0.4, nb: 5}
   - name: M1
-    overrides: {model: M1}
+    overrides: {model: M1, nb: 5}
     reference_hz: 0.45          # the paper: "matches the fundamental one (0.45Hz)"
     reference_text: fundamental
 

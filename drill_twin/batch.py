@@ -63,9 +63,11 @@ def json_ready(obj):
 
 
 def describe(p: Params) -> str:
-    """Name the model of `p` in a short title, e.g. 'M2 (alpha = 1.00, N1 = 64)'."""
+    """Name the model of `p` in a short title, e.g. 'M2 (alpha = 1.00, characteristics)'."""
+    if p.model == 'M2' and p.torsion_scheme == 'elements':
+        return f'M2 (alpha = {p.alpha:.2f}, elements, N1 = {p.N1})'
     if p.model == 'M2':
-        return f'M2 (alpha = {p.alpha:.2f}, N1 = {p.N1})'
+        return f'M2 (alpha = {p.alpha:.2f}, characteristics)'
     return f'M1 (C = {p.derived.C:.2f} N m/rad, {p.M1_stiffness})'
 
 

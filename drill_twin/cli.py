@@ -124,15 +124,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from drill_twin.bench import as_dict, bench_model, format_bench, interpreted_speed
+    from drill_twin.bench import as_dict, bench_all, bench_model, format_bench, interpreted_speed
 
     p = _params(args)
     models = [args.model] if args.model else ['M1', 'M2']
-    benches = []
-    for model in models:
-        if not args.json and sys.stderr.isatty():   # progress, like the bars: terminals only
-            print(f'benchmarking {model} ...', file=sys.stderr, flush=True)
-        benches.append(bench_model(p.replace(model=model), args.duration, args.runs))
+    if not args.json and sys.stderr.isatty():   # progress, like the bars: terminals only
+        print(f'benchmarking {", ".join(models)} ...', file=sys.stderr, flush=True)
+    if args.model:   # one model, with the configured torsion scheme
+        benches = [bench_model(p.replace(model=args.model), args.duration, args.runs)]
+    else:            # M1, M2 by characteristics, M2 by elements
+        benches = bench_all(p, args.duration, args.runs)
     interpreted = {m: interpreted_speed(m) for m in models} if args.interpreted else None
     if args.json:
         _print_json({'benches': [as_dict(b) for b in benches], 'interpreted_speed': interpreted})

@@ -94,9 +94,9 @@ def test_an_output_directory_that_cannot_be_made_is_one_line(tmp_path, make, exp
 
 
 def test_modes_says_when_fewer_modes_exist_than_asked():
-    out = drill_twin('modes', '--count', '1000', '--json')
+    out = drill_twin('modes', '--count', '1000', '--json', '--set', 'torsion_scheme=elements')
     assert out.returncode == 0
-    assert len(json.loads(out.stdout)['frequencies_hz']) == 64
+    assert len(json.loads(out.stdout)['frequencies_hz']) == 64   # one per element (N1 = 64)
     assert 'has 64 modes, not 1000' in out.stderr
 
 

@@ -212,3 +212,12 @@ def test_off_bottom_the_string_rings_at_its_natural_frequencies(model):
         for f in modes[1:]:
             band = np.abs(s.freq - f) < 0.05 * f
             assert abs(s.freq[band][np.argmax(s.amplitude[band])] - f) <= 1.5 * s.resolution
+
+
+def test_a_bit_pushed_into_the_rock_without_cutting_ends_the_run_with_a_named_error():
+    """W0 = 260 kN at 4 rad/s: the stuck bit bears more than its wearflats carry at standstill and
+    the law offers no cutting resistance, so it sinks without bound (found by a W0 x Omega0
+    sweep). The run ends with a ModelError instead of reporting an absurd ROP."""
+    sim = Simulator(params('M1', W0=260e3, Omega0=4.0))
+    with pytest.raises(ModelError, match='below the rock its blades meet, deeper than any cutter'):
+        sim.run(20.0, 0.01)

@@ -28,7 +28,8 @@ from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model import characteristics as waves
 from drill_twin.model import kernel
 from drill_twin.model.bit_rock import contact, law_vector
-from drill_twin.model.cutting import SCHEMES, depth_of_cut, initial_surface, surface_slope
+from drill_twin.model.cutting import (SCHEMES, depth_of_cut, initial_surface, surface_ahead,
+                                      surface_slope)
 from drill_twin.model.params import Command, Params, check_command
 from drill_twin.model.signals import COLUMNS, BitState, column
 from drill_twin.model.torsion import build_chain
@@ -42,6 +43,9 @@ _STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability 
 _CHUNK_STEPS = 100_000    # physics steps per kernel call at most: Ctrl-C and checks between calls
 _PROGRESS_EVERY = 1.0     # [s] of simulated time between progress calls in `run`
 _PLAUSIBLE = {'omega': 1e4, 'v': 100.0, 'U': 1e5}   # |value| beyond these is no drilling [SI]
+#: [m] the bit below the rock surface its blades meet: deeper than any cutter (PDC cutters are
+#: 8-19 mm) means the bit is pushed into the rock without cutting it, where the law has no meaning
+MAX_INDENTATION = 0.05
 _WAVE_CHUNK = 10.0        # [s] of simulated time per interpolation block of `run` (no progress)
 _GRID_TOL = 1e-9          # characteristics: a time within this many steps of a grid time is it
 
@@ -186,6 +190,15 @@ class Simulator:
                                  f'{"rad/s" if name == "omega" else "m/s" if name == "v" else "m"}'
                                  f' is beyond any drilling (|{name}| <= {bound:g}); the run ends '
                                  'here (check the parameters)')
+        surf, cut = (self._wave.surf, self._wave.cut) if self.waves else (self._surf, self._cut)
+        depth = state.U - surface_ahead(self._scheme, surf, cut, self.params.derived.sector,
+                                        state.phi)
+        if depth > MAX_INDENTATION:
+            raise ModelError(state.t, 'U', f'puts the bit {depth * 1e3:.0f} mm below the rock '
+                             'its blades meet, deeper than any cutter: the bit is pushed into '
+                             'the rock without cutting it (W0 above what the wearflats bear at '
+                             'this speed; the bit-rock law has no meaning there); the run ends '
+                             'here')
         return state
 
     def _advance_chunked(self, n_steps: int, dt: float, out: np.ndarray | None = None,

@@ -1,9 +1,6 @@
-# The paper's two simulations with nb = 5 blades instead of NOTES.md's 4 (W0 = 172 kN as before,
-# so d0 = 0.17 mm): `drill-twin paper --scenario config/scenario_paper_nb5.yaml --out out/paper_nb5`.
-# With 5 blades M2 at alpha = 1 locks near the sixth mode (7.35 Hz, the paper: 7.40 Hz) and at
-# alpha = 0.40 already behaves like M1, as in the paper's Fig. 5; see README.
-#
-# Otherwise as scenario_paper.yaml:
+# The paper's two simulations with the twin's everyday nb = 4 blades (config/paper.yaml, d0 = 1 mm):
+# `drill-twin paper --scenario config/scenario_paper_nb4.yaml --out out/paper_nb4`. The default
+# scenario (scenario_paper.yaml) uses nb = 5, which reproduces the paper (NOTES.md).
 # Simulation 1 (Fig. 5): M2 at alpha = 1.00, 0.80, 0.40 and M1. Simulation 2 (Figs. 6-9): M1
 # against M2 at alpha = 1.00, the same two runs again (each run is simulated once).
 # SI units. Every run starts from `config` and applies its `overrides` (keys of config/paper.yaml).
@@ -16,15 +13,15 @@ bag_rate: 100.0         # the bags hold every k-th sample, k = 1 / (bag_rate sam
 
 runs:
   - name: M2_alpha1.00
-    overrides: {model: M2, alpha: 1.0, nb: 5}
+    overrides: {model: M2, alpha: 1.0}
     reference_hz: 7.40          # the paper: "close to the sixth natural frequency (7.40Hz)"
     reference_text: sixth natural frequency
   - name: M2_alpha0.80
-    overrides: {model: M2, alpha: 0.8, nb: 5}
+    overrides: {model: M2, alpha: 0.8}
   - name: M2_alpha0.40
-    overrides: {model: M2, alpha: 0.4, nb: 5}
+    overrides: {model: M2, alpha: 0.4}
   - name: M1
-    overrides: {model: M1, nb: 5}
+    overrides: {model: M1}
     reference_hz: 0.45          # the paper: "matches the fundamental one (0.45Hz)"
     reference_text: fundamental
 
