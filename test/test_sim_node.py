@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from geometry_msgs.msg import TwistStamped, WrenchStamped
+from geometry_msgs.msg import TwistStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
@@ -79,6 +79,8 @@ def finite_values(msg):
         return [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
     if isinstance(msg, Float64):
         return [msg.data]
+    if isinstance(msg, Vector3Stamped):
+        return [msg.vector.x, msg.vector.y, msg.vector.z]
     return [0.0]
 
 
@@ -174,6 +176,13 @@ def test_topics_rates_units_and_real_time(ros_context, child_process):
         assert stamp(js) == stamp(wr)
         assert (wr.wrench.force.z, wr.wrench.torque.z) == (js.effort[2], js.effort[1])
     assert {m.data for _, m in mon.records['bit/regime']} <= set(range(8))
+    # every quantity also travels stamped: d and W0 in their stamped homes, same stamps
+    for (_, js), (_, cut), (_, sp), (_, d), (_, w0) in zip(
+            joint[:50], mon.records[T.DEPTH_OF_CUT], mon.records[T.WEIGHT_SETPOINT],
+            mon.records['bit/depth_of_cut'], mon.records['bit/weight_setpoint']):
+        assert stamp(js) == stamp(cut) == stamp(sp)
+        assert cut.header.frame_id == sp.header.frame_id == 'bit'
+        assert (cut.vector.z, sp.wrench.force.z) == (d.data, w0.data)
 
 
 # -- the same physics as the core; factor 5; windowed metrics; latched parameters -----------------
@@ -239,7 +248,7 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
     mon = Monitor(topics, context=ros_context)
     joint = mon.records['joint_states']
     speed_pub = mon.node.create_publisher(TwistStamped, 'top_drive/command', Q.COMMAND_QOS)
-    weight_pub = mon.node.create_publisher(Float64, 'bit/weight_command', Q.COMMAND_QOS)
+    weight_pub = mon.node.create_publisher(WrenchStamped, 'bit/weight_command', Q.COMMAND_QOS)
     try:
         assert mon.spin_until(lambda: len(joint) > 10, START_TIMEOUT)
         results = set_params(mon, alpha=0.0, W0=1000.0, model='M3', start='nowhere',
@@ -260,10 +269,10 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
         for bad in (math.nan, math.inf, -math.inf, 1e6):
             speed_pub.publish(msgs.speed_command_msg(bad, 0.0))
         for bad in (math.nan, math.inf, -1.0, 1e12):
-            weight_pub.publish(Float64(data=bad))
+            weight_pub.publish(msgs.weight_command_msg(bad, 0.0))
         mon.spin_for(0.3)
         speed_pub.publish(msgs.speed_command_msg(10.0, 0.0))
-        weight_pub.publish(Float64(data=160e3))
+        weight_pub.publish(msgs.weight_command_msg(160e3, 0.0))
         speeds = mon.records['top_drive/speed']
         assert mon.spin_until(lambda: speeds[-1][1].data == 10.0, 3.0)   # the sim follows
         # live: W0 and the publish rate apply at once; the model waits for a reset

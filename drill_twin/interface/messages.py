@@ -2,19 +2,24 @@
 
 The simulator node publishes what these build and the batch bag writer writes it, so a live run
 and a batch run give the same messages from one code path. The JointState packing and unpacking
-both come from the signal table (`drill_twin.model.signals.JOINTS`).
+both come from the signal table (`drill_twin.model.signals.JOINTS`). The state along the string
+(`profile_message`, its inverse `profile_values`) and the 3-D schematic (`StringMarkers`) are
+built from `Simulator.profile()` (`sampled_profile`).
 """
 from __future__ import annotations
 
 import math
+from array import array
 from typing import Any, Optional
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import TwistStamped, WrenchStamped
+from geometry_msgs.msg import Point, Quaternion, TwistStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, String, UInt8
+from std_msgs.msg import ColorRGBA, Float64, String, UInt8
+from visualization_msgs.msg import Marker, MarkerArray
 import yaml
 
 from drill_twin.analysis.regimes import regime_flags
@@ -23,12 +28,16 @@ from drill_twin.model.signals import COLUMNS, JOINT_NAMES, JOINTS, SCALAR_TOPICS
 
 __all__ = ['MESSAGE_CLASSES', 'PUBLICATIONS', 'stamp_of', 'seconds_of', 'regime_code',
            'state_messages', 'joint_values', 'metrics_messages', 'params_message',
-           'speed_command_msg', 'weight_command_msg', 'diagnostics_msg', 'clock_msg']
+           'speed_command_msg', 'weight_command_msg', 'diagnostics_msg', 'clock_msg',
+           'sampled_profile', 'profile_names', 'profile_message', 'profile_values',
+           'StringMarkers', 'z_rotation', 'speed_colour']
 
 _FIELDS = ('position', 'velocity', 'effort')
 MESSAGE_CLASSES = {'sensor_msgs/msg/JointState': JointState,
                    'geometry_msgs/msg/WrenchStamped': WrenchStamped,
                    'geometry_msgs/msg/TwistStamped': TwistStamped,
+                   'geometry_msgs/msg/Vector3Stamped': Vector3Stamped,
+                   'visualization_msgs/msg/MarkerArray': MarkerArray,
                    'std_msgs/msg/Float64': Float64, 'std_msgs/msg/UInt8': UInt8,
                    'std_msgs/msg/String': String, 'rosgraph_msgs/msg/Clock': Clock}
 #: topic -> (message class, offered QoS) of what the simulator publishes from its states (all of
@@ -88,7 +97,16 @@ def state_messages(state, params) -> list[tuple[str, Any]]:
     wrench.header.frame_id = 'bit'
     wrench.wrench.force.z = state.W
     wrench.wrench.torque.z = state.T
-    return ([(T.JOINT_STATES, joint), (T.WRENCH, wrench)]
+    cut = Vector3Stamped()
+    cut.header.stamp = stamp
+    cut.header.frame_id = 'bit'
+    cut.vector.z = state.d
+    setpoint = WrenchStamped()
+    setpoint.header.stamp = stamp
+    setpoint.header.frame_id = 'bit'
+    setpoint.wrench.force.z = state.W0
+    return ([(T.JOINT_STATES, joint), (T.WRENCH, wrench), (T.DEPTH_OF_CUT, cut),
+             (T.WEIGHT_SETPOINT, setpoint)]
             + [(topic, Float64(data=values[name])) for topic, name in SCALAR_TOPICS.items()]
             + [(T.REGIME, UInt8(data=regime_code(state, params)))])
 
@@ -127,9 +145,13 @@ def speed_command_msg(speed: float, t: float, frame: str = 'top_drive') -> Twist
     return msg
 
 
-def weight_command_msg(W0: float) -> Float64:
-    """Build a bit/weight_command: weight-on-bit set-point [N]."""
-    return Float64(data=float(W0))
+def weight_command_msg(W0: float, t: float, frame: str = 'bit') -> WrenchStamped:
+    """Build a bit/weight_command: force.z = weight-on-bit set-point W0 [N], stamped at `t` [s]."""
+    msg = WrenchStamped()
+    msg.header.stamp = stamp_of(t)
+    msg.header.frame_id = frame
+    msg.wrench.force.z = float(W0)
+    return msg
 
 
 def diagnostics_msg(name: str, hardware_id: str, level: int, message: str,
@@ -148,3 +170,153 @@ def _fmt(value: object) -> str:
     if isinstance(value, float):
         return f'{value:.6g}' if math.isfinite(value) else 'n/a'
     return str(value)
+
+
+# -- the state along the string -----------------------------------------------------------------
+def sampled_profile(sim) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """(t [s], x [m], omega [rad/s], tau [N m]) of a `Simulator`'s string now.
+
+    `Simulator.profile()` at the model's own time: with characteristics the grid time, which
+    runs up to one wave step (< 1 ms by default) ahead of the outputs' time `sim.t` after a
+    `step`; with elements `sim.t`. tau = G J dPhi/dx as the simulator gives it (negative while
+    the drive twists the string).
+    """
+    x, omega, tau = sim.profile()
+    t = float(sim._ax[0])   # the model's time (the grid's, for characteristics)
+    return t, x, omega, tau
+
+
+def profile_names(x) -> list[str]:
+    """Depth labels of the profile's entries: ``x_<depth in m, 3 decimals>``."""
+    return [f'x_{float(v):.3f}' for v in x]
+
+
+def profile_message(t: float, x, omega, tau, names: Optional[list[str]] = None) -> JointState:
+    """Build a ``profile`` message: one JointState entry per grid point, stamped at `t` [s].
+
+    position = depth x [m], velocity = omega(x) [rad/s], effort = -tau(x) [N m], the torque
+    transmitted down through x (the top drive's torque at x = 0; T0 all along at the nominal
+    state). `names` (default `profile_names(x)`) may be passed to save building them each time.
+
+    Raises
+    ------
+    ValueError
+        The arrays differ in length or hold a non-finite value.
+    """
+    x, omega, tau = (np.asarray(a, dtype=np.float64) for a in (x, omega, tau))
+    if not (x.shape == omega.shape == tau.shape and x.ndim == 1):
+        raise ValueError(f'profile arrays of shapes {x.shape}, {omega.shape}, {tau.shape}')
+    if not (np.isfinite(x).all() and np.isfinite(omega).all() and np.isfinite(tau).all()):
+        raise ValueError(f'non-finite profile at t = {t}: not published')
+    msg = JointState()
+    msg.header.stamp = stamp_of(t)
+    msg.name = profile_names(x) if names is None else names
+    msg.position = array('d', x.tobytes())
+    msg.velocity = array('d', omega.tobytes())
+    msg.effort = array('d', (-tau).tobytes())
+    return msg
+
+
+def profile_values(msg) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Unpack a ``profile`` message: (t [s], x [m], omega [rad/s], torque down [N m])."""
+    return (seconds_of(msg.header.stamp), np.asarray(msg.position, dtype=np.float64),
+            np.asarray(msg.velocity, dtype=np.float64), np.asarray(msg.effort, dtype=np.float64))
+
+
+def z_rotation(angle: float) -> Quaternion:
+    """The unit quaternion of a rotation by `angle` [rad] about z."""
+    half = 0.5 * float(angle)
+    return Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
+
+
+def speed_colour(omega, omega_red: float) -> np.ndarray:
+    """Colour scale of the markers in [0, 1]: 0 (blue) at omega <= 0, 1 (red) at omega_red."""
+    return np.clip(np.asarray(omega, dtype=np.float64) / omega_red, 0.0, 1.0)
+
+
+_LEVELS = 256   # colours of the string's palette
+
+
+class StringMarkers:
+    """The 3-D schematic of the string, built fast for one grid (``markers``).
+
+    Frame ``topics.MARKER_FRAME`` (z up, the top drive at the origin); depth to scale, z = -x;
+    widths `topics.MARKER_WIDTH_SCALE` times their size. Markers (namespace, id 0 each):
+
+    * ``string``: LINE_LIST, one segment per grid cell, both vertices coloured by the cell's mean
+      angular speed, blue at 0 (or backward) to red at 3 Omega0 (`speed_colour`, 256 levels);
+      line width the pipe's outer diameter times the width scale;
+    * ``bit`` and ``top_drive``: ARROWs along their local x, at z = -(L1 + L2) and z = 0, turned
+      about z by the bit angle phi and the top-drive angle theta (`z_rotation`);
+    * ``bit_body`` and ``top_drive_body``: CYLINDERs at the same places.
+
+    Parameters
+    ----------
+    x : array
+        Depths of the grid points [m], 0 at the top drive, increasing to L1 + L2.
+    params : Params
+        Omega0 (the colour scale), r_po and a (the sizes).
+    """
+
+    def __init__(self, x, params) -> None:
+        self.x = np.asarray(x, dtype=np.float64).copy()
+        self.omega_red = 3.0 * float(params.Omega0)
+        scale = T.MARKER_WIDTH_SCALE
+        pts = [Point(x=0.0, y=0.0, z=-float(v)) for v in self.x]
+        self._points = [p for i in range(len(pts) - 1) for p in (pts[i], pts[i + 1])]
+        self._palette = [ColorRGBA(r=float(s), g=0.0, b=float(1.0 - s), a=1.0)
+                         for s in np.linspace(0.0, 1.0, _LEVELS)]
+        self._width = 2.0 * float(params.r_po) * scale
+        self._arrow = 3.0 * float(params.a) * scale
+        self._body = 2.0 * float(params.a) * scale
+        self.bottom = -float(self.x[-1])
+
+    @property
+    def segments(self) -> int:
+        """Segments of the string's LINE_LIST: the grid cells."""
+        return len(self._points) // 2
+
+    def _marker(self, stamp: Time, ns: str, kind: int, z: float, colour: ColorRGBA,
+                orientation: Optional[Quaternion] = None) -> Marker:
+        m = Marker(ns=ns, id=0, type=kind, action=Marker.ADD, color=colour)
+        m.header.stamp = stamp
+        m.header.frame_id = T.MARKER_FRAME
+        m.pose.position.z = z
+        m.pose.orientation = orientation if orientation is not None else Quaternion(w=1.0)
+        return m
+
+    def message(self, t: float, omega, phi: float, theta: float) -> MarkerArray:
+        """Build the MarkerArray at `t` [s] of node speeds `omega` [rad/s] and the two angles [rad].
+
+        Raises
+        ------
+        ValueError
+            `omega` has not one value per grid point, or a value is not finite.
+        """
+        omega = np.asarray(omega, dtype=np.float64)
+        if omega.shape != self.x.shape:
+            raise ValueError(f'{omega.size} speeds for {self.x.size} grid points')
+        if not (np.isfinite(omega).all() and math.isfinite(phi) and math.isfinite(theta)):
+            raise ValueError(f'non-finite marker state at t = {t}: not published')
+        stamp = stamp_of(t)
+        cells = 0.5 * (omega[1:] + omega[:-1])
+        level = np.rint(speed_colour(cells, self.omega_red) * (_LEVELS - 1)).astype(np.intp)
+        palette = self._palette
+        string = self._marker(stamp, 'string', Marker.LINE_LIST, 0.0, palette[0])
+        string.scale.x = self._width
+        string.points = self._points
+        string.colors = [palette[k] for k in level for _ in (0, 1)]
+        bit = self._marker(stamp, 'bit', Marker.ARROW, self.bottom,
+                           ColorRGBA(r=1.0, g=0.85, b=0.0, a=1.0), z_rotation(phi))
+        top = self._marker(stamp, 'top_drive', Marker.ARROW, 0.0,
+                           ColorRGBA(r=0.2, g=0.9, b=0.2, a=1.0), z_rotation(theta))
+        for arrow in (bit, top):
+            arrow.scale.x, arrow.scale.y, arrow.scale.z = (self._arrow, 0.15 * self._arrow,
+                                                           0.3 * self._arrow)
+        grey = ColorRGBA(r=0.6, g=0.6, b=0.6, a=0.8)
+        bodies = [self._marker(stamp, f'{ns}_body', Marker.CYLINDER, z, grey)
+                  for ns, z in (('bit', self.bottom), ('top_drive', 0.0))]
+        for body in bodies:
+            body.scale.x = body.scale.y = self._body
+            body.scale.z = 0.5 * self._body
+        return MarkerArray(markers=[string, bit, top, *bodies])

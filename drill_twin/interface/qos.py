@@ -23,5 +23,5 @@ MONITOR_QOS = _keep_last(1000)
 CLOCK_QOS = _keep_last(1, reliable=False)
 #: static configuration, latched: a late subscriber asking for TRANSIENT_LOCAL gets the last one.
 PARAMS_QOS = _keep_last(1, latched=True)
-#: /diagnostics as diagnostic_updater publishes it.
-DIAGNOSTICS_QOS = _keep_last(10)
+#: /diagnostics as diagnostic_updater publishes it: reliable, volatile, depth 1.
+DIAGNOSTICS_QOS = _keep_last(1)

@@ -4,8 +4,12 @@ Names are relative (a namespace such as ``/drill`` and remaps apply), except ``/
 ``/diagnostics``. Units are SI (REP 103); header stamps are simulated time. The state topics
 derive from the signal table (`drill_twin.model.signals`): ``joint_states`` packs the signals
 that name a joint, and each signal that names a topic gets a std_msgs/Float64 convenience topic
-(unstamped: every quantity on them also travels stamped, in ``joint_states`` or ``bit/wrench``,
-except ``d`` and ``W0``). The README's topic table is written from `TOPICS` (a test checks it).
+(unstamped: every quantity on them also travels stamped, in ``joint_states``, ``bit/wrench``,
+``bit/depth_of_cut_stamped`` or ``bit/weight_setpoint_stamped``; `STAMPED_HOME` says where).
+The state along the string (``profile``) and the 3-D schematic (``markers``) come at
+``profile_rate``. A twin run starts at simulated time 0 (and again after every reset), so tools
+that read the stamps as dates (``ros2 bag info``, Foxglove) show 1970-01-01. The README's topic
+table is written from `TOPICS` (a test checks it).
 """
 from __future__ import annotations
 
@@ -15,7 +19,8 @@ from drill_twin.interface import qos as Q
 from drill_twin.model.signals import JOINT_NAMES, JOINTS, SCALAR_TOPICS, UNITS, signal
 
 __all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', 'CLOCK',
-           'DIAGNOSTICS',
+           'DIAGNOSTICS', 'DEPTH_OF_CUT', 'WEIGHT_SETPOINT', 'PROFILE', 'MARKERS', 'MARKER_FRAME',
+           'MARKER_WIDTH_SCALE', 'STAMPED_HOME', 'PROFILE_TOPICS',
            'SPEED_COMMAND', 'WEIGHT_COMMAND', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
            'METRICS_TOPICS', 'STATE_TOPICS', 'TOPICS', 'COMMAND_TOPICS']
 
@@ -28,6 +33,13 @@ CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 SPEED_COMMAND = 'top_drive/command'
 WEIGHT_COMMAND = 'bit/weight_command'
+DEPTH_OF_CUT = 'bit/depth_of_cut_stamped'      # geometry_msgs/Vector3Stamped, vector.z = d
+WEIGHT_SETPOINT = 'bit/weight_setpoint_stamped'   # geometry_msgs/WrenchStamped, force.z = W0
+PROFILE = 'profile'     # sensor_msgs/JointState, one entry per grid point along the string
+MARKERS = 'markers'     # visualization_msgs/MarkerArray, the 3-D schematic
+MARKER_FRAME = 'drill'  # the markers' frame: z up, the top drive at the origin
+#: the markers draw depth to scale (z = -x) and widths this many times their size (visible)
+MARKER_WIDTH_SCALE = 100.0
 REGIME_STICK, REGIME_BACKWARD, REGIME_BOUNCE = 1, 2, 4   # bits of bit/regime (std_msgs/UInt8)
 
 
@@ -51,6 +63,21 @@ def _joint_units() -> str:
     return '; '.join(parts)
 
 
+#: signal -> where it also travels stamped (the Float64 topics are unstamped convenience copies).
+STAMPED_HOME: dict[str, str] = {
+    **{name: f'`{JOINT_STATES}` {joint} {field}' for (joint, field), name in JOINTS.items()},
+    'T': f'`{JOINT_STATES}` bit effort, `{WRENCH}` torque.z',
+    'W': f'`{JOINT_STATES}` bit_axial effort, `{WRENCH}` force.z',
+    'd': f'`{DEPTH_OF_CUT}` vector.z',
+    'W0': f'`{WEIGHT_SETPOINT}` force.z',
+}
+
+
+def _scalar(name: str) -> str:
+    return (f'{signal(name).description}; unstamped convenience topic, stamped in '
+            f'{STAMPED_HOME[name]}')
+
+
 #: windowed stick-slip metrics: topic -> (`WindowMetrics` field, units).
 METRICS_TOPICS = {
     'bit/severity': ('severity', '-'),
@@ -68,14 +95,40 @@ STATE_TOPICS: dict[str, Topic] = {
                         'position, velocity, effort of ' + ', '.join(JOINT_NAMES)),
     WRENCH: Topic('geometry_msgs/msg/WrenchStamped', 'N, N m', Q.OUTPUT_QOS,
                   'force.z = W, torque.z = T on the bit (frame bit)'),
-    **{topic: Topic(_FLOAT64, UNITS[name], Q.OUTPUT_QOS, signal(name).description)
+    DEPTH_OF_CUT: Topic('geometry_msgs/msg/Vector3Stamped', 'm', Q.OUTPUT_QOS,
+                        'vector.z = d, depth of cut per blade along the bit axis (frame bit); '
+                        'Vector3Stamped: a stamped length along an axis, with no sensor '
+                        'semantics (sensor_msgs/Range would claim a ranging sensor)'),
+    WEIGHT_SETPOINT: Topic('geometry_msgs/msg/WrenchStamped', 'N', Q.OUTPUT_QOS,
+                           'force.z = W0, the weight-on-bit set-point in force (frame bit); '
+                           f'the type of `{WRENCH}` and `{WEIGHT_COMMAND}`, so W and W0 plot '
+                           'by the same field'),
+    **{topic: Topic(_FLOAT64, UNITS[name], Q.OUTPUT_QOS, _scalar(name))
        for topic, name in SCALAR_TOPICS.items()},
     REGIME: Topic('std_msgs/msg/UInt8', '-', Q.OUTPUT_QOS,
                   'bit flags: 1 stick, 2 backward, 4 bounce'),
 }
+_PROFILE_RATE = '`profile_rate` (20 Hz of simulated time; 0 = off)'
+#: the state along the string, published every 1 / `profile_rate` of simulated time.
+PROFILE_TOPICS: dict[str, Topic] = {
+    PROFILE: Topic('sensor_msgs/msg/JointState', 'm, rad/s, N m', Q.OUTPUT_QOS,
+                   'the string at every grid point of the torsion scheme, top (x = 0) to bit '
+                   '(x = L1 + L2): name depth label (x_<metres>), position = depth x, velocity = '
+                   'angular speed omega(x), effort = torque transmitted down through x, -G J '
+                   'dPhi/dx (T0 all along at the nominal state; the top drive\'s torque at x = 0). '
+                   'JointState: a stamped set of named position/velocity/effort triples, plotted '
+                   'by index in Foxglove', _PROFILE_RATE),
+    MARKERS: Topic('visualization_msgs/msg/MarkerArray', 'm', Q.OUTPUT_QOS,
+                   f'3-D schematic in frame `{MARKER_FRAME}` (z up, no tf needed): the string '
+                   'from z = 0 down to -(L1 + L2) to scale in depth, widths x'
+                   f'{MARKER_WIDTH_SCALE:g}, one LINE_LIST segment per grid cell coloured by '
+                   'its angular speed (blue 0 to red 3 Omega0); arrows turning with the bit '
+                   'angle phi and the top-drive angle theta about z', _PROFILE_RATE),
+}
 #: everything the simulator publishes.
 TOPICS: dict[str, Topic] = {
     **STATE_TOPICS,
+    **PROFILE_TOPICS,
     **{topic: Topic(_FLOAT64, unit, Q.OUTPUT_QOS,
                     f'{field} over the last `severity_window` of simulated time',
                     'every `metrics_period` once the window is full')
@@ -83,16 +136,19 @@ TOPICS: dict[str, Topic] = {
     PARAMS: Topic('std_msgs/msg/String', 'SI', Q.PARAMS_QOS,
                   'the running parameters as YAML (`config/paper.yaml` keys), latched',
                   'at start and after every reset'),
-    CLOCK: Topic('rosgraph_msgs/msg/Clock', 's', Q.CLOCK_QOS, 'simulated time',
-                 'every publish tick'),
+    CLOCK: Topic('rosgraph_msgs/msg/Clock', 's', Q.CLOCK_QOS,
+                 'simulated time, from 0 at the start and after every reset (so tools that read '
+                 'stamps as dates show 1970-01-01)', 'every publish tick'),
     DIAGNOSTICS: Topic('diagnostic_msgs/msg/DiagnosticArray', '-', Q.DIAGNOSTICS_QOS,
-                       'status `<node>: stepping`: achieved real-time factor, overruns, jitter, '
-                       'CPU, memory, rejected commands', '`stats_period` (1 s wall)'),
+                       'status `<node name>: stepping` (`sim: stepping`), hardware_id `none`, '
+                       'stamped by the node\'s clock, as diagnostic_updater writes it: model, '
+                       'achieved real-time factor, overruns, jitter, CPU, memory, rejected '
+                       'commands', '`stats_period` (1 s wall)'),
 }
 #: what the simulator subscribes to.
 COMMAND_TOPICS: dict[str, Topic] = {
     SPEED_COMMAND: Topic('geometry_msgs/msg/TwistStamped', 'rad/s', Q.COMMAND_QOS,
                          'twist.angular.z = top-drive speed set-point', 'the controller'),
-    WEIGHT_COMMAND: Topic(_FLOAT64, 'N', Q.COMMAND_QOS, 'weight-on-bit set-point',
-                          'the controller'),
+    WEIGHT_COMMAND: Topic('geometry_msgs/msg/WrenchStamped', 'N', Q.COMMAND_QOS,
+                          'force.z = weight-on-bit set-point W0 (frame bit)', 'the controller'),
 }

@@ -18,12 +18,11 @@ import sys
 import time
 from typing import Optional
 
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from std_msgs.msg import Float64
 
 from drill_twin.control import ControlLaw, Schedule, SurfaceCommand, load_schedule
 from drill_twin.interface import messages, qos, topics
@@ -67,7 +66,8 @@ class ControllerNode(Node):
         self._last_wall = 0.0
         self._speed_pub = self.create_publisher(TwistStamped, topics.SPEED_COMMAND,
                                                 qos.COMMAND_QOS)
-        self._weight_pub = self.create_publisher(Float64, topics.WEIGHT_COMMAND, qos.COMMAND_QOS)
+        self._weight_pub = self.create_publisher(WrenchStamped, topics.WEIGHT_COMMAND,
+                                                 qos.COMMAND_QOS)
         self.create_timer(self._period, self._tick_callback)
         self.create_timer(heartbeat, self._heartbeat_callback,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -112,7 +112,7 @@ class ControllerNode(Node):
         if command.top_drive_speed is not None:
             self._speed_pub.publish(messages.speed_command_msg(command.top_drive_speed, t))
         if command.W0 is not None:
-            self._weight_pub.publish(messages.weight_command_msg(command.W0))
+            self._weight_pub.publish(messages.weight_command_msg(command.W0, t))
         self._last, self._last_wall = (command, t), time.monotonic()
 
     def _on_set_callback(self, parameters: list[Parameter]) -> SetParametersResult:

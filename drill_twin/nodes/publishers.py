@@ -1,10 +1,13 @@
 """The simulator's publishers: one per topic of `interface.topics.TOPICS`, fed by the pure builders.
 
-Per published state (``publish_rate``): ``joint_states``, ``bit/wrench``, the Float64 scalars and
-``bit/regime``; every ``metrics_period`` the windowed metrics; ``params`` latched; /clock.
+Per published state (``publish_rate``): ``joint_states``, ``bit/wrench``, the stamped depth of cut
+and W0 set-point, the Float64 scalars and ``bit/regime``; every ``metrics_period`` the windowed
+metrics; every 1 / ``profile_rate`` the string (``profile``, ``markers``); ``params`` latched;
+/clock.
 """
 from __future__ import annotations
 
+import numpy as np
 from rclpy.node import Node
 
 from drill_twin.interface import messages, topics
@@ -24,6 +27,30 @@ class StatePublisher:
     def __init__(self, node: Node) -> None:
         self._pubs = {topic: node.create_publisher(cls, topic, qos)
                       for topic, (cls, qos) in messages.PUBLICATIONS.items()}
+        self._markers: messages.StringMarkers | None = None
+        self._names: list[str] = []
+
+    def publish_profile(self, profile, state, params) -> None:
+        """Publish ``profile`` and ``markers`` of one (t, x, omega, tau) `sampled_profile`.
+
+        The profile is stamped with its own time, the markers with the state's (`state`, a
+        `BitState`: the angles phi and theta that turn the bit and top-drive arrows).
+
+        Raises
+        ------
+        ValueError
+            A value is not finite (nothing is published).
+        """
+        t, x, omega, tau = profile
+        markers = self._markers
+        if (markers is None or markers.x.shape != x.shape or not np.array_equal(markers.x, x)
+                or markers.omega_red != 3.0 * params.Omega0):   # a new grid (a reset)
+            markers = self._markers = messages.StringMarkers(x, params)
+            self._names = messages.profile_names(x)
+        profile_msg = messages.profile_message(t, x, omega, tau, self._names)
+        markers_msg = markers.message(state.t, omega, state.phi, state.theta)
+        self._pubs[topics.PROFILE].publish(profile_msg)
+        self._pubs[topics.MARKERS].publish(markers_msg)
 
     def publish_clock(self, t: float) -> None:
         """Publish /clock at simulated time `t` [s]."""

@@ -26,14 +26,13 @@ import time
 from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistStamped
+from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Float64
 from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.analysis.window import MetricsWindow
@@ -104,12 +103,13 @@ class SimNode(Node):
         self._rejected = 0
         self._warned: dict[str, tuple[float, int]] = {}   # kind -> (last warning, suppressed)
         self._state = 'running'       # running | finished | failed: <reason>
+        self._next_profile: Optional[float] = None   # [s] next profile; None: next multiple
         self._io = StatePublisher(self)
         self._metrics = MetricsWindow.of(params, self._cfg['metrics_period'])
         self._io.publish_params(self._sim.params)
         self.create_subscription(TwistStamped, topics.SPEED_COMMAND, self._speed_callback,
                                  qos.COMMAND_QOS)
-        self.create_subscription(Float64, topics.WEIGHT_COMMAND, self._weight_callback,
+        self.create_subscription(WrenchStamped, topics.WEIGHT_COMMAND, self._weight_callback,
                                  qos.COMMAND_QOS)
         self._ack_t, self._ack_wall, self._ack_waits = 0.0, time.monotonic(), 0
         self._ack_lost = False
@@ -233,6 +233,7 @@ class SimNode(Node):
                 return
             try:
                 self._io.publish(state, self._sim.params)
+                self._publish_profile(state)
             except ValueError as exc:   # a non-finite state is never published
                 self._state = f'failed: {exc}'
                 failed = exc
@@ -244,6 +245,21 @@ class SimNode(Node):
         metrics = self._metrics.push(state)   # empties itself when time goes back (a reset)
         if metrics is not None:
             self._io.publish_metrics(metrics)
+
+    def _publish_profile(self, state) -> None:
+        """Publish the string (profile, markers) when `state` reaches the next profile time.
+
+        Called under the simulator's lock, so the profile is the model's state of this tick.
+        """
+        rate = self._cfg['profile_rate']
+        if rate <= 0.0:
+            return
+        if self._next_profile is None:   # at the start: profiles at multiples of 1 / rate
+            self._next_profile = math.ceil(state.t * rate - 1e-6) / rate
+        if state.t < self._next_profile - 1e-9:
+            return
+        self._io.publish_profile(messages.sampled_profile(self._sim), state, self._sim.params)
+        self._next_profile = (math.floor(state.t * rate + 1e-6) + 1.0) / rate
 
     def _loop_error(self, exc: BaseException) -> None:
         """Fail the node until a reset: an exception escaped the stepping thread."""
@@ -263,8 +279,8 @@ class SimNode(Node):
             return self._reject('top-drive speed', speed, exc.allowed)
         self._accept('speed', speed)
 
-    def _weight_callback(self, msg: Float64) -> None:
-        weight = msg.data
+    def _weight_callback(self, msg: WrenchStamped) -> None:
+        weight = msg.wrench.force.z
         try:
             check_command(self._sim.params, 0.0, weight)
         except ConfigError as exc:
@@ -312,6 +328,7 @@ class SimNode(Node):
                 loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
                 self._ack_t, self._ack_wall = 0.0, time.monotonic()
+                self._next_profile = None
             with self._cmd_lock:
                 self._pending = {}
         except DrillTwinError as exc:
@@ -415,15 +432,15 @@ class SimNode(Node):
             'jitter_p50_total': s.jitter_p50_total, 'jitter_p99_total': s.jitter_p99_total,
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
             'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
-            'ack_waits': self._ack_waits,
+            'ack_waits': self._ack_waits, 'model': self._sim.params.model,
         }
         if s.overruns or s.slips:
             self.get_logger().warning(
                 f'{s.overruns} overruns, {s.slips} slips in the last {dwall:.1f} s (late by up '
                 f'to {1e3 * s.late_max:.1f} ms); achieved real-time factor {s.achieved_rtf:.4f}')
-        return messages.diagnostics_msg(
-            f'{self.get_fully_qualified_name()}: stepping', self._sim.params.model, level, state,
-            values, messages.stamp_of(self._sim.t))
+        # as diagnostic_updater: '<node name>: <task>', hardware_id 'none', the node's clock
+        return messages.diagnostics_msg(f'{self.get_name()}: stepping', 'none', level, state,
+                                        values, self.get_clock().now().to_msg())
 
 
 def _rss_mb() -> float:
