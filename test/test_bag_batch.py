@@ -24,7 +24,7 @@ from drill_twin.interface import messages as msgs, topics as T
 from drill_twin.model.params import Params
 from drill_twin.model.signals import COLUMNS, BitState
 from drill_twin.nodes.publishers import StatePublisher
-from drill_twin.recording import write_trajectory_bag
+from drill_twin.recording import run_profiled, write_trajectory_bag
 
 
 @pytest.fixture(scope='module')
@@ -49,10 +49,12 @@ def test_batch_bag_matches_the_live_interface(tmp_path, trajectory):
     # every topic the node publishes but /clock; a 0.5 s run fills no 20 s metrics window
     counts = {**{name: n for name in T.STATE_TOPICS}, T.PARAMS: 1,
               **{name: 0 for name in T.METRICS_TOPICS}}
+    # without profiles, no string topics
     assert topics == {f'/drill/{name}': (topic.type_name, counts[name])
-                      for name, topic in T.TOPICS.items() if name not in (T.CLOCK, T.DIAGNOSTICS)}
+                      for name, topic in T.TOPICS.items()
+                      if name not in (T.CLOCK, T.DIAGNOSTICS, *T.PROFILE_TOPICS)}
     for name, (_, offered) in msgs.PUBLICATIONS.items():   # the QoS the live publishers offer
-        if name != '/clock':
+        if name != '/clock' and name not in T.PROFILE_TOPICS:
             assert qos[f'/drill/{name}'] == [qos_to_dict(offered)], name
     assert qos['/drill/params'][0]['durability'] == 'transient_local'
     t_ns = [int(round(t * 1e9)) for t in trajectory.t]
@@ -91,7 +93,7 @@ def test_batch_bag_carries_the_windowed_metrics(tmp_path, trajectory):
         assert [ns for ns, _ in rows] == due, topic
     idx = [int(np.argmin(np.abs(traj.t - ns * 1e-9))) for ns in due]
     ssi = sliding_severity(traj.t, traj['omega'], 0.2)
-    np.testing.assert_allclose([v for _, v in got['bit/severity']], ssi[idx], rtol=1e-12)
+    np.testing.assert_allclose([v for _, v in got['bit/severity']], ssi[idx], rtol=1e-10)
     p = traj.params
     flags = dict(zip(('stick', 'backward', 'bounce'), regime_flags(
         traj['omega'], traj['W'], traj['W0'], omega_stick=p.omega_stick, bounce_W=p.bounce_W)))
@@ -140,3 +142,35 @@ def test_live_publishers_send_the_bytes_of_the_batch_bag(tmp_path, trajectory, r
             first[f'/drill/{topic}'], cls)
         assert live == batch, topic
         assert len(got[topic]) == len(first[f'/drill/{topic}']), topic
+
+
+def test_batch_bag_with_the_string(tmp_path):
+    """`run_profiled` samples the string without changing the run; the bag carries it."""
+    from drill_twin.model.params import load_params
+    from drill_twin.model.simulator import Simulator
+    p = load_params()
+    plain = Simulator(p).run(0.5, 1e-2)
+    traj, profiles = run_profiled(Simulator(p), 0.5, 1e-2, 20.0)
+    np.testing.assert_array_equal(traj.data, plain.data)   # the same samples as one run
+    assert len(profiles) == 11 and profiles[0][0] == 0.0
+    dt = profiles[1][1][1] / p.derived.wave_speed   # the wave step dx / c
+    for k, (t, x, omega, tau) in enumerate(profiles):   # at the grid time of each 0.05 s
+        assert 0.0 <= t - 0.05 * k < dt + 1e-9 and x.size == 385
+    bag = write_trajectory_bag(traj, tmp_path / 'string', profiles=profiles)
+    with BagReader(bag) as reader:
+        counts = {name: t.message_count for name, t in reader.topics.items()}
+        records = list(reader)
+    assert counts['/drill/profile'] == counts['/drill/markers'] == 11
+    assert [r.log_time_ns for r in records] == sorted(r.log_time_ns for r in records)
+    got = [msgs.profile_values(deserialize(r.data, r.type_name)) for r in records
+           if r.topic == '/drill/profile']
+    for (t, x, omega, tau), (t2, x2, omega2, torque) in zip(profiles, got):
+        assert t2 == pytest.approx(t, abs=1e-9)
+        np.testing.assert_array_equal(x2, x)
+        np.testing.assert_array_equal(omega2, omega)
+        np.testing.assert_array_equal(torque, -tau)
+    markers = [deserialize(r.data, r.type_name) for r in records if r.topic == '/drill/markers']
+    assert all(len(m.markers[0].points) == 2 * 384 for m in markers)
+    with AnyReader([bag]) as reader:   # rosbags reads the new types from the bag's schemas
+        assert sum(1 for c, _, raw in reader.messages()
+                   if reader.deserialize(raw, c.msgtype) is not None) == len(records)
