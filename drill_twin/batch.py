@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -71,11 +73,19 @@ def describe(p: Params) -> str:
     return f'M1 (C = {p.derived.C:.2f} N m/rad, {p.M1_stiffness})'
 
 
-def write_outputs(result: BatchResult, out_dir: str | Path, stem: str) -> dict[str, Path]:
+def write_outputs(result: BatchResult, out_dir: str | Path, stem: str,
+                  parallel: bool = False) -> dict[str, Path]:
     """Write a run's time series, metrics and plot into `out_dir`.
 
     Files: `<stem>.csv` (every output, SI units in the header), `<stem>.json` (metrics and
-    parameters) and `<stem>.png` (bit speed against the nominal speed).
+    parameters) and `<stem>.png` (bit speed against the nominal speed). Each file appears whole
+    or not at all (written beside, then renamed). With `parallel` (the CLI; POSIX only) a forked
+    child writes the CSV while this process draws the plot: the two cost about the same.
+
+    Raises
+    ------
+    OSError
+        A file could not be written (then none of the three is left half-written).
     """
     from drill_twin.analysis.plots import plot_omega
 
@@ -83,10 +93,47 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str) -> dict[s
     out.mkdir(parents=True, exist_ok=True)
     traj, p = result.trajectory, result.trajectory.params
     paths = {'csv': out / f'{stem}.csv', 'json': out / f'{stem}.json', 'png': out / f'{stem}.png'}
-    np.savetxt(paths['csv'], traj.data, delimiter=',', header=csv_header(), comments='',
-               fmt='%.10g')
+    child = _fork_csv(traj.data, paths['csv']) if parallel else None
+    if child is None:
+        _write_csv(traj.data, paths['csv'])
     report = {'metrics': result.metrics.as_dict(), 'params': p.as_dict(), 'start': traj.start}
-    paths['json'].write_text(json.dumps(json_ready(report), indent=2))
-    plot_omega(traj.t, traj['omega'], paths['png'], omega_nominal=p.Omega0,
-               title=f'Bit speed, {describe(p)}, start: {traj.start}')
+    _atomic(paths['json'], lambda tmp: tmp.write_text(json.dumps(json_ready(report), indent=2)))
+    _atomic(paths['png'], lambda tmp: plot_omega(
+        traj.t, traj['omega'], tmp, omega_nominal=p.Omega0,
+        title=f'Bit speed, {describe(p)}, start: {traj.start}'))
+    if child is not None:
+        _, status = os.waitpid(child, 0)
+        if os.waitstatus_to_exitcode(status) != 0:
+            raise OSError(f'{paths["csv"]}: could not be written (see the line above)')
     return paths
+
+
+def _atomic(path: Path, write: Callable[[Path], object]) -> None:
+    """Write `path` through a temporary file beside it, renamed into place when complete."""
+    tmp = path.with_name(f'.{path.stem}.tmp{path.suffix}')
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _write_csv(data: np.ndarray, path: Path) -> None:
+    _atomic(path, lambda tmp: np.savetxt(tmp, data, delimiter=',', header=csv_header(),
+                                         comments='', fmt='%.10g'))
+
+
+def _fork_csv(data: np.ndarray, path: Path) -> int | None:
+    """Write the CSV in a forked child; return its pid (None where fork is not available)."""
+    if not hasattr(os, 'fork'):
+        return None
+    pid = os.fork()
+    if pid:
+        return pid
+    code = 0
+    try:   # the child: write, then leave at once (no atexit, no buffers of the parent)
+        _write_csv(data, path)
+    except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
+        print(f'{path}: {exc}', file=sys.stderr, flush=True)
+        code = 1
+    os._exit(code)

@@ -106,7 +106,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     result = run_batch(p, args.duration, args.start, args.sample_period,
                        progress=_Progress(f'{p.model} {args.start}', not args.json))
     stem = args.name or f'simulate_{p.model}_{args.start}'
-    paths = write_outputs(result, args.out, stem)
+    paths = write_outputs(result, args.out, stem, parallel=True)
     if args.bag:
         from drill_twin.recording import write_trajectory_bag
         paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite)

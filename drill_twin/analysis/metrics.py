@@ -13,7 +13,6 @@ import math
 from typing import Mapping
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 from drill_twin.analysis import _validate as check
 from drill_twin.analysis.errors import AnalysisError
@@ -210,13 +209,26 @@ def sliding_severity(t: np.ndarray, omega: np.ndarray, window: float = 20.0) -> 
     out = np.full(w.size, np.nan)
     if m > w.size:
         return out
-    origin = (m - 1) // 2  # shifts scipy's centred window to the trailing one [i - m + 1, i]
-    hi = maximum_filter1d(w, m, origin=origin)[m - 1:]
-    lo = minimum_filter1d(w, m, origin=origin)[m - 1:]
-    mean = uniform_filter1d(w, m, origin=origin)[m - 1:]
+    hi, lo = _sliding(w, m, np.maximum), _sliding(w, m, np.minimum)
+    total = np.concatenate(([0.0], np.cumsum(w)))
+    mean = (total[m:] - total[:-m]) / m
     with np.errstate(divide='ignore', invalid='ignore'):
         out[m - 1:] = np.where(mean > 0.0, (hi - lo) / (2.0 * mean), np.nan)
     return out
+
+
+def _sliding(x: np.ndarray, m: int, ufunc: np.ufunc) -> np.ndarray:
+    """ufunc (maximum or minimum) over every window x[j : j + m], j = 0 .. n - m, in O(n).
+
+    van Herk / Gil-Werman: in blocks of m, the running extreme from each block's start (g) and
+    to its end (h); a window spans at most two blocks, so its extreme is ufunc(h[j], g[j+m-1]).
+    """
+    n = x.size
+    blocks = np.concatenate((x, np.full((-n) % m, x[-1]))).reshape(-1, m)
+    g = ufunc.accumulate(blocks, axis=1).ravel()
+    h = ufunc.accumulate(blocks[:, ::-1], axis=1)[:, ::-1].ravel()
+    j = np.arange(n - m + 1)
+    return ufunc(h[j], g[j + m - 1])
 
 
 def regime_fractions(t: np.ndarray, omega: np.ndarray, W: np.ndarray, *, omega_stick: float,
