@@ -48,7 +48,7 @@ CONTROLLER = 'drill_twin.nodes.controller'
 NS = T.NAMESPACE
 SIM_NAME = f'{NS}/sim'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy (+ numba) on a loaded 2-core machine
-MARKERS = f'{NS}/markers'   # the 3-D panel's placeholder until the simulator publishes markers
+MARKERS = f'{NS}/{T.MARKERS}'   # the 3-D panel's topic (visualization_msgs/MarkerArray)
 
 
 def resolved(name):
@@ -434,21 +434,22 @@ def _panel_ids(node):
 
 
 def _check_path(path):
-    """Split ``/topic.field.sub[1]`` and walk the fields through the topic's message class."""
+    """Split ``/topic.field.sub[1]`` (or ``[:]``, every element) and walk the fields through the
+    topic's message class."""
     topics = {resolved(n): t.type_name for n, t in {**T.TOPICS, **T.COMMAND_TOPICS}.items()}
     topic = max((t for t in topics if path.startswith(t + '.')), key=len, default=None)
     assert topic is not None, f'{path}: no twin topic'
     cls = message_class(topics[topic])
     index = None
     for part in path[len(topic) + 1:].split('.'):
-        m = re.fullmatch(r'([a-z_0-9]+)(?:\[(\d+)\])?', part)
+        m = re.fullmatch(r'([a-z_0-9]+)(?:\[(\d+|:)\])?', part)
         assert m and cls is not None, f'{path}: {part}'
         fields = cls.get_fields_and_field_types()
         assert m.group(1) in fields, f'{path}: {cls.__name__} has no field {m.group(1)}'
         kind = fields[m.group(1)]
         if m.group(2) is not None:
             assert kind.startswith('sequence<'), f'{path}: {m.group(1)} is no sequence'
-            index = int(m.group(2))
+            index = None if m.group(2) == ':' else int(m.group(2))
             kind = kind[len('sequence<'):-1]
         cls = message_class(kind.replace('/', '/msg/')) if '/' in kind else None
     assert cls is None, f'{path}: ends on a message, not a value'
@@ -471,14 +472,18 @@ def test_the_layout_names_only_topics_and_fields_the_twin_publishes():
                 type_name = {**T.TOPICS, **T.COMMAND_TOPICS}[topic[len(NS) + 1:]].type_name
                 assert message_class(type_name).get_fields_and_field_types().get('header') \
                     == 'std_msgs/Header', series
-        if kind == '3D':
-            assert set(config['topics']) == {MARKERS}   # the lead's markers topic, to come
+        if config.get('xAxisVal') == 'currentCustom':   # y against x of the latest message
+            x_topic, _ = _check_path(config['xAxisPath']['value'])
+            assert all(_check_path(s['value'])[0] == x_topic for s in config['paths'])
+        if kind == '3D':   # the simulator's markers, in the frame they name (no tf tree)
+            assert set(config['topics']) == {MARKERS}
+            assert config['followTf'] == T.MARKER_FRAME
         if kind == 'CallService':
             services.add(config['serviceName'])
             json.loads(config['requestPayload'])
     assert services == {f'{SIM_NAME}/reset', f'{SIM_NAME}/pause'}
     wanted = {'joint_states', 'bit/wrench', 'bit/depth_of_cut', 'bit/regime', 'bit/severity',
-              'bit/stick_fraction'}
+              'bit/stick_fraction', 'profile'}
     assert {resolved(t) for t in wanted} <= drawn, sorted(drawn)
     kinds = {panel.split('!')[0] for panel in configs}
     assert {'Plot', 'StateTransitions', '3D', 'Parameters', 'CallService'} <= kinds
@@ -486,16 +491,17 @@ def test_the_layout_names_only_topics_and_fields_the_twin_publishes():
 
 def _value(msg, path):
     for part in path.split('.'):
-        m = re.fullmatch(r'([a-z_0-9]+)(?:\[(\d+)\])?', part)
+        m = re.fullmatch(r'([a-z_0-9]+)(?:\[(\d+|:)\])?', part)
         msg = getattr(msg, m.group(1))
         if m.group(2) is not None:
-            msg = msg[int(m.group(2))]
+            msg = list(msg) if m.group(2) == ':' else msg[int(m.group(2))]
     return msg
 
 
 def test_every_layout_series_has_data_in_a_running_twin(twin, client):
     layout = json.loads(LAYOUT.read_text())
-    series = [s['value'] for c in layout['configById'].values() for s in c.get('paths', [])]
+    series = [s['value'] for c in layout['configById'].values()
+              for s in [*c.get('paths', []), *([c['xAxisPath']] if 'xAxisPath' in c else [])]]
     routes = [(_check_path(path)[0], path) for path in series]
     watched = sorted({topic for topic, _ in routes} - {MARKERS})
     client.subscribe(watched)   # the metrics topics publish once a window is full: wait for it
@@ -506,4 +512,11 @@ def test_every_layout_series_has_data_in_a_running_twin(twin, client):
         cls = message_class(kinds[topic[len(NS) + 1:]].type_name)
         value = _value(deserialize_message(client.messages[topic][-1][1], cls),
                        path[len(topic) + 1:])
-        assert isinstance(value, (int, float)) and math.isfinite(value), (path, value)
+        for v in value if isinstance(value, list) else [value]:
+            assert isinstance(v, (int, float)) and math.isfinite(v), (path, v)
+        if isinstance(value, list):
+            assert len(value) > 100, path   # every grid point
+    client.subscribe([MARKERS])   # the 3-D panel's markers, in the frame the panel follows
+    assert client.pump(lambda: client.messages[MARKERS], 10.0)
+    (_, markers), = client.decoded(MARKERS)[-1:]
+    assert {m.header.frame_id for m in markers.markers} == {T.MARKER_FRAME}
