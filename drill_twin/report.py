@@ -1,8 +1,10 @@
 """The views of one run from its bag (``drill-twin report PATH``): figures and a metrics table.
 
 `make_report` reads the bag with `drill_twin.runs.load_run`, draws the paper's views of it
-(Figs. 5-9: omega(t) against the nominal speed, a 0-10 s zoom, spectra 0-20 Hz and 0-2 Hz, W and T)
-and writes the metrics of `drill_twin.analysis.metrics.summarize_run` as Markdown and JSON.
+(Figs. 5-9: omega(t) against the nominal speed, a 0-10 s zoom, spectra 0-20 Hz and 0-2 Hz, W and T),
+the space-time picture of omega(x, t) along the string when the bag has the ``profile`` topic
+(`drill_twin.runs.load_profiles`), and writes the metrics of
+`drill_twin.analysis.metrics.summarize_run` as Markdown and JSON.
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from drill_twin.analysis.metrics import RunMetrics, spectrum, summarize_run
-from drill_twin.runs import RUN_FILE, REQUIRED, RunSignals, load_run, write_run_info
+from drill_twin.runs import RUN_FILE, REQUIRED, RunSignals, load_profiles, load_run, write_run_info
 from drill_twin.batch import json_ready
 from drill_twin.model.params import Params
 
@@ -85,7 +87,8 @@ def make_report(path: str | Path, out_dir: str | Path, params: Params | None = N
 
     Writes ``omega.png`` (omega(t), nominal speed dashed), ``omega_zoom.png`` (0-10 s),
     ``spectrum.png`` (0-20 Hz), ``spectrum_low.png`` (0-2 Hz), both over t > settle_time,
-    ``forces.png`` (W and T), ``metrics.md`` and ``metrics.json``.
+    ``forces.png`` (W and T), ``space_time.png`` (omega(x, t) along the string, depth down, time
+    across; only when the bag has the ``profile`` topic), ``metrics.md`` and ``metrics.json``.
 
     Parameters
     ----------
@@ -113,17 +116,19 @@ def make_report(path: str | Path, out_dir: str | Path, params: Params | None = N
     from drill_twin.analysis import plots
 
     run = load_run(path, params, namespace)
+    profiles = load_profiles(path, namespace)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     p, t, om = run.params, run.t, run['omega']
     metrics = metrics_of_run(run)
     name = run.path.name if run.path.is_dir() else run.path.stem
     label = f'{run.title}\nbag {name}'
-    steps = iter(range(1, 8))
+    total = 7 if profiles is None else 8
+    steps = iter(range(1, total + 1))
 
     def done(path: Path) -> Path:
         if progress is not None:
-            progress(next(steps), 7)
+            progress(next(steps), total)
         return path
 
     paths = {'omega': done(plots.plot_omega(t, om, out / 'omega.png', omega_nominal=p.Omega0,
@@ -139,11 +144,20 @@ def make_report(path: str | Path, out_dir: str | Path, params: Params | None = N
                                               title=f'Spectrum of ω, 0–{f_max:g} Hz, {label}'))
     paths['forces'] = done(plots.plot_forces(t, run['W'], run['T'], out / 'forces.png',
                                              title=f'Weight and torque on bit, {label}'))
+    if profiles is not None:
+        paths['space_time'] = done(plots.plot_space_time(
+            profiles.t, profiles.x, profiles.omega, out / 'space_time.png',
+            omega_nominal=p.Omega0,
+            title=f'Angular speed along the string ω(x, t), {label}'))
     paths['metrics_md'] = out / 'metrics.md'
     paths['metrics_md'].write_text(metrics_markdown(metrics, f'{name}: {run.title}'))
     done(paths['metrics_md'])
     paths['metrics_json'] = out / 'metrics.json'
     report = Report(run=run, metrics=metrics, paths=paths)
-    doc = {**report.as_dict(), 'sources': run.sources, 'params': p.as_dict()}
+    sources = dict(run.sources)
+    if profiles is not None:
+        sources['omega(x, t)'] = profiles.topic + (f' (every {profiles.stride}th)'
+                                                   if profiles.stride > 1 else '')
+    doc = {**report.as_dict(), 'sources': sources, 'params': p.as_dict()}
     done(paths['metrics_json']).write_text(json.dumps(json_ready(doc), indent=2))
     return report

@@ -9,6 +9,9 @@ topic (the simulator publishes its `Params.as_dict()` as YAML there, latched, an
 it too; the last message wins); else the file `drill_twin_run.yaml` that `drill_twin.paper` writes
 next to its ``metadata.yaml`` (`write_run_info`); else `config/paper.yaml` is assumed (and the
 titles say so).
+
+`load_profiles` reads the state along the string (``<ns>/profile``, sensor_msgs/JointState: depth,
+omega, torque per grid point) when the bag has it.
 """
 from __future__ import annotations
 
@@ -25,7 +28,8 @@ from drill_twin.errors import BagError, ConfigError
 from drill_twin.model.params import Params, load_params
 from drill_twin.model.signals import JOINTS, SCALAR_TOPICS
 
-__all__ = ['RUN_FILE', 'REQUIRED', 'RunSignals', 'load_run', 'write_run_info']
+__all__ = ['RUN_FILE', 'REQUIRED', 'RunSignals', 'Profiles', 'load_run', 'load_profiles',
+           'write_run_info', 'MAX_PROFILES']
 
 RUN_FILE = 'drill_twin_run.yaml'   # provenance file in a bag directory (write_run_info)
 REQUIRED = ('omega', 'T', 'W', 'v', 'd')   # the signals `summarize` needs
@@ -34,6 +38,35 @@ _MAX_LAG = 3                       # receive times may lag the state stamps by t
 _Series = tuple[str, np.ndarray, np.ndarray]   # (source, stamps [ns], values)
 _JOINT_TYPE, _FLOAT_TYPE = 'sensor_msgs/msg/JointState', 'std_msgs/msg/Float64'
 _STRING_TYPE = 'std_msgs/msg/String'
+MAX_PROFILES = 4000   # profiles `load_profiles` keeps at most (evenly thinned beyond) [-]
+
+
+@dataclass(frozen=True, eq=False)
+class Profiles:
+    """The string along time, read from a bag's ``profile`` topic (SI units).
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        Profile stamps [s], increasing.
+    x : numpy.ndarray
+        Depths of the grid points [m], 0 (top drive) to L1 + L2 (bit).
+    omega : numpy.ndarray
+        Angular speed [rad/s], shape (len(t), len(x)).
+    torque : numpy.ndarray
+        Torque transmitted down through x [N m], shape (len(t), len(x)).
+    topic : str
+        The topic read.
+    stride : int
+        Every stride-th profile was kept (`MAX_PROFILES`).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    omega: np.ndarray
+    torque: np.ndarray
+    topic: str
+    stride: int = 1
 
 
 @dataclass(frozen=True, eq=False)
@@ -321,3 +354,47 @@ def load_run(path: str | Path, params: Params | None = None,
         signals['W0'], sources['W0'] = np.full(t.size, chosen.W0), 'params W0 (nominal)'
     return RunSignals(path=bag, t=t, signals=signals, sample_period=dt, params=chosen,
                       params_source=how, sources=sources, info=info)
+
+
+def load_profiles(path: str | Path, namespace: str | None = None,
+                  max_profiles: int = MAX_PROFILES) -> Profiles | None:
+    """Read the state along the string from a bag's ``<ns>/profile`` topic; None without one.
+
+    Profiles on another grid than the first (a reset with a new grid) and repeated or
+    backward stamps (a reset) are left out; beyond `max_profiles` every k-th is kept.
+
+    Raises
+    ------
+    BagError
+        The path is not a readable bag.
+    """
+    bag = Path(path)
+    with BagReader(bag) as reader:
+        topics = reader.topics
+        ns = _pick_namespace(bag, topics, namespace)
+        topic = f'{ns}/profile'
+        if topic not in topics or topics[topic].type_name != _JOINT_TYPE:
+            return None
+        count = topics[topic].message_count
+        stride = max(1, -(-count // max(1, max_profiles)))
+        t, om, tq, x = [], [], [], None
+        for i, rec in enumerate(reader.records([topic])):
+            if i % stride:
+                continue
+            msg = deserialize(rec.data, rec.type_name)
+            pos = np.asarray(msg.position, dtype=np.float64)
+            if x is None:
+                x = pos
+            if pos.shape != x.shape or not np.array_equal(pos, x) or \
+                    len(msg.velocity) != x.size or len(msg.effort) != x.size:
+                continue
+            when = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            if t and when <= t[-1]:
+                continue
+            t.append(when)
+            om.append(np.asarray(msg.velocity, dtype=np.float64))
+            tq.append(np.asarray(msg.effort, dtype=np.float64))
+    if not t:
+        return None
+    return Profiles(t=np.asarray(t), x=x, omega=np.vstack(om), torque=np.vstack(tq),
+                    topic=topic, stride=stride)

@@ -231,3 +231,35 @@ def test_a_recorder_that_joined_mid_run_still_aligns(tmp_path):
     np.testing.assert_allclose(run.t, t[3:-2])
     np.testing.assert_array_equal(run['d'], 1e-3 + 1e-6 * np.arange(3, t.size - 2))
     np.testing.assert_array_equal(run['T'], 1e4 + np.arange(3, t.size - 2))
+
+
+def test_space_time_picture_from_the_profile_topic(tmp_path):
+    """A bag with the string gets omega(x, t); one without (the reference) does not."""
+    from drill_twin.model.params import load_params
+    from drill_twin.model.simulator import Simulator
+    from drill_twin.recording import run_profiled, write_trajectory_bag
+    from drill_twin.runs import load_profiles
+    p = load_params()
+    traj, profiles = run_profiled(Simulator(p), 3.0, 1e-2, 20.0)
+    bag = write_trajectory_bag(traj, tmp_path / 'string', profiles=profiles)
+    got = load_profiles(bag)
+    assert got.omega.shape == got.torque.shape == (61, 385) and got.stride == 1
+    np.testing.assert_allclose(got.t, [t for t, *_ in profiles], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(got.omega[-1], profiles[-1][2])
+    np.testing.assert_array_equal(got.torque[-1], -profiles[-1][3])
+    assert load_profiles(bag, max_profiles=10).stride == 7   # thinned evenly: 9 of 61
+    assert load_profiles(bag, max_profiles=10).t.size == 9
+    calls = []
+    rep = make_report(bag, tmp_path / 'out', progress=lambda d, n: calls.append((d, n)))
+    path = rep.paths['space_time']
+    assert path == tmp_path / 'out' / 'space_time.png'
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10_000
+    assert calls[-1] == (8, 8) and [c[0] for c in calls] == list(range(1, 9))
+    doc = json.loads((tmp_path / 'out' / 'metrics.json').read_text())
+    assert doc['sources']['omega(x, t)'] == '/drill/profile'
+    assert load_profiles(REFERENCE) is None
+
+
+def test_no_space_time_picture_without_profiles(report):
+    rep, out, _ = report
+    assert 'space_time' not in rep.paths and not (out / 'space_time.png').exists()

@@ -1,4 +1,5 @@
-"""Figures of a run, after the paper's Figs. 5-9: omega(t), zoom, overlays, spectra, bit forces.
+"""Figures of a run, after the paper's Figs. 5-9: omega(t), zoom, overlays, spectra, bit forces,
+and the space-time picture of omega(x, t) along the string.
 
 Drawing only: every function takes arrays in SI units (or a `Spectrum`), draws one figure and
 saves it to `path` (format from the suffix, PNG by default). Figures are `matplotlib.figure.Figure`
@@ -20,7 +21,8 @@ from drill_twin.analysis import _validate as check
 from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.results import Spectrum
 
-__all__ = ['plot_omega', 'plot_spectrum', 'plot_compare', 'plot_forces', 'plot_panels']
+__all__ = ['plot_omega', 'plot_spectrum', 'plot_compare', 'plot_forces', 'plot_panels',
+           'plot_space_time']
 
 _SIZE = (8.0, 4.5)    # figure size [in]
 _DPI = 120            # raster resolution [dots/in]
@@ -279,4 +281,60 @@ def plot_panels(panels: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str 
     axes[-1].set_xlabel(_LABEL_T)
     axes[-1].set_xlim(0.0, max(float(np.max(p[1])) for p in panels))
     fig.suptitle(title)
+    return _save(fig, path)
+
+
+def plot_space_time(t: np.ndarray, x: np.ndarray, omega: np.ndarray, path: str | Path, *,
+                    title: str, omega_nominal: float | None = None) -> Path:
+    """Angular speed along the string against time: depth down, time across, omega as colour.
+
+    Torsional waves show as slanted stripes (slope the wave speed c); stick at the bit as the
+    dark band at the bottom. Drawn as an image on the sample grid (nearest value per cell).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Profile times [s], increasing (nearly uniform: the image spans t[0] .. t[-1]).
+    x : numpy.ndarray
+        Depths of the grid points [m], increasing from 0 (top drive) to L1 + L2 (bit).
+    omega : numpy.ndarray
+        Angular speed [rad/s], shape (len(t), len(x)).
+    path : str or pathlib.Path
+        Output file.
+    title : str
+        Figure title.
+    omega_nominal : float, optional
+        Nominal speed [rad/s]: the colour scale spans 0 .. 3 omega_nominal (backward rotation
+        and faster speeds saturate), as the live markers; else the data's range.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
+    tt = check.signal('t', t)
+    xx = check.signal('x', x)
+    if tt.size < 2 or xx.size < 2:
+        raise AnalysisError('omega(x, t)', f'{tt.size} profiles of {xx.size} points: at least '
+                                           '2 of 2 are needed')
+    if np.any(np.diff(tt) <= 0) or np.any(np.diff(xx) <= 0):
+        raise AnalysisError('omega(x, t)', 't and x must increase')
+    om = np.asarray(omega, dtype=np.float64)
+    if om.shape != (tt.size, xx.size):
+        raise AnalysisError('omega', f'has shape {om.shape}, expected {(tt.size, xx.size)} '
+                                     '(profiles, grid points)')
+    if not np.isfinite(om).all():
+        raise AnalysisError('omega', 'holds non-finite values')
+    if omega_nominal is not None:
+        low, high = 0.0, 3.0 * check.scalar('omega_nominal', omega_nominal)
+    else:
+        low, high = float(om.min()), float(om.max())
+        high = high if high > low else low + 1.0
+    half_t, half_x = 0.5 * (tt[-1] - tt[0]) / (tt.size - 1), 0.5 * (xx[-1] - xx[0]) / (xx.size - 1)
+    fig, (ax,) = _figure(1, (8.0, 5.0))
+    image = ax.imshow(om.T, aspect='auto', origin='upper', interpolation='nearest',
+                      cmap='coolwarm', vmin=low, vmax=high,
+                      extent=(tt[0] - half_t, tt[-1] + half_t, xx[-1] + half_x, xx[0] - half_x))
+    fig.colorbar(image, ax=ax, label=_LABEL_OMEGA)
+    ax.set(xlabel=_LABEL_T, ylabel='depth x [m]', title=title)
     return _save(fig, path)

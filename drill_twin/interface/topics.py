@@ -74,8 +74,9 @@ STAMPED_HOME: dict[str, str] = {
 
 
 def _scalar(name: str) -> str:
-    return (f'{signal(name).description}; unstamped convenience topic, stamped in '
-            f'{STAMPED_HOME[name]}')
+    home = STAMPED_HOME.get(name)
+    return (f'{signal(name).description}; unstamped convenience topic'
+            + (f', stamped in {home}' if home else ''))
 
 
 #: windowed stick-slip metrics: topic -> (`WindowMetrics` field, units).
