@@ -47,6 +47,10 @@ W0: 172.0e+3             # weight on bit (submerged weight - hook load) [N]; d0 
 dOmega0: 0.1            # initial speed excess of (18), (19) as a fraction of Omega0 [-]
 top_drive_speed_max: 60.0  # commands beyond +-60 rad/s (573 rpm) are refused [rad/s]
 W0_max: 1.0e+6          # weight-on-bit commands above this are refused [N]
+top_drive: ideal        # ideal: the speed is imposed (the paper) | inertia: J_TD driven by a motor torque
+J_TD: 2900.0            # top-drive inertia [kg m^2] (Aarsnes & Shor 2018; NORCE's default)
+tau_min: -60.0e+3       # motor torque lower limit [N m]; many real drives cannot brake: 0
+tau_max: 60.0e+3        # motor torque upper limit [N m]; top_drive_speed_max is the drive's speed limit
 
 # Regimes and metrics
 omega_stick: 0.5        # the bit is stuck while |omega| <= omega_stick; backward below -omega_stick [rad/s]

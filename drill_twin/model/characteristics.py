@@ -14,9 +14,12 @@ no dispersion, no numerical damping and no stability limit. The lines are ring b
 and one read per line and step, no shifting); the work per step is that of the three boundaries:
 
 * top (x = 0): imposed speed, down_out = 2 Omega_top - up_in (`top_speed`). The top-drive inertia
-  of the closed-loop issue, J_TD omega' = tau_m - Z_p (omega - up_in), is `top_inertia`, solved
-  implicitly; `advance_waves` calls the boundary selected by `top_mode` (TOP_SPEED, TOP_INERTIA)
-  in one place, marked "top boundary".
+  of the closed-loop issue, J_TD omega' = tau_m - Z_p (omega - up_in) under a held motor torque,
+  is `top_inertia`, solved implicitly (backward Euler); impedance matching's damper
+  omega = ref - Z_p (omega - up_in) / D is `top_damper`; `advance_waves` calls the boundary
+  selected by `top_mode` (TOP_SPEED, TOP_INERTIA, TOP_DAMPER) in one place, marked "top
+  boundary". The string torque at the top is the same expression Z_p (omega - up_in) in all three
+  (anchors section 6: T0 at the nominal state, where tau_m = T0 holds the drive still).
 * joint (x = L1), continuity of omega and tau: omega_I = (Z_p down_p + Z_c up_c) / (Z_p + Z_c),
   up into the pipe 2 omega_I - down_p, down into the BHA 2 omega_I - up_c (`joint`).
 * bit (x = L1 + L2): I2 omega_b' = Z_c (down_in - omega_b) - T (paper erratum 1 signs: G J2 Phi_x =
@@ -92,17 +95,18 @@ from drill_twin.model.bit_rock import (A, C1, C3, EPS1, GAMMA, L, MU, NB, SIGMA1
                                        contact, law_vector)
 from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_of_cut,
                                       initial_surface)
-from drill_twin.model.kernel import store_row
+# top boundary modes (`kernel`): imposed speed, top-drive inertia, matched damper
+from drill_twin.model.kernel import TOP_DAMPER, TOP_INERTIA, TOP_SPEED, store_row
 from drill_twin.model.params import Params
 from drill_twin.model.signals import COLUMNS
 
-__all__ = ['TOP_SPEED', 'TOP_INERTIA', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS', 'DEFAULT_ORDER',
+__all__ = ['TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS',
+           'DEFAULT_ORDER',
            'WaveGrid', 'build_grid', 'grid_for_dx', 'common_divisor', 'WaveState',
            'nominal_state', 'paper_state', 'initial_state', 'profile', 'advance_waves', 'bit_solve',
            'interpolate_rows',
-           'top_speed', 'top_inertia', 'joint', 'WaveRun']
+           'top_speed', 'top_inertia', 'top_damper', 'joint', 'string_energy', 'WaveRun']
 
-TOP_SPEED, TOP_INERTIA = 0, 1
 #: default target wave step [s]: the grid takes the largest dt = dx / c <= DEFAULT_DT with dx
 #: dividing L1 and L2 (at alpha = 1: dx = 200 m / 64 = 3.125 m, dt = 0.9947 ms). Chosen by the
 #: convergence study of `drill_twin.waves_bench` (README).
@@ -117,7 +121,7 @@ DEFAULT_ORDER = 2
  B_HIST, B_OMEGA_PREV, B_PHI_PREV, B_V_PREV, B_U_PREV) = range(13)
 N_BND = 13
 # coef indices
-K_DT, K_H, K_NSUB, K_ZP, K_ZC, K_I2, K_ORDER, K_JTD = range(8)
+K_DT, K_H, K_NSUB, K_ZP, K_ZC, K_I2, K_ORDER, K_JTD, K_DAMP = range(9)
 _MAX_DENOMINATOR = 10_000  # L1 / L2 must be a ratio of integers below this (a common divisor)
 # the bit solve
 _TOL = 1e-13           # relative convergence, as kernel.solve_bit
@@ -158,13 +162,15 @@ class WaveGrid:
         """Depth of the grid nodes 0 .. n_pipe + n_bha [m]."""
         return np.arange(self.n_pipe + self.n_bha + 1) * self.dx
 
-    def coefficients(self, J_TD: float = 0.0) -> np.ndarray:
+    def coefficients(self, J_TD: float = 0.0, damping: float = 0.0) -> np.ndarray:
         """Return the step constants `advance_waves` reads (`coef`).
 
-        dt, h, n_sub, Z_p, Z_c, I2, order, and J_TD [kg m^2] for TOP_INERTIA.
+        dt, h, n_sub, Z_p, Z_c, I2, order, J_TD [kg m^2] for TOP_INERTIA (and the motor torque
+        output of TOP_DAMPER), and the damper's impedance [N m s/rad] for TOP_DAMPER (the caller
+        may change coef[K_DAMP] between calls).
         """
         return np.array([self.dt, self.h, float(self.n_sub), self.Z_pipe, self.Z_bha, self.I2,
-                         float(self.order), J_TD])
+                         float(self.order), J_TD, damping])
 
 
 def common_divisor(L1: float, L2: float) -> float:
@@ -239,6 +245,17 @@ def top_inertia(up_in, omega0, tau_m, J_TD, Z_p, dt):
     up_in the invariant arriving at the top at the end of the step.
     """
     omega = (J_TD * omega0 + dt * (tau_m + Z_p * up_in)) / (J_TD + dt * Z_p)
+    return omega, 2.0 * omega - up_in
+
+
+@njit
+def top_damper(up_in, reference, damping, Z_p):
+    """Top boundary, matched damper omega = reference - tau_s / damping: (omega, down_out).
+
+    With tau_s = Z_p (omega - up_in): omega = (damping reference + Z_p up_in) / (damping + Z_p)
+    (impedance matching's implicit form, `control.laws.ImpedanceMatching`).
+    """
+    omega = (damping * reference + Z_p * up_in) / (damping + Z_p)
     return omega, 2.0 * omega - up_in
 
 
@@ -421,8 +438,9 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
     A row of `out` every `out_every` steps (none if out_every <= 0), and the outputs of the state
     reached in `last` (shape (1, len(COLUMNS)); also for n_steps = 0 and on an early stop).
 
-    `command` is the top-drive speed [rad/s] (TOP_SPEED) or the motor torque [N m] (TOP_INERTIA),
-    W0 the weight on bit [N], both held over the call; the other arguments are the state and
+    `command` is the top-drive speed [rad/s] (TOP_SPEED), the motor torque [N m] (TOP_INERTIA)
+    or the damper's reference speed [rad/s] (TOP_DAMPER, impedance coef[K_DAMP]), W0 the weight
+    on bit [N], both held over the call; the other arguments are the state and
     constants described in the module docstring, `law` the law vector, `scheme` the cutting scheme,
     `sector` 2 pi / nb [rad], M the axial mass [kg].
 
@@ -442,6 +460,10 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
     down_bit_old = bnd[B_DOWN_BIT]
     row = 0
     done = n_steps
+    J_TD, damping = coef[K_JTD], coef[K_DAMP]
+    # motor torque output: held (INERTIA); the torque that keeps the speed (SPEED); that plus
+    # J_TD omega' (DAMPER: what a drive of inertia J_TD needs to be the damper)
+    tau_m = command if top_mode == TOP_INERTIA else Zp * (om_top - up_top)
     for step in range(n_steps):
         hp = hp + 1 if hp + 1 < n_pipe else 0
         hc = hc + 1 if hc + 1 < n_bha else 0
@@ -452,8 +474,13 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
         if top_mode == TOP_SPEED:
             om_top = command
             down_p[hp] = top_speed(up_top, command)
+            tau_m = Zp * (om_top - up_top)
+        elif top_mode == TOP_INERTIA:
+            om_top, down_p[hp] = top_inertia(up_top, om_top, command, J_TD, Zp, dt)
         else:
-            om_top, down_p[hp] = top_inertia(up_top, om_top, command, coef[K_JTD], Zp, dt)
+            om_old = om_top
+            om_top, down_p[hp] = top_damper(up_top, command, damping, Zp)
+            tau_m = Zp * (om_top - up_top) + J_TD * (om_top - om_old) / dt
         theta += dt * om_top
         _, up_p[hp], down_c[hc] = joint(down_joint, up_joint, Zp, Zc)
         # bit boundary: n_sub implicit sub-steps, the incoming invariant linear in time
@@ -502,10 +529,10 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
         count += 1
         if out_every > 0 and (step + 1) % out_every == 0 and row < out.shape[0]:
             store_row(out, row, count * dt, om_b, T, d, W, v, U, phi, theta, om_top,
-                      Zp * (om_top - up_top), W0)
+                      Zp * (om_top - up_top), W0, tau_m)
             row += 1
     store_row(last, 0, count * dt, om_b, T, d, W, v, U, phi, theta, om_top,
-              Zp * (om_top - up_top), W0)
+              Zp * (om_top - up_top), W0, tau_m)
     # the invariants that arrived stay readable (profile, surface torque)
     bnd[B_UP_TOP], bnd[B_DOWN_JOINT], bnd[B_UP_JOINT] = up_top, down_joint, up_joint
     bnd[B_DOWN_BIT], bnd[B_OMEGA_BIT], bnd[B_OMEGA_TOP] = down_bit_old, om_b, om_top
@@ -664,6 +691,19 @@ def profile(state: WaveState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     omega[npp + 1:] = 0.5 * (up_c[1:] + down_c[1:])
     tau[npp + 1:] = 0.5 * g.Z_bha * (up_c[1:] - down_c[1:])
     return g.x, omega, tau
+
+
+def string_energy(state: WaveState) -> float:
+    """Kinetic + elastic energy of pipe and BHA [J], exact on the grid.
+
+    With omega = (up + down) / 2 and tau = Z (up - down) / 2 the energy density
+    alpha rho J omega^2 / 2 + tau^2 / (2 G J) is Z (up^2 + down^2) / (4 c), so a cell dx = c dt
+    holds Z dt (up^2 + down^2) / 4 of the invariants in flight in it. Each step changes the sum
+    by exactly dt (omega_top tau_s - omega_bit tau_bit) (the shift is lossless, the joint too).
+    """
+    g = state.grid
+    return 0.25 * g.dt * (g.Z_pipe * (np.sum(state.down_p ** 2) + np.sum(state.up_p ** 2))
+                          + g.Z_bha * (np.sum(state.down_c ** 2) + np.sum(state.up_c ** 2)))
 
 
 # -- a run --------------------------------------------------------------------------------------

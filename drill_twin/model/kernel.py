@@ -10,7 +10,9 @@ Each step of length dt [s] (from t to t + dt):
        m_n (omega_b - omega_b0) = dt (k_n (Phi_n-1 - Phi_n) - T(d, omega_b, v))      [eq. 2 / 4]
        M (v - v0)              = dt (W0 - W(d, omega_b, v))                          [eq. 1]
    solved as nested safeguarded Newton iterations (bracketed, so they always converge);
-4. the top drive turns at the commanded speed; U += dt v; the rock surface advances (`cutting`).
+4. the top drive turns at the commanded speed (or, with the drive in the loop, its inertia moves
+   under the held motor torque, or the matched damper of impedance matching sets its speed: the
+   `top_mode` of `advance`); U += dt v; the rock surface advances (`cutting`).
 
 Signs follow NOTES.md erratum 1: W and T are the rock's reactions, M U'' = W0 - W and
 I Phi'' + C (Phi - Theta) = -T.
@@ -24,7 +26,8 @@ from drill_twin.model.bit_rock import A, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2,
 from drill_twin.model.cutting import advance_surface, depth_of_cut
 from drill_twin.model.signals import COLUMNS, column
 
-__all__ = ['OUTPUTS', 'advance', 'solve_bit', 'store_row']
+__all__ = ['OUTPUTS', 'TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'advance', 'solve_bit',
+           'store_row']
 
 OUTPUTS = COLUMNS  # columns of the output rows (`signals.SIGNALS`)
 # Column indices: module constants, so numba compiles them in.
@@ -32,6 +35,10 @@ _C_T, _C_OMEGA, _C_TORQUE, _C_D = column('t'), column('omega'), column('T'), col
 _C_W, _C_V, _C_U, _C_PHI = column('W'), column('v'), column('U'), column('phi')
 _C_THETA, _C_THETA_DOT = column('theta'), column('theta_dot')
 _C_SURFACE, _C_W0 = column('surface_torque'), column('W0')
+_C_MOTOR = column('motor_torque')
+#: top boundary modes (shared with `characteristics`): imposed speed (the paper's ideal drive),
+#: the top-drive inertia under a held motor torque, the matched damper of impedance matching
+TOP_SPEED, TOP_INERTIA, TOP_DAMPER = 0, 1, 2
 _TOL = 1e-13        # relative convergence of the Newton iterations
 _V_SCALE = 1e-3     # [m/s] absolute floor of the axial-speed tolerance scale
 _OMEGA_SCALE = 1.0  # [rad/s] absolute floor of the bit-speed tolerance scale
@@ -113,17 +120,19 @@ def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
 
 
 @njit
-def store_row(out, row, t, omega, T, d, W, v, U, phi, theta, theta_dot, surface_torque, W0):
+def store_row(out, row, t, omega, T, d, W, v, U, phi, theta, theta_dot, surface_torque, W0,
+              motor_torque):
     """Write one output row (the columns of `signals.SIGNALS`, SI units) into out[row]."""
     out[row, _C_T], out[row, _C_OMEGA], out[row, _C_TORQUE], out[row, _C_D] = t, omega, T, d
     out[row, _C_W], out[row, _C_V], out[row, _C_U], out[row, _C_PHI] = W, v, U, phi
     out[row, _C_THETA], out[row, _C_THETA_DOT] = theta, theta_dot
     out[row, _C_SURFACE], out[row, _C_W0] = surface_torque, W0
+    out[row, _C_MOTOR] = motor_torque
 
 
 @njit
-def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot, W0, dt,
-            n_steps, out_every, out, last):
+def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, command, W0, dt,
+            n_steps, out_every, out, last, top_mode, J_TD, damping):
     """Advance the state n_steps steps of dt [s] in place; a row of `out` every out_every steps.
 
     The outputs of the state reached (after the last step taken) go into `last`, shape
@@ -147,12 +156,20 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
         2 pi / nb [rad].
     M : float
         Axial mass [kg].
-    theta_dot, W0 : float
-        Commanded top-drive speed [rad/s] and weight on bit [N], held over the call.
+    command, W0 : float
+        The top command and the weight on bit [N], held over the call: per `top_mode` the
+        top-drive speed [rad/s] (TOP_SPEED), the motor torque [N m] (TOP_INERTIA) or the
+        damper's reference speed [rad/s] (TOP_DAMPER).
     out : ndarray
         (n_steps // out_every, len(OUTPUTS)) rows; may have zero rows.
     last : ndarray
         (1, len(OUTPUTS)): the outputs of the state reached.
+    top_mode : int
+        TOP_SPEED: node 0 turns at `command` (the paper's imposed speed). TOP_INERTIA: node 0 is
+        the top drive's inertia J_TD [kg m^2], J_TD omega_0' = tau_m - k_1 (Phi_0 - Phi_1),
+        symplectic Euler like the chain's nodes (stable: J_TD is far heavier than any node).
+        TOP_DAMPER: omega_0 = command - k_1 (Phi_0 - Phi_1) / damping [N m s/rad], implicit in
+        Phi_0 (unconditionally stable).
 
     Returns
     -------
@@ -164,6 +181,10 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
     t, U, v = ax[0], ax[1], ax[2]
     d, W, T = ax[3], ax[4], ax[5]
     row = 0
+    # the motor torque output: held (TOP_INERTIA), the string's torque at the top (TOP_SPEED:
+    # the torque that keeps the imposed speed, set at the rows), or J_TD omega_0' + that (DAMPER)
+    tau_m = command if top_mode == TOP_INERTIA else kel[1] * (phi[0] - phi[1])
+    om_old = om[0]
     for step in range(n_steps):
         d = depth_of_cut(scheme, surf, cut, sector, phi[n], om[n], U)
         F_el = kel[n] * (phi[n - 1] - phi[n])
@@ -172,27 +193,41 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, theta_dot
             om[i] += dt / mass[i] * torque
         om_b, v_new, W, T = solve_bit(mass[n], om[n], F_el, M, v, W0, d, dt, law)
         om[n] = om_b
-        om[0] = theta_dot
+        if top_mode == TOP_SPEED:
+            om[0] = command
+        elif top_mode == TOP_INERTIA:
+            om[0] += dt / J_TD * (command - kel[1] * (phi[0] - phi[1]))
+        else:   # omega_0 = ref - k1 (Phi_0 + dt omega_0 - Phi_1 - dt omega_1) / D
+            om_old = om[0]
+            om[0] = ((command - kel[1] * (phi[0] - phi[1] - dt * om[1]) / damping)
+                     / (1.0 + dt * kel[1] / damping))
         phi_bit_old = phi[n]
         for i in range(n + 1):
             phi[i] += dt * om[i]
+        if top_mode == TOP_SPEED:
+            tau_m = kel[1] * (phi[0] - phi[1])
+        elif top_mode == TOP_DAMPER:
+            tau_m = kel[1] * (phi[0] - phi[1]) + J_TD * (om[0] - om_old) / dt
         U_new = U + dt * v_new
         t += dt
         # Stop on a non-finite state, or a bit that turns a whole blade sector in one step (the
         # step is then far too long for the cutting, and the surface update would never end).
         if not (math.isfinite(om_b) and math.isfinite(v_new) and math.isfinite(U_new)
-                and math.isfinite(T) and math.isfinite(W) and abs(dt * om_b) < sector):
+                and math.isfinite(T) and math.isfinite(W) and abs(dt * om_b) < sector
+                and math.isfinite(om[0])):
             ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U_new, v_new, d, W, T
-            store_row(last, 0, t, om_b, T, d, W, v_new, U_new, phi[n], phi[0], theta_dot,
-                      kel[1] * (phi[0] - phi[1]), W0)
+            store_row(last, 0, t, om_b, T, d, W, v_new, U_new, phi[n], phi[0], om[0],
+                      kel[1] * (phi[0] - phi[1]), W0, tau_m)
             return step
         advance_surface(scheme, surf, cut, sector, phi_bit_old, phi[n], U, U_new)
         U, v = U_new, v_new
         if out_every > 0 and (step + 1) % out_every == 0 and row < out.shape[0]:
-            store_row(out, row, t, om[n], T, d, W, v, U, phi[n], phi[0], theta_dot,
-                      kel[1] * (phi[0] - phi[1]), W0)
+            store_row(out, row, t, om[n], T, d, W, v, U, phi[n], phi[0], om[0],
+                      kel[1] * (phi[0] - phi[1]), W0, tau_m)
             row += 1
     ax[0], ax[1], ax[2], ax[3], ax[4], ax[5] = t, U, v, d, W, T
+    if top_mode == TOP_SPEED or (top_mode == TOP_DAMPER and n_steps == 0):
+        tau_m = kel[1] * (phi[0] - phi[1])
     store_row(last, 0, t, om[n], T, d, W, v, U, phi[n], phi[0], om[0], kel[1] * (phi[0] - phi[1]),
-              W0)
+              W0, tau_m)
     return n_steps

@@ -198,6 +198,15 @@ class Params:
     top_drive_speed_max: float = _num('rad/s', 'speed commands beyond +-this are refused',
                                       0.1, 100.0)
     W0_max: float = _num('N', 'weight-on-bit commands above this are refused', 1e3, 1e7)
+    # the top drive (legacy: runs recorded before these keys existed had the ideal drive)
+    top_drive: str = _word('top drive: ideal (the speed is imposed, Theta = Omega0 t: the paper) | '
+                           'inertia (J_TD driven by a motor torque, J_TD omega_TD\' = tau_m - '
+                           'tau_s)', 'ideal', 'inertia', legacy='ideal')
+    J_TD: float = _num('kg m^2', 'top-drive inertia (inertia drive)', 1.0, 1e6, legacy=2900.0)
+    tau_min: float = _num('N m', 'motor torque lower limit (inertia drive; 0 for a drive that '
+                          'cannot brake)', -1e7, 1e7, legacy=-60e3)
+    tau_max: float = _num('N m', 'motor torque upper limit (inertia drive)', -1e7, 1e7,
+                          legacy=60e3)
     # regimes and metrics
     omega_stick: float = _num('rad/s', 'stuck while |omega| <= this; backward below -this',
                               0.0, 10.0)
@@ -280,6 +289,8 @@ def _cross_check(p: Params) -> None:
         raise ConfigError('r_ci', p.r_ci, f'< r_co = {p.r_co} m (inner radius below outer)')
     if p.W0 > p.W0_max:
         raise ConfigError('W0', p.W0, f'<= W0_max = {p.W0_max:g} N')
+    if p.tau_max <= p.tau_min:
+        raise ConfigError('tau_max', p.tau_max, f'> tau_min = {p.tau_min:g} N m')
     if p.Omega0 > p.top_drive_speed_max:
         raise ConfigError('Omega0', p.Omega0,
                           f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')

@@ -15,6 +15,15 @@ that stays on its grid (at most one step, < 1 ms, ahead of the outputs). At the 
 (dt = 0.995 ms) a 1 ms sample lies within 0.005 ms of a grid time, so the samples are the grid
 states almost everywhere; the convergence study (`waves_bench`) samples the grid states
 themselves.
+
+The top drive (`top_drive`): 'ideal' imposes the commanded speed (the paper's Theta = Omega0 t);
+'inertia' makes the top a rotating inertia J_TD driven by a motor torque that `set_motor_torque`
+holds until the next call (zero-order hold), J_TD omega_TD' = tau_m - tau_s, with tau_s the
+string's torque at the top (`characteristics.top_inertia`, implicit; the element chain's node 0
+by symplectic Euler). `set_damper` makes the top the matched damper of impedance matching
+(omega_TD = reference - tau_s / damping, solved with the top boundary at every step) until the
+next `set_motor_torque`. `ControlledRun` closes the loop with a law of `drill_twin.control`,
+sampled at its control period.
 """
 from __future__ import annotations
 
@@ -28,6 +37,7 @@ from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model import characteristics as waves
 from drill_twin.model import kernel
 from drill_twin.model.bit_rock import contact, law_vector
+from drill_twin.model.kernel import TOP_DAMPER, TOP_INERTIA, TOP_SPEED
 from drill_twin.model.cutting import (SCHEMES, depth_of_cut, initial_surface, surface_ahead,
                                       surface_slope)
 from drill_twin.model.params import Command, Params, check_command
@@ -35,7 +45,7 @@ from drill_twin.model.signals import COLUMNS, BitState, column
 from drill_twin.model.torsion import build_chain
 
 __all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS',
-           'uses_characteristics']
+           'uses_characteristics', 'ControlledRun', 'ControlledTrajectory']
 
 STARTS = ('paper', 'nominal')
 MAX_STEPS = 10 ** 10      # a run of more physics steps is refused before it starts
@@ -108,11 +118,16 @@ class Simulator:
         self._law = law_vector(p)
         self._scheme = SCHEMES[p.cutting_scheme]
         self.waves = uses_characteristics(p)
+        self._top_mode = TOP_INERTIA if p.top_drive == 'inertia' else TOP_SPEED
+        # the held motor torque: the string torque of the start (T0 nominal, 0 untwisted)
+        self._tau_m = d.T0 if self.start == 'nominal' else 0.0
+        self._reference, self._damping = p.Omega0, 0.0
         if self.waves:
             self.chain = None
             self.grid = waves.build_grid(p, p.wave_dt, p.bit_substeps)
             self._wave = waves.initial_state(p, self.grid, self.start, perturbation)
-            self._coef = self.grid.coefficients()
+            self._coef = self.grid.coefficients(p.J_TD)
+            self._J_top = p.J_TD
             self._ax = self._wave.ax
             self.max_step = self.grid.dt
         else:
@@ -131,6 +146,7 @@ class Simulator:
             self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n],
                                                     0.0, d.d0)
             self._mass, self._kel = self.chain.mass, self.chain.stiffness
+            self._J_top = p.J_TD + self.chain.mass[0]   # the drive and half the first element
         self._command = Command(p.Omega0, p.W0)
         self._last_row = np.empty((1, len(COLUMNS)))
         self._no_rows = np.empty((0, len(COLUMNS)))
@@ -157,23 +173,101 @@ class Simulator:
         weight = self._command.W0 if W0 is None else W0
         self._command = check_command(self.params, speed, weight)
 
+    @property
+    def top_drive(self) -> str:
+        """'ideal' (speed imposed), 'inertia' (motor torque held) or 'damper' (set_damper)."""
+        return {TOP_SPEED: 'ideal', TOP_INERTIA: 'inertia', TOP_DAMPER: 'damper'}[self._top_mode]
+
+    @property
+    def motor_torque(self) -> float:
+        """The motor torque held now [N m] (inertia drive; `state().motor_torque` in any mode)."""
+        return self._tau_m
+
+    def set_motor_torque(self, tau: float) -> float:
+        """Hold the motor torque `tau` [N m] from now on (inertia drive); return the torque applied.
+
+        The torque is clipped to [tau_min, tau_max]; at or beyond the speed limit
+        (|theta_dot| >= top_drive_speed_max) the motor gives no torque that would speed the drive
+        up further. After `set_damper` this makes the top an inertia again. ConfigError with the
+        ideal drive (the speed is imposed there) or a torque that is not a finite number.
+        """
+        p = self.params
+        if p.top_drive != 'inertia':
+            raise ConfigError('top_drive', p.top_drive, "inertia (a motor torque needs the drive's"
+                              ' inertia; the ideal drive imposes the speed)')
+        if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)) or not \
+                math.isfinite(tau):
+            raise ConfigError('motor_torque', tau, 'a finite torque [N m]')
+        tau = min(max(float(tau), p.tau_min), p.tau_max)
+        w = self._last.theta_dot
+        if w >= p.top_drive_speed_max:
+            tau = min(tau, 0.0)
+        elif w <= -p.top_drive_speed_max:
+            tau = max(tau, 0.0)
+        self._tau_m = tau
+        self._top_mode = TOP_INERTIA
+        return tau
+
+    def set_damper(self, reference_speed: float, damping: float) -> None:
+        """Make the top a matched damper omega_TD = reference_speed - tau_s / damping from now on.
+
+        Impedance matching's implicit form (`control.laws.ImpedanceMatching`): an ideal speed
+        source that the top boundary solves at every step; reference_speed [rad/s] is clipped to
+        +-top_drive_speed_max, damping [N m s/rad] must be > 0. Any drive mode.
+        """
+        for key, value in (('reference_speed', reference_speed), ('damping', damping)):
+            if value is None or not math.isfinite(value):
+                raise ConfigError(key, value, 'a finite number')
+        if damping <= 0.0:
+            raise ConfigError('damping', damping, 'an impedance > 0 N m s/rad')
+        vmax = self.params.top_drive_speed_max
+        self._reference = min(max(float(reference_speed), -vmax), vmax)
+        self._damping = float(damping)
+        if self.waves:
+            self._coef[waves.K_DAMP] = self._damping
+        self._top_mode = TOP_DAMPER
+
+    def energy(self) -> dict[str, float]:
+        """Mechanical energy now [J]: 'top_drive' (1/2 J_TD omega_TD^2; 0 for an ideal drive),
+        'string' (kinetic + elastic of pipe, BHA and the bit's inertia), 'axial' (1/2 M v^2).
+
+        Characteristics: the exact grid energy (`characteristics.string_energy`) plus
+        1/2 I2 omega_b^2. Elements: sum 1/2 m_i omega_i^2 over nodes 1..n plus sum 1/2 k_e
+        (Phi_e-1 - Phi_e)^2 (M1: the bit inertia and the spring).
+        """
+        if self.waves:
+            w = self._wave
+            om_top, om_b, v = w.bnd[waves.B_OMEGA_TOP], w.bnd[waves.B_OMEGA_BIT], w.ax[2]
+            string = waves.string_energy(w) + 0.5 * self.grid.I2 * om_b ** 2
+        else:
+            om_top, v = self._om[0], self._ax[2]
+            dphi = self._phi[:-1] - self._phi[1:]
+            string = float(0.5 * np.sum(self._mass[1:] * self._om[1:] ** 2)
+                           + 0.5 * np.sum(self._kel[1:] * dphi ** 2))
+        top = 0.0 if self.params.top_drive == 'ideal' else 0.5 * self._J_top * om_top ** 2
+        return {'top_drive': float(top), 'string': float(string),
+                'axial': float(0.5 * self.params.M * v ** 2)}
+
     # -- stepping -------------------------------------------------------------------------------
     def _advance(self, n_steps: int, dt: float, out: np.ndarray | None = None,
                  out_every: int = 0) -> BitState:
         out = self._no_rows if out is None else out
+        mode = self._top_mode
+        top = (self._command.top_drive_speed if mode == TOP_SPEED else
+               self._tau_m if mode == TOP_INERTIA else self._reference)
         if self.waves:
             w = self._wave
             done = waves.advance_waves(w.down_p, w.up_p, w.down_c, w.up_c, w.head, w.bnd, w.ax,
                                        w.surf, w.cut, self._law, self._scheme,
                                        self.params.derived.sector, self.params.M, self._coef,
-                                       waves.TOP_SPEED, self._command.top_drive_speed,
-                                       self._command.W0, n_steps, out_every, out, self._last_row)
+                                       mode, top, self._command.W0, n_steps, out_every, out,
+                                       self._last_row)
         else:
             done = kernel.advance(self._phi, self._om, self._mass, self._kel, self._ax,
                                   self._surf, self._cut, self._law, self._scheme,
                                   self.params.derived.sector, self.params.M,
-                                  self._command.top_drive_speed, self._command.W0, dt, n_steps,
-                                  out_every, out, self._last_row)
+                                  top, self._command.W0, dt, n_steps, out_every, out,
+                                  self._last_row, mode, self._J_top, self._damping)
         state = BitState(*self._last_row[0])
         if done < n_steps:
             bad = [name for name in ('omega', 'v', 'U', 'T', 'W')

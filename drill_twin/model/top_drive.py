@@ -1,0 +1,139 @@
+"""The closed loop in batch: a sampled drive law on the simulator's top drive (zero-order hold).
+
+`ControlledRun` runs a law of `drill_twin.control.laws` (any object with ``period``, ``reset()``
+and ``update(t, measurement)`` returning a `DriveCommand`-like object) on a `Simulator` whose
+drive is the inertia (``top_drive: inertia``). At each sample t_k = k Ts it reads the surface,
+
+    {'theta_dot': omega_TD, 'motor_torque': the torque applied over the period that just ended
+     (the simulator's held torque at t_0: T0 at a nominal start), 'surface_torque': tau_s},
+
+calls ``law.update(t_k, measurement)`` and holds ``cmd.motor_torque`` over [t_k, t_k + Ts)
+(`Simulator.set_motor_torque`, which clips it to the motor's limits). A law that returns no
+torque (impedance matching) gives the matched damper omega_TD = (D ref + Z_p alpha_in) / (D + Z_p)
+instead (`Simulator.set_damper` with ``cmd.reference_speed`` and ``cmd.damping``), solved with
+the top boundary at every solver step. `reset` resets the simulator and the law together.
+
+The model layer imports no law: the measurement keys are the signal names the laws read
+(`drill_twin.control.drive`: OMEGA, MOTOR_TORQUE, STRING_TORQUE).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from drill_twin.errors import ConfigError
+from drill_twin.model.signals import COLUMNS, column
+from drill_twin.model.simulator import Simulator, Trajectory
+
+__all__ = ['ControlledRun', 'ControlledTrajectory']
+
+_C_MOTOR = column('motor_torque')
+_PROGRESS_EVERY = 1.0   # [s] of simulated time between progress calls
+
+
+@dataclass(frozen=True)
+class ControlledTrajectory(Trajectory):
+    """A `Trajectory` sampled once per control period, with the loop's own record.
+
+    Row k holds the outputs at t_(k+1) = (k + 1) Ts, its 'motor_torque' the torque held over
+    [t_k, t_(k+1)); `demanded` the torque the law asked for that period [N m] (NaN for the
+    damper form) and `saturated` whether the law or the simulator's limits cut it.
+    """
+
+    demanded: np.ndarray = None
+    saturated: np.ndarray = None
+    law_name: str = ''
+
+
+class ControlledRun:
+    """A `Simulator` with a sampled drive law in the loop (module docstring).
+
+    Parameters
+    ----------
+    sim : Simulator
+        Its ``params.top_drive`` must be 'inertia' for a torque law (the damper form runs on
+        either).
+    law : drive law
+        ``period`` [s] (the control period Ts), ``reset()``, ``update(t, measurement)``.
+    period : float, optional
+        Overrides ``law.period`` [s].
+    """
+
+    def __init__(self, sim: Simulator, law: Any, period: Optional[float] = None) -> None:
+        self.sim, self.law = sim, law
+        self.period = float(law.period if period is None else period)
+        if not (math.isfinite(self.period) and self.period > 0.0):
+            raise ConfigError('period', period, 'a control period > 0 s')
+        self._start_loop()
+
+    def _start_loop(self) -> None:
+        self.law.reset()
+        self.k = 0
+        self.applied = self.sim.motor_torque
+        self.last_command = None
+
+    def reset(self, params=None, start: Optional[str] = None, perturbation: float = 0.0) -> None:
+        """Reset the simulator (`Simulator.reset`) and the law: t = 0, the next period samples."""
+        self.sim.reset(params, start, perturbation)
+        self._start_loop()
+
+    def measurement(self) -> dict[str, float]:
+        """What the drive measures now: top-drive speed, last applied torque, string torque."""
+        s = self.sim.state()
+        return {'theta_dot': s.theta_dot, 'motor_torque': self.applied,
+                'surface_torque': s.surface_torque}
+
+    def period_step(self) -> tuple[Any, float, bool]:
+        """Run one control period: sample, command, hold, step; (state, demanded, saturated)."""
+        sim = self.sim
+        cmd = self.law.update(self.k * self.period, self.measurement())
+        self.last_command = cmd
+        if cmd.motor_torque is None:
+            sim.set_damper(cmd.reference_speed, cmd.damping)
+            demanded, saturated = math.nan, bool(cmd.saturated)
+            self.applied = math.nan
+        else:
+            demanded = float(cmd.motor_torque)
+            self.applied = sim.set_motor_torque(demanded)
+            saturated = bool(cmd.saturated) or self.applied != demanded
+        if cmd.W0 is not None and cmd.W0 != sim.command.W0:
+            sim.set_command(W0=cmd.W0)
+        state = sim.step(self.period)
+        self.k += 1
+        if cmd.motor_torque is None:
+            self.applied = state.motor_torque
+        return state, demanded, saturated
+
+    def run(self, duration: float, progress: Optional[Callable[[float, float], None]] = None,
+            on_period: Optional[Callable[['ControlledRun'], None]] = None
+            ) -> ControlledTrajectory:
+        """Run `duration` [s] (whole control periods); one output row per period.
+
+        `on_period(self)` is called before each period (e.g. to change the command); `progress`
+        about once per simulated second.
+        """
+        if not (math.isfinite(duration) and duration > 0.0):
+            raise ConfigError('duration', duration, 'a finite time > 0 s')
+        n = int(round(duration / self.period))
+        if n < 1:
+            raise ConfigError('duration', duration, f'>= one control period {self.period:g} s')
+        data = np.empty((n, len(COLUMNS)))
+        demanded, saturated = np.empty(n), np.zeros(n, dtype=bool)
+        every = max(1, int(_PROGRESS_EVERY / self.period))
+        for i in range(n):
+            if on_period is not None:
+                on_period(self)
+            state, demanded[i], saturated[i] = self.period_step()
+            row = data[i]
+            for j, name in enumerate(COLUMNS):
+                row[j] = getattr(state, name)
+            if not math.isnan(demanded[i]):
+                row[_C_MOTOR] = self.applied
+            if progress is not None and (i + 1) % every == 0:
+                progress((i + 1) * self.period, duration)
+        return ControlledTrajectory(data=data, params=self.sim.params, start=self.sim.start,
+                                    demanded=demanded, saturated=saturated,
+                                    law_name=getattr(self.law, 'name', type(self.law).__name__))
