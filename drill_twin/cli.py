@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from drill_twin.errors import DrillTwinError
+from drill_twin.errors import DrillTwinError, run_command
 
 __all__ = ['main']
 
@@ -409,14 +409,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `drill-twin`; returns the exit code."""
     args = _parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except DrillTwinError as exc:
-        print(f'drill-twin {args.command}: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f'drill-twin {args.command}: interrupted', file=sys.stderr)
-        return 130
+    return run_command(f'drill-twin {args.command}', lambda: args.func(args))
 
 
 if __name__ == '__main__':

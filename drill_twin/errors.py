@@ -1,6 +1,9 @@
 """The exceptions of drill_twin: one root, one subclass per layer, each also a natural built-in."""
 
-__all__ = ['DrillTwinError', 'ConfigError', 'ModelError', 'BagError']
+import sys
+from typing import Callable
+
+__all__ = ['DrillTwinError', 'ConfigError', 'ModelError', 'BagError', 'run_command']
 
 
 class DrillTwinError(Exception):
@@ -29,3 +32,20 @@ class BagError(DrillTwinError, OSError):
     def __init__(self, path: object, problem: str) -> None:
         self.path, self.problem = path, problem
         super().__init__(f'{path}: {problem}')
+
+
+def run_command(prog: str, call: Callable[[], int], interrupted: str = 'interrupted') -> int:
+    """Run a command's `call` and return its exit code; our errors become one line on stderr.
+
+    A `DrillTwinError` is ``<prog>: error: <reason>`` and exit code 2; Ctrl-C is
+    ``<prog>: <interrupted>`` and 130 (the shell's code for SIGINT). Anything else is a bug and
+    keeps its traceback.
+    """
+    try:
+        return call()
+    except DrillTwinError as exc:
+        print(f'{prog}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'{prog}: {interrupted}', file=sys.stderr)
+        return 130

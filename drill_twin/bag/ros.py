@@ -16,7 +16,7 @@ from .schema import split_type_name
 from .writer import BagWriter, TopicHandle
 
 __all__ = ['MessageWriter', 'message_class', 'type_name_of', 'has_header',
-           'header_stamp_ns', 'deserialize', 'qos_profile_from_dict']
+           'header_stamp_ns', 'deserialize', 'qos_profile_from_dict', 'subscription_qos']
 
 _HEADER_TYPES = ('std_msgs/Header', 'std_msgs/msg/Header')
 
@@ -83,6 +83,21 @@ def qos_profile_from_dict(qos: Mapping[str, Any], min_depth: int = 10) -> Any:
                   else DurabilityPolicy.VOLATILE)
     depth = max(int(qos.get('depth', 0) or 0), min_depth)
     return QoSProfile(depth=depth, reliability=reliability, durability=durability)
+
+
+def subscription_qos(offered: Any, depth: int) -> Any:
+    """Build the QoS that receives every offer of a topic, keep_last ``depth``.
+
+    Reliable only if all publishers are, transient-local (latched) only if all are. `offered` is a sequence of the publishers' rclpy ``QoSProfile`` (from
+    ``get_publishers_info_by_topic``).
+    """
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
 class MessageWriter:

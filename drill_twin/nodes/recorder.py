@@ -43,12 +43,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from drill_twin.bag.constants import COMPRESSIONS, DEFAULT_COMPRESSION, EXCLUDED_TOPICS
 from drill_twin.bag.qos import qos_to_yaml
-from drill_twin.bag.ros import has_header, header_stamp_ns, message_class
+from drill_twin.bag.ros import has_header, header_stamp_ns, message_class, subscription_qos
 from drill_twin.bag.writer import BagWriteError, BagWriter, TopicHandle
 from drill_twin.errors import BagError, ConfigError
 from drill_twin.nodes import runtime
@@ -204,14 +203,7 @@ class RecorderNode(Node):
             self.get_logger().error(f'not recording {name}: {err}')
             self._skipped.add(name)
             return
-        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-        qos = QoSProfile(
-            depth=_QUEUE_DEPTH,
-            reliability=(ReliabilityPolicy.RELIABLE if reliable
-                         else ReliabilityPolicy.BEST_EFFORT),
-            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
-                        else DurabilityPolicy.VOLATILE))
+        qos = subscription_qos(offered, _QUEUE_DEPTH)
         callback = functools.partial(self._message_callback, handle, has_header(cls))
         self._recording[name] = self.create_subscription(cls, name, callback, qos, raw=True)
         self.get_logger().info(f'recording {name} [{type_name}]')

@@ -59,7 +59,7 @@ from rclpy.serialization import deserialize_message
 from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.bag.cdr import serialize
-from drill_twin.bag.ros import has_header, header_stamp_ns, message_class
+from drill_twin.bag.ros import has_header, header_stamp_ns, message_class, subscription_qos
 from drill_twin.bag.schema import message_definition
 from drill_twin.errors import BagError, ConfigError, DrillTwinError
 from drill_twin.interface import topics
@@ -178,10 +178,18 @@ class _Listener(ServerListener):
         self._node.watch(client.id, channel.topic, False)
 
     def on_get_parameters(self, client, param_names, request_id=None):
-        return self._node.get_sim_parameters(list(param_names))
+        return self._answer('get parameters', self._node.get_sim_parameters, list(param_names))
 
     def on_set_parameters(self, client, parameters, request_id=None):
-        return self._node.set_sim_parameters(list(parameters))
+        return self._answer('set parameters', self._node.set_sim_parameters, list(parameters))
+
+    def _answer(self, what: str, method, argument) -> list:
+        """Call `method`; never let an error escape into the server's thread (a status)."""
+        try:
+            return method(argument)
+        except Exception as exc:  # noqa: BLE001 (reported to the client as an error status)
+            self._node.report_error(f'{what} failed: {type(exc).__name__}: {exc}', what)
+            return []
 
 
 class ViewNode(Node):
@@ -319,12 +327,8 @@ class ViewNode(Node):
             self.get_logger().error(f'not serving {name}: {err}')
             self._skipped.add(name)
             return
-        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
-        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
-        qos = QoSProfile(
-            depth=_QUEUE_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        qos = subscription_qos(offered, _QUEUE_DEPTH)
+        latched = qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
         channel = foxglove.Channel(name, schema=schema, message_encoding='cdr',
                                    context=self._fg_context)
         self._channels[name] = channel
@@ -444,17 +448,16 @@ class ViewNode(Node):
 
     def get_sim_parameters(self, names: list[str]) -> list:
         """Answer a client's getParameters: the simulator's, all of them for an empty list."""
-        try:
-            if not names:
-                listed = self._call(self._list, ListParameters.Request(), 'list parameters')
-                local = sorted(listed.result.names) if listed is not None else []
-            else:
-                local = [n for n in (self._local(name) for name in names) if n]
-            return self._read(local)
-        except Exception as exc:   # never let an error escape into the server's thread
-            self._status(f'get parameters failed: {type(exc).__name__}: {exc}', 'Error',
-                         'get parameters')
-            return []
+        if not names:
+            listed = self._call(self._list, ListParameters.Request(), 'list parameters')
+            local = sorted(listed.result.names) if listed is not None else []
+        else:
+            local = [n for n in (self._local(name) for name in names) if n]
+        return self._read(local)
+
+    def report_error(self, message: str, status_id: str) -> None:
+        """Show `message` to the clients as an error status."""
+        self._status(message, 'Error', status_id)
 
     def set_sim_parameters(self, parameters: list) -> list:
         """Answer a client's setParameters through the simulator's set_parameters service.
@@ -462,50 +465,45 @@ class ViewNode(Node):
         Returns the simulator's values after the set (a refused one keeps its old value); each
         refusal is a warning status with the simulator's reason.
         """
-        try:
-            wanted = [(p, self._local(p.name)) for p in parameters]
-            local = [n for _, n in wanted if n]
-            unknown = [n for n in local if n not in self._types]
-            if unknown:
-                self._read(unknown)   # learn their types
-            msgs, names = [], []
-            for param, name in wanted:
-                if name is None:
-                    self._status(f'{param.name}: not a parameter of {self.sim_name}',
-                                 'Warning', f'param:{param.name}')
-                    continue
-                value = param.get_value()
-                if value is None:
-                    self._status(f'{param.name}: the simulator\'s parameters cannot be unset',
-                                 'Warning', f'param:{param.name}')
-                    continue
-                value = _coerce(value, self._types.get(name, -1))
-                try:
-                    msgs.append(RosParameter(name, value=value).to_parameter_msg())
-                except TypeError as exc:
-                    self._status(f'{param.name}={value!r} refused: {exc}', 'Warning',
-                                 f'param:{param.name}')
-                    continue
-                names.append(name)
-            if msgs:
-                response = self._call(self._set, SetParameters.Request(parameters=msgs),
-                                      'set parameters')
-                if response is not None:
-                    for name, msg, result in zip(names, msgs, response.results):
-                        status_id = f'param:{self._qualified(name)}'
-                        if result.successful and status_id in self._statuses:
-                            self._statuses.discard(status_id)
-                            self.server.remove_status([status_id])
-                        else:
-                            value = parameter_value_to_python(msg.value)
-                            self._status(f'{self._qualified(name)}={value!r} refused by '
-                                         f'{self.sim_name}: {result.reason}', 'Warning',
-                                         status_id)
-            return self._read(local)
-        except Exception as exc:   # never let an error escape into the server's thread
-            self._status(f'set parameters failed: {type(exc).__name__}: {exc}', 'Error',
-                         'set parameters')
-            return []
+        wanted = [(p, self._local(p.name)) for p in parameters]
+        local = [n for _, n in wanted if n]
+        unknown = [n for n in local if n not in self._types]
+        if unknown:
+            self._read(unknown)   # learn their types
+        msgs, names = [], []
+        for param, name in wanted:
+            if name is None:
+                self._status(f'{param.name}: not a parameter of {self.sim_name}',
+                             'Warning', f'param:{param.name}')
+                continue
+            value = param.get_value()
+            if value is None:
+                self._status(f'{param.name}: the simulator\'s parameters cannot be unset',
+                             'Warning', f'param:{param.name}')
+                continue
+            value = _coerce(value, self._types.get(name, -1))
+            try:
+                msgs.append(RosParameter(name, value=value).to_parameter_msg())
+            except TypeError as exc:
+                self._status(f'{param.name}={value!r} refused: {exc}', 'Warning',
+                             f'param:{param.name}')
+                continue
+            names.append(name)
+        if msgs:
+            response = self._call(self._set, SetParameters.Request(parameters=msgs),
+                                  'set parameters')
+            if response is not None:
+                for name, msg, result in zip(names, msgs, response.results):
+                    status_id = f'param:{self._qualified(name)}'
+                    if result.successful and status_id in self._statuses:
+                        self._statuses.discard(status_id)
+                        self.server.remove_status([status_id])
+                    else:
+                        value = parameter_value_to_python(msg.value)
+                        self._status(f'{self._qualified(name)}={value!r} refused by '
+                                     f'{self.sim_name}: {result.reason}', 'Warning',
+                                     status_id)
+        return self._read(local)
 
     def _parameter_event(self, event: ParameterEvent) -> None:
         """Pass changes of the simulator's parameters made elsewhere to subscribed clients."""

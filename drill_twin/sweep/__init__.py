@@ -145,16 +145,9 @@ def _format(s: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m drill_twin.sweep SPEC ...`: parse, run, one line per error (exit 2)."""
-    from drill_twin.errors import DrillTwinError
+    from drill_twin.errors import run_command
 
     parser = add_arguments(argparse.ArgumentParser(
         prog=_PROG, description=__doc__.splitlines()[0]))
     args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except DrillTwinError as exc:
-        print(f'{_PROG}: error: {exc}', file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f'{_PROG}: interrupted before any run', file=sys.stderr)
-        return 130
+    return run_command(_PROG, lambda: args.func(args), 'interrupted before any run')

@@ -155,13 +155,10 @@ def _heat_maps(spec, df, directory: Path, plt) -> list[Path]:
             verdict += ('; ' if verdict else '\n') + 'at least half the runs stick at every point'
         elif finite.size and (finite < 0.5).all():
             verdict += ('; ' if verdict else '\n') + 'fewer than half the runs stick anywhere'
-        fig.suptitle(f'{spec.name}{": " + title if title else ""} — {spec.runs_per_point} runs '
-                     f'per point, {spec.duration:g} s from the {spec.start} state, metrics over '
-                     f't > settle time{verdict}', fontsize=10)
-        path = directory / f'map_{_slug(title or spec.name)}.png'
-        fig.savefig(path, dpi=90)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_finish(fig, directory / f'map_{_slug(title or spec.name)}.png',
+                             f'{spec.name}{": " + title if title else ""} — '
+                             f'{spec.runs_per_point} runs per point, {spec.duration:g} s from the '
+                             f'{spec.start} state, metrics over t > settle time{verdict}'))
     return paths
 
 
@@ -211,13 +208,19 @@ def _line_plots(spec, df, key: str, directory: Path, plt) -> list[Path]:
         ax.set_title(label)
         if spec.cases:
             ax.legend(fontsize=8)
-    fig.suptitle(f'{spec.name} — mean, standard deviation (bars) and min-max (band) over '
-                 f'{spec.runs_per_point} runs per point, {spec.duration:g} s from the '
-                 f'{spec.start} state', fontsize=10)
-    path = directory / f'metrics_{_slug(key)}.png'
+    return [_finish(fig, directory / f'metrics_{_slug(key)}.png',
+                    f'{spec.name} — mean, standard deviation (bars) and min-max (band) over '
+                    f'{spec.runs_per_point} runs per point, {spec.duration:g} s from the '
+                    f'{spec.start} state')]
+
+
+def _finish(fig, path: Path, title: str) -> Path:
+    """Title, save (PNG, 90 dpi) and close a figure; return its path."""
+    import matplotlib.pyplot as plt
+    fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=90)
     plt.close(fig)
-    return [path]
+    return path
 
 
 def draw_maps(spec, df, directory: str | Path) -> list[Path]:

@@ -213,6 +213,14 @@ def run_key(params_values: Mapping[str, Any], start: str, duration: float, sampl
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def _nonempty(key: str, value: Any, what: str) -> dict:
+    """`value` as a mapping with at least one entry (SpecError naming `key` otherwise)."""
+    mapping = _mapping(key, value)
+    if not mapping:
+        raise SpecError(f'{key}: no {what} given')
+    return mapping
+
+
 def _mapping(where: str, raw: Any) -> dict[str, Any]:
     if raw is None:
         return {}
@@ -297,10 +305,7 @@ def _parse(raw: dict[str, Any], path: Path) -> Spec:
     if 'axes' in raw and 'points' in raw:
         raise SpecError('give axes (a full grid) or points (a list), not both')
     if 'axes' in raw:
-        raw_axes = _mapping('axes', raw['axes'])
-        if not raw_axes:
-            raise SpecError('axes: no axis given')
-        for key, value in raw_axes.items():
+        for key, value in _nonempty('axes', raw['axes'], 'axis').items():
             axes[key] = axis_values(f'axes.{key}', value)
         grid = [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
         varied = list(axes)
@@ -319,10 +324,7 @@ def _parse(raw: dict[str, Any], path: Path) -> Spec:
         grid, varied = [{}], []
     cases = {}
     if 'cases' in raw:
-        raw_cases = _mapping('cases', raw['cases'])
-        if not raw_cases:
-            raise SpecError('cases: no case given')
-        for case, changes in raw_cases.items():
+        for case, changes in _nonempty('cases', raw['cases'], 'case').items():
             cases[case] = _mapping(f'cases.{case}', changes)
             varied += [k for k in cases[case] if k not in varied]
     known = core.param_values(base_params)
