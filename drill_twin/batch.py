@@ -80,32 +80,55 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str,
     Files: `<stem>.csv` (every output, SI units in the header), `<stem>.json` (metrics and
     parameters) and `<stem>.png` (bit speed against the nominal speed). Each file appears whole
     or not at all (written beside, then renamed). With `parallel` (the CLI; POSIX only) a forked
-    child writes the CSV while this process draws the plot: the two cost about the same.
+    child draws the plot while this process writes the CSV: the two cost about the same.
 
     Raises
     ------
     OSError
         A file could not be written (then none of the three is left half-written).
     """
-    from drill_twin.analysis.plots import plot_omega
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     traj, p = result.trajectory, result.trajectory.params
     paths = {'csv': out / f'{stem}.csv', 'json': out / f'{stem}.json', 'png': out / f'{stem}.png'}
-    child = _fork_csv(traj.data, paths['csv']) if parallel else None
-    if child is None:
-        _write_csv(traj.data, paths['csv'])
+
+    def plot() -> None:
+        from drill_twin.analysis.plots import plot_omega
+        t, omega = _envelope(traj.t, traj['omega'])
+        _atomic(paths['png'], lambda tmp: plot_omega(
+            t, omega, tmp, omega_nominal=p.Omega0,
+            title=f'Bit speed, {describe(p)}, start: {traj.start}'))
+
+    child = _in_child(plot, paths['png']) if parallel else None
+    _atomic(paths['csv'], lambda tmp: np.savetxt(tmp, traj.data, delimiter=',',
+                                                 header=csv_header(), comments='', fmt='%.10g'))
     report = {'metrics': result.metrics.as_dict(), 'params': p.as_dict(), 'start': traj.start}
     _atomic(paths['json'], lambda tmp: tmp.write_text(json.dumps(json_ready(report), indent=2)))
-    _atomic(paths['png'], lambda tmp: plot_omega(
-        traj.t, traj['omega'], tmp, omega_nominal=p.Omega0,
-        title=f'Bit speed, {describe(p)}, start: {traj.start}'))
-    if child is not None:
+    if child is None:
+        plot()
+    else:
         _, status = os.waitpid(child, 0)
         if os.waitstatus_to_exitcode(status) != 0:
-            raise OSError(f'{paths["csv"]}: could not be written (see the line above)')
+            raise OSError(f'{paths["png"]}: could not be written (see the line above)')
     return paths
+
+
+def _envelope(t: np.ndarray, x: np.ndarray, bins: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """Thin a long series for drawing, keeping every extreme a pixel column shows.
+
+    The first, min, max and last sample of each of `bins` equal slices, in time order.
+    """
+    n = x.size
+    per = n // bins
+    if per < 8:
+        return t, x
+    m = bins * per
+    xs = x[:m].reshape(bins, per)
+    base = np.arange(bins)[:, None] * per
+    picks = np.concatenate((base, base + per - 1, base + xs.argmin(axis=1)[:, None],
+                            base + xs.argmax(axis=1)[:, None]), axis=1)
+    keep = np.unique(np.concatenate((picks.ravel(), np.arange(m, n))))
+    return t[keep], x[keep]
 
 
 def _atomic(path: Path, write: Callable[[Path], object]) -> None:
@@ -118,21 +141,16 @@ def _atomic(path: Path, write: Callable[[Path], object]) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _write_csv(data: np.ndarray, path: Path) -> None:
-    _atomic(path, lambda tmp: np.savetxt(tmp, data, delimiter=',', header=csv_header(),
-                                         comments='', fmt='%.10g'))
-
-
-def _fork_csv(data: np.ndarray, path: Path) -> int | None:
-    """Write the CSV in a forked child; return its pid (None where fork is not available)."""
+def _in_child(work: Callable[[], None], path: Path) -> int | None:
+    """Run `work` in a forked child; return its pid (None where fork is not available)."""
     if not hasattr(os, 'fork'):
         return None
     pid = os.fork()
     if pid:
         return pid
     code = 0
-    try:   # the child: write, then leave at once (no atexit, no buffers of the parent)
-        _write_csv(data, path)
+    try:   # the child: work, then leave at once (no atexit, no buffers of the parent)
+        work()
     except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
         print(f'{path}: {exc}', file=sys.stderr, flush=True)
         code = 1
