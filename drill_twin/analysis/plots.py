@@ -1,5 +1,6 @@
-"""Figures of a run, after the paper's Figs. 5-9: omega(t), zoom, overlays, spectra, bit forces,
-and the space-time picture of omega(x, t) along the string.
+"""Figures of a run, after the paper's Figs. 5-9, and omega(x, t) along the string.
+
+omega(t), zoom, overlays, spectra, bit forces, and the space-time picture of the string.
 
 Drawing only: every function takes arrays in SI units (or a `Spectrum`), draws one figure and
 saves it to `path` (format from the suffix, PNG by default). Figures are `matplotlib.figure.Figure`

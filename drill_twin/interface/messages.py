@@ -224,7 +224,7 @@ def profile_values(msg) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def z_rotation(angle: float) -> Quaternion:
-    """The unit quaternion of a rotation by `angle` [rad] about z."""
+    """Return the unit quaternion of a rotation by `angle` [rad] about z."""
     half = 0.5 * float(angle)
     return Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
 
