@@ -212,3 +212,19 @@ def test_flushed_at_least_every_period(tmp_path):
             pass
     assert seen == 20
     writer.close()
+
+
+def test_serialized_messages_are_byte_reproducible():
+    """Equal messages give equal bytes: the alignment padding Fast DDS leaves uninitialised is
+    zeroed, so a batch bag written twice is the same file content message for message."""
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from drill_twin.bag.cdr import serialize
+    msg = JointState(name=['top_drive', 'bit', 'bit_axial'], position=[1.0, 2.0, 3.0],
+                     velocity=[4.0, 5.0, 6.0], effort=[7.0, 8.0, 9.0])
+    msg.header.stamp.sec, msg.header.frame_id = 5, 'x'   # a string, then 8-byte aligned doubles
+    blobs = {serialize(msg) for _ in range(200)}
+    assert len(blobs) == 1
+    (blob,) = blobs
+    assert deserialize_message(blob, JointState) == msg
