@@ -218,7 +218,7 @@ def sliding_severity(t: np.ndarray, omega: np.ndarray, window: float = 20.0) -> 
 
 
 def _sliding(x: np.ndarray, m: int, ufunc: np.ufunc) -> np.ndarray:
-    """ufunc (maximum or minimum) over every window x[j : j + m], j = 0 .. n - m, in O(n).
+    """Apply `ufunc` (maximum or minimum) over every window x[j : j + m], j = 0 .. n - m, in O(n).
 
     van Herk / Gil-Werman: in blocks of m, the running extreme from each block's start (g) and
     to its end (h); a window spans at most two blocks, so its extreme is ufunc(h[j], g[j+m-1]).

@@ -88,8 +88,8 @@ def qos_profile_from_dict(qos: Mapping[str, Any], min_depth: int = 10) -> Any:
 def subscription_qos(offered: Any, depth: int) -> Any:
     """Build the QoS that receives every offer of a topic, keep_last ``depth``.
 
-    Reliable only if all publishers are, transient-local (latched) only if all are. `offered` is a sequence of the publishers' rclpy ``QoSProfile`` (from
-    ``get_publishers_info_by_topic``).
+    Reliable only if all publishers are, transient-local (latched) only if all are. `offered`
+    is a sequence of the publishers' rclpy ``QoSProfile`` (``get_publishers_info_by_topic``).
     """
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
