@@ -30,6 +30,7 @@ class BatchResult:
     trajectory: Trajectory
     metrics: RunMetrics
     wall_time: float  # [s] spent stepping
+    profiles: list | None = None   # [(t, x, omega, tau)] along the string, with a profile rate
 
     @property
     def speed_factor(self) -> float:
@@ -44,13 +45,24 @@ def metrics_of(traj: Trajectory) -> RunMetrics:
 
 def run_batch(params: Params, duration: float, start: str = 'paper', sample_period: float = 1e-3,
               perturbation: float = 0.0,
-              progress: Callable[[float, float], None] | None = None) -> BatchResult:
-    """Simulate `duration` [s] of `params` from `start`, sampled every `sample_period` [s]."""
+              progress: Callable[[float, float], None] | None = None,
+              profile_rate: float = 0.0) -> BatchResult:
+    """Simulate `duration` [s] of `params` from `start`, sampled every `sample_period` [s].
+
+    With `profile_rate` [Hz of simulated time] > 0 the state along the string is sampled too
+    (`BatchResult.profiles`, for `recording.write_trajectory_bag`); the samples are the same.
+    """
     sim = Simulator(params, start=start, perturbation=perturbation)
     t0 = time.perf_counter()
-    traj = sim.run(duration, sample_period, progress)
+    profiles = None
+    if profile_rate > 0:
+        from drill_twin.recording import run_profiled
+        traj, profiles = run_profiled(sim, duration, sample_period, profile_rate, progress)
+    else:
+        traj = sim.run(duration, sample_period, progress)
     wall = time.perf_counter() - t0
-    return BatchResult(trajectory=traj, metrics=metrics_of(traj), wall_time=wall)
+    return BatchResult(trajectory=traj, metrics=metrics_of(traj), wall_time=wall,
+                       profiles=profiles)
 
 
 def json_ready(obj):

@@ -103,13 +103,19 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     p = _params(args)
     _output_dir(args.out)            # everything checked before anything runs or is written
     _new_bag(args.bag, args.overwrite)
+    if args.profile_rate and not args.bag:
+        from drill_twin.errors import ConfigError
+        raise ConfigError('--profile-rate', args.profile_rate, 'only with --bag (the profile '
+                          'travels in the bag)')
     result = run_batch(p, args.duration, args.start, args.sample_period,
-                       progress=_Progress(f'{p.model} {args.start}', not args.json))
+                       progress=_Progress(f'{p.model} {args.start}', not args.json),
+                       profile_rate=args.profile_rate)
     stem = args.name or f'simulate_{p.model}_{args.start}'
     paths = write_outputs(result, args.out, stem, parallel=True)
     if args.bag:
         from drill_twin.recording import write_trajectory_bag
-        paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite)
+        paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite,
+                                            profiles=result.profiles)
     if args.json:
         _print_json({'model': p.model, 'start': args.start, 'duration': args.duration,
                      'speed_factor': result.speed_factor, 'metrics': result.metrics.as_dict(),
@@ -343,6 +349,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--name', help='file stem (default simulate_<model>_<start>)')
     sp.add_argument('--bag', help='also write the run as a rosbag2 MCAP bag directory')
     sp.add_argument('--overwrite', action='store_true', help='replace an existing bag')
+    sp.add_argument('--profile-rate', type=float, default=0.0,
+                    help='with --bag: also record the string (profile, markers) this often '
+                    '[Hz of simulated time], at most 1 / sample period')
     sp = add('bench', 'speed of M1 and M2 and their statistics against a 4x finer step', _cmd_bench)
     sp.add_argument('--duration', type=float, default=100.0, help='simulated time per run [s]')
     sp.add_argument('--runs', type=int, default=12, help='perturbed runs per step size')

@@ -45,7 +45,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from drill_twin.bag.constants import COMPRESSIONS, DEFAULT_COMPRESSION, EXCLUDED_TOPICS
+from drill_twin.bag.constants import (CLOCK_TOPIC, COMPRESSIONS, DEFAULT_COMPRESSION,
+                                      EXCLUDED_TOPICS)
 from drill_twin.bag.qos import qos_to_yaml
 from drill_twin.bag.ros import has_header, header_stamp_ns, message_class, subscription_qos
 from drill_twin.bag.writer import BagWriteError, BagWriter, TopicHandle
@@ -99,6 +100,8 @@ class RecorderNode(Node):
                                'bag_dir and bag_name when set')
         self._overwrite = self._declare('overwrite', False,
                                         'replace an existing bag of that name')
+        self._record_clock = self._declare('record_clock', False, 'also record /clock (then '
+                                           'ros2 bag play needs no --clock)')
         compression = self._declare('compression', DEFAULT_COMPRESSION,
                                     f'chunk compression, one of {COMPRESSIONS}')
         period = self._declare('discovery_period', 0.5,
@@ -168,6 +171,8 @@ class RecorderNode(Node):
     def _selected(self, name: str) -> bool:
         if self._ack is not None and name == self._ack.topic_name:   # our own acknowledgements
             return False
+        if name == CLOCK_TOPIC:
+            return bool(self._record_clock)
         if self._wanted is not None:
             return name in self._wanted
         if name in EXCLUDED_TOPICS or any(part.startswith('_') for part in name.split('/')):
@@ -204,7 +209,9 @@ class RecorderNode(Node):
             self._skipped.add(name)
             return
         qos = subscription_qos(offered, _QUEUE_DEPTH)
-        callback = functools.partial(self._message_callback, handle, has_header(cls))
+        # Clock's first field has a Header stamp's layout: its value is the log time
+        stamped = has_header(cls) or type_name == 'rosgraph_msgs/msg/Clock'
+        callback = functools.partial(self._message_callback, handle, stamped)
         self._recording[name] = self.create_subscription(cls, name, callback, qos, raw=True)
         self.get_logger().info(f'recording {name} [{type_name}]')
 
