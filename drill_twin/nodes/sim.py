@@ -145,7 +145,9 @@ class SimNode(Node):
         return self._base.replace(**{k: cfg[k] for k in SPECS})
 
     def _describe(self, p: Params) -> str:
-        return (f'{p.model}, alpha={p.alpha:g}, N1={p.N1}, N2={p.N2}, start={self._sim.start}, '
+        torsion = (f', {p.torsion_scheme}' + (f' N1={p.N1}' if p.torsion_scheme == 'elements'
+                                              else '')) if p.model == 'M2' else ''
+        return (f'{p.model}{torsion}, alpha={p.alpha:g}, N2={p.N2}, start={self._sim.start}, '
                 f'Omega0={p.Omega0:g} rad/s, W0={p.W0:g} N')
 
     def destroy_node(self) -> None:
