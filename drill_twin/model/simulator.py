@@ -45,7 +45,7 @@ from drill_twin.model.signals import COLUMNS, BitState, column
 from drill_twin.model.torsion import build_chain
 
 __all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS',
-           'uses_characteristics', 'ControlledRun', 'ControlledTrajectory']
+           'uses_characteristics']
 
 STARTS = ('paper', 'nominal')
 MAX_STEPS = 10 ** 10      # a run of more physics steps is refused before it starts
@@ -228,8 +228,10 @@ class Simulator:
         self._top_mode = TOP_DAMPER
 
     def energy(self) -> dict[str, float]:
-        """Mechanical energy now [J]: 'top_drive' (1/2 J_TD omega_TD^2; 0 for an ideal drive),
-        'string' (kinetic + elastic of pipe, BHA and the bit's inertia), 'axial' (1/2 M v^2).
+        """Return the mechanical energy now [J] by part.
+
+        'top_drive' (1/2 J_TD omega_TD^2; 0 for an ideal drive), 'string' (kinetic + elastic of
+        pipe, BHA and the bit's inertia), 'axial' (1/2 M v^2).
 
         Characteristics: the exact grid energy (`characteristics.string_energy`) plus
         1/2 I2 omega_b^2. Elements: sum 1/2 m_i omega_i^2 over nodes 1..n plus sum 1/2 k_e
@@ -346,6 +348,30 @@ class Simulator:
         row = np.empty((1, len(COLUMNS)))
         waves.interpolate_rows(grid, np.array([target]), _GRID_TOL, row)
         self._last = BitState(*row[0])
+        return self._last
+
+    def step_grid(self, n_steps: int) -> BitState:
+        """Characteristics: advance exactly `n_steps` wave steps; return the grid state reached.
+
+        No interpolation and no accumulated time: the outputs are the grid state at
+        (steps taken) dt, and `step` continues from that time. A control loop sampling every
+        n wave steps uses this (`top_drive.ControlledRun`): summing a period in floating point
+        would drift off the grid after ~10^6 steps (`_GRID_TOL`) and shift the samples by a step.
+        """
+        if not self.waves:
+            raise ConfigError('torsion_scheme', self.params.torsion_scheme,
+                              'characteristics (step_grid steps the wave grid)')
+        n = int(n_steps)
+        if n < 0:
+            raise ConfigError('n_steps', n_steps, 'an integer >= 0')
+        _check_steps(n, n * self.max_step, self.max_step)
+        if n > 1:
+            self._advance_chunked(n - 1, self.max_step)
+        if n > 0:
+            self._prev_row[:] = self._last_row
+            self._advance(1, self.max_step)
+        self._t_target = float(self._ax[0])
+        self._last = BitState(*self._last_row[0])
         return self._last
 
     def _run_waves(self, rows: np.ndarray, sample_period: float) -> None:

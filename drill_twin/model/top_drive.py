@@ -13,6 +13,14 @@ torque (impedance matching) gives the matched damper omega_TD = (D ref + Z_p alp
 instead (`Simulator.set_damper` with ``cmd.reference_speed`` and ``cmd.damping``), solved with
 the top boundary at every solver step. `reset` resets the simulator and the law together.
 
+With characteristics the model exists only at its grid times (dt = dx / c, 0.9947 ms at the
+default grid and alpha = 1), so the control period must be a whole number of grid steps: the
+law then samples grid states and its torque acts over exactly Ts (`grid_period` gives the
+nearest such period; a period that is not one is refused). A period straddling grid steps would
+apply each torque over 1 or 2 grid steps and hand the law interpolated states: a jitter that
+the stiff inner loop of Z-Torque (torque feedback through J_TD d(omega)/dt) turns into a
+chattering limit cycle. The element solver steps Ts in equal sub-steps: any period.
+
 The model layer imports no law: the measurement keys are the signal names the laws read
 (`drill_twin.control.drive`: OMEGA, MOTOR_TORQUE, STRING_TORQUE).
 """
@@ -28,10 +36,24 @@ from drill_twin.errors import ConfigError
 from drill_twin.model.signals import COLUMNS, column
 from drill_twin.model.simulator import Simulator, Trajectory
 
-__all__ = ['ControlledRun', 'ControlledTrajectory']
+__all__ = ['ControlledRun', 'ControlledTrajectory', 'grid_period']
 
 _C_MOTOR = column('motor_torque')
 _PROGRESS_EVERY = 1.0   # [s] of simulated time between progress calls
+
+
+def grid_period(sim: Simulator, period: float, low: float = 1e-3) -> float:
+    """Return the control period nearest `period` [s] that `sim` samples exactly, >= `low` [s].
+
+    Characteristics: a whole number n >= 1 of wave steps (n dt >= low); elements: `period`.
+    """
+    if not sim.waves:
+        return float(period)
+    dt = sim.max_step
+    n = max(1, int(round(period / dt)))
+    while n * dt < low * (1.0 - 1e-12):
+        n += 1
+    return n * dt
 
 
 @dataclass(frozen=True)
@@ -67,6 +89,14 @@ class ControlledRun:
         self.period = float(law.period if period is None else period)
         if not (math.isfinite(self.period) and self.period > 0.0):
             raise ConfigError('period', period, 'a control period > 0 s')
+        self._grid_steps = 0
+        if sim.waves:
+            steps = self.period / sim.max_step
+            if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+                raise ConfigError('period', self.period, 'a whole number of wave steps of '
+                                  f'{sim.max_step:.6g} s (the characteristics exist at grid '
+                                  f'times only), e.g. {grid_period(sim, self.period):.9g} s')
+            self._grid_steps = int(round(steps))
         self._start_loop()
 
     def _start_loop(self) -> None:
@@ -81,7 +111,7 @@ class ControlledRun:
         self._start_loop()
 
     def measurement(self) -> dict[str, float]:
-        """What the drive measures now: top-drive speed, last applied torque, string torque."""
+        """Return what the drive measures now: its speed, the last applied torque, tau_s."""
         s = self.sim.state()
         return {'theta_dot': s.theta_dot, 'motor_torque': self.applied,
                 'surface_torque': s.surface_torque}
@@ -101,7 +131,7 @@ class ControlledRun:
             saturated = bool(cmd.saturated) or self.applied != demanded
         if cmd.W0 is not None and cmd.W0 != sim.command.W0:
             sim.set_command(W0=cmd.W0)
-        state = sim.step(self.period)
+        state = sim.step_grid(self._grid_steps) if self._grid_steps else sim.step(self.period)
         self.k += 1
         if cmd.motor_torque is None:
             self.applied = state.motor_torque
