@@ -4,6 +4,7 @@ Fixed point, the top reflection coefficient measured from the waves against the 
 the energy balance, saturation and anti-windup, and the stiff PI against the imposed speed of
 the paper scenario. ``pytest -s`` prints every measured number.
 """
+import json
 import math
 
 import numpy as np
@@ -282,3 +283,53 @@ def test_stiff_pi_reproduces_the_imposed_speed_statistics_of_the_paper_scenario(
             assert b.mean() == pytest.approx(a.mean(), rel=0.01)
         else:
             assert abs(b.mean() - a.mean()) < 3 * se
+
+
+# -- the controllers study ------------------------------------------------------------------------
+def test_controllers_study_writes_its_table_json_and_figures(tmp_path, capsys):
+    from drill_twin import controllers
+
+    spec = tmp_path / 'study.yaml'
+    config = controllers.default_spec_path().parent / 'paper.yaml'
+    spec.write_text(f"""config: {config}
+duration: 3.0
+settle_time: 1.0
+runs: 2
+scenarios:
+  - {{name: M1_series, overrides: {{model: M1, M1_stiffness: series}}, text: M1 series}}
+  - {{name: M2_a1, overrides: {{model: M2}}}}
+laws:
+  - {{name: ideal, law: ideal}}
+  - {{name: stiff_pi, law: stiff_pi}}
+  - {{name: impedance_matching, law: impedance_matching}}
+""")
+    assert controllers.main([str(spec), '--out', str(tmp_path / 'out'), '--json',
+                             '--jobs', '1']) == 0
+    records = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [(r['scenario'], r['law']) for r in records] == [
+        (s, law) for s in ('M1_series', 'M2_a1') for law in ('ideal', 'stiff_pi',
+                                                             'impedance_matching')]
+    for r in records:
+        assert r['runs'] == 2 and r['runs_failed'] == 0
+        for key in ('severity', 'stick_fraction', 'omega_mean', 'rop_mean', 'mse_mean',
+                    'motor_torque_min', 'motor_torque_max', 'saturation_fraction',
+                    'r_first_mode', 'model'):
+            assert key in r, key
+    pi = records[1]
+    assert pi['r_first_mode'] == pytest.approx(0.962, abs=0.002)
+    assert records[0]['r_first_mode'] == 1.0
+    names = {p.name for p in (tmp_path / 'out').iterdir()}
+    for sc in ('M1_series', 'M2_a1'):
+        assert {f'{sc}_speeds.png', f'{sc}_motor_torque.png', f'{sc}_spectra.png'} <= names
+    assert {'table.txt', 'records.json'} <= names
+    assert 'stiff_pi' in (tmp_path / 'out' / 'table.txt').read_text()
+
+
+def test_controllers_study_refuses_a_bad_file_in_one_line(tmp_path, capsys):
+    from drill_twin import controllers
+
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('laws: [{law: no_such_law}]\nscenarios: [{name: a}]\n')
+    assert controllers.main([str(bad), '--no-figures']) == 2
+    err = capsys.readouterr().err
+    assert 'law' in err and 'Traceback' not in err

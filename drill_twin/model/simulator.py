@@ -212,16 +212,17 @@ class Simulator:
         """Make the top a matched damper omega_TD = reference_speed - tau_s / damping from now on.
 
         Impedance matching's implicit form (`control.laws.ImpedanceMatching`): an ideal speed
-        source that the top boundary solves at every step; reference_speed [rad/s] is clipped to
-        +-top_drive_speed_max, damping [N m s/rad] must be > 0. Any drive mode.
+        source that the top boundary solves at every step; reference_speed [rad/s] is the far end
+        of the damper, not the drive's speed (it carries the mean torque: Omega0 + T0 k / Z_p,
+        far above Omega0 at small alpha), so it is not clipped; damping [N m s/rad] must be > 0.
+        Any drive mode.
         """
         for key, value in (('reference_speed', reference_speed), ('damping', damping)):
             if value is None or not math.isfinite(value):
                 raise ConfigError(key, value, 'a finite number')
         if damping <= 0.0:
             raise ConfigError('damping', damping, 'an impedance > 0 N m s/rad')
-        vmax = self.params.top_drive_speed_max
-        self._reference = min(max(float(reference_speed), -vmax), vmax)
+        self._reference = float(reference_speed)
         self._damping = float(damping)
         if self.waves:
             self._coef[waves.K_DAMP] = self._damping

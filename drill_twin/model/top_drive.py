@@ -62,7 +62,8 @@ class ControlledTrajectory(Trajectory):
 
     Row k holds the outputs at t_(k+1) = (k + 1) Ts, its 'motor_torque' the torque held over
     [t_k, t_(k+1)); `demanded` the torque the law asked for that period [N m] (NaN for the
-    damper form) and `saturated` whether the law or the simulator's limits cut it.
+    damper form) and `saturated` whether the law or the simulator's limits cut it (the damper:
+    whether the drive's speed reached top_drive_speed_max).
     """
 
     demanded: np.ndarray = None
@@ -123,7 +124,7 @@ class ControlledRun:
         self.last_command = cmd
         if cmd.motor_torque is None:
             sim.set_damper(cmd.reference_speed, cmd.damping)
-            demanded, saturated = math.nan, bool(cmd.saturated)
+            demanded, saturated = math.nan, False
             self.applied = math.nan
         else:
             demanded = float(cmd.motor_torque)
@@ -133,8 +134,9 @@ class ControlledRun:
             sim.set_command(W0=cmd.W0)
         state = sim.step_grid(self._grid_steps) if self._grid_steps else sim.step(self.period)
         self.k += 1
-        if cmd.motor_torque is None:
+        if cmd.motor_torque is None:   # the damper: an ideal speed source, saturated at the limit
             self.applied = state.motor_torque
+            saturated = abs(state.theta_dot) >= sim.params.top_drive_speed_max
         return state, demanded, saturated
 
     def run(self, duration: float, progress: Optional[Callable[[float, float], None]] = None,
