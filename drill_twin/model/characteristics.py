@@ -85,7 +85,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from fractions import Fraction
 
 import numpy as np
 
@@ -97,7 +96,7 @@ from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, 
                                       initial_surface)
 # top boundary modes (`kernel`): imposed speed, top-drive inertia, matched damper
 from drill_twin.model.kernel import TOP_DAMPER, TOP_INERTIA, TOP_SPEED, store_row
-from drill_twin.model.params import Params
+from drill_twin.model.params import Params, common_divisor
 from drill_twin.model.signals import COLUMNS
 
 __all__ = ['TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS',
@@ -122,7 +121,6 @@ DEFAULT_ORDER = 2
 N_BND = 13
 # coef indices
 K_DT, K_H, K_NSUB, K_ZP, K_ZC, K_I2, K_ORDER, K_JTD, K_DAMP = range(9)
-_MAX_DENOMINATOR = 10_000  # L1 / L2 must be a ratio of integers below this (a common divisor)
 # the bit solve
 _TOL = 1e-13           # relative convergence, as kernel.solve_bit
 _V_SCALE = 1e-3        # [m/s] floor of the axial-speed tolerance scale
@@ -171,19 +169,6 @@ class WaveGrid:
         """
         return np.array([self.dt, self.h, float(self.n_sub), self.Z_pipe, self.Z_bha, self.I2,
                          float(self.order), J_TD, damping])
-
-
-def common_divisor(L1: float, L2: float) -> float:
-    """Return the largest g with L1 / g and L2 / g integers (ConfigError if there is none).
-
-    The integers must lie below _MAX_DENOMINATOR.
-    """
-    ratio = Fraction(L1 / L2).limit_denominator(_MAX_DENOMINATOR)
-    if abs(float(ratio) - L1 / L2) > 1e-12 * (L1 / L2):
-        raise ConfigError('L1', L1, f'a length commensurate with L2 = {L2:g} m (L1 / L2 a ratio of '
-                          f'integers below {_MAX_DENOMINATOR}): the characteristic grid needs a '
-                          'cell dx dividing both sections')
-    return L2 / ratio.denominator
 
 
 def grid_for_dx(p: Params, dx: float, n_sub: int = DEFAULT_SUBSTEPS, I2: float | None = None,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import sys
+from fractions import Fraction
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping, Optional
@@ -24,7 +25,7 @@ from drill_twin.errors import ConfigError
 
 __all__ = ['Spec', 'Params', 'Derived', 'Command', 'SPECS', 'LIVE_KEYS', 'STRUCTURAL_KEYS',
            'check_command', 'describe_keys', 'load_params', 'default_config_path',
-           'parse_overrides', 'read_yaml', 'yaml_number']
+           'parse_overrides', 'read_yaml', 'yaml_number', 'common_divisor']
 
 
 @dataclass(frozen=True)
@@ -295,13 +296,28 @@ def _cross_check(p: Params) -> None:
         raise ConfigError('Omega0', p.Omega0,
                           f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
     if p.model == 'M2' and p.torsion_scheme == 'characteristics':
-        from drill_twin.model.characteristics import common_divisor
         common_divisor(p.L1, p.L2)   # ConfigError unless a cell can divide both sections
     w_contact = p.sigma1 * p.a * p.l * p.nb
     if p.W0 <= w_contact:
         raise ConfigError('W0', p.W0, f'> sigma1 a l nb = {w_contact:.1f} N: below it the '
                           'wearflats carry all the weight and the bit cannot cut (nominal depth '
                           'of cut d0 <= 0)')
+
+
+_MAX_DENOMINATOR = 10_000  # L1 / L2 must be a ratio of integers below this (a common divisor)
+
+
+def common_divisor(L1: float, L2: float) -> float:
+    """Return the largest g with L1 / g and L2 / g integers (ConfigError if there is none).
+
+    The integers must lie below _MAX_DENOMINATOR.
+    """
+    ratio = Fraction(L1 / L2).limit_denominator(_MAX_DENOMINATOR)
+    if abs(float(ratio) - L1 / L2) > 1e-12 * (L1 / L2):
+        raise ConfigError('L1', L1, f'a length commensurate with L2 = {L2:g} m (L1 / L2 a ratio of '
+                          f'integers below {_MAX_DENOMINATOR}): the characteristic grid needs a '
+                          'cell dx dividing both sections')
+    return L2 / ratio.denominator
 
 
 def _derive(p: Params) -> Derived:
