@@ -333,3 +333,18 @@ def test_controllers_study_refuses_a_bad_file_in_one_line(tmp_path, capsys):
     assert controllers.main([str(bad), '--no-figures']) == 2
     err = capsys.readouterr().err
     assert 'law' in err and 'Traceback' not in err
+
+
+def test_step_grid_gives_the_grid_states_that_run_samples():
+    p = PAPER.replace(top_drive='inertia')
+    a, b = Simulator(p, 'paper', 1e-6), Simulator(p, 'paper', 1e-6)
+    states = [a.step_grid(2) for _ in range(500)]
+    rows = np.array([[s.t, s.omega, s.theta_dot, s.T] for s in states])
+    traj = b.run(500 * 2 * b.max_step, 2 * b.max_step)
+    np.testing.assert_array_equal(rows[:, 1:], np.column_stack([traj['omega'], traj['theta_dot'],
+                                                                traj['T']]))
+    np.testing.assert_allclose(rows[:, 0], traj.t, rtol=1e-12)
+    with pytest.raises(ConfigError, match='torsion_scheme'):
+        Simulator(p.replace(torsion_scheme='elements')).step_grid(1)
+    with pytest.raises(ConfigError, match='whole number of wave steps'):
+        ControlledRun(a, StiffPI(None, DriveConfig.for_params(p, period=1e-3)))

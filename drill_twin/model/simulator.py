@@ -168,7 +168,11 @@ class Simulator:
         return self._command
 
     def set_command(self, top_drive_speed: float | None = None, W0: float | None = None) -> None:
-        """Change the top-drive speed [rad/s] and/or the weight on bit [N] from now on."""
+        """Change the top-drive speed [rad/s] and/or the weight on bit [N] from now on.
+
+        The speed is imposed by the ideal drive only; with ``top_drive: inertia`` it is kept (and
+        checked) but the motor torque (`set_motor_torque`) drives the top.
+        """
         speed = self._command.top_drive_speed if top_drive_speed is None else top_drive_speed
         weight = self._command.W0 if W0 is None else W0
         self._command = check_command(self.params, speed, weight)
