@@ -418,6 +418,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     parser.add_argument('--no-figures', action='store_true', help='write no files')
     parser.add_argument('--json', action='store_true',
                         help='print one JSON record per scenario and law instead of the table')
+    parser.set_defaults(func=run_args)
     return parser
 
 
