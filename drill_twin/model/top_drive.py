@@ -160,8 +160,7 @@ class ControlledRun:
                 on_period(self)
             state, demanded[i], saturated[i] = self.period_step()
             row = data[i]
-            for j, name in enumerate(COLUMNS):
-                row[j] = getattr(state, name)
+            row[:] = self.sim._last_row[0]    # the state reached (= `state`, without unpacking)
             if not math.isnan(demanded[i]):
                 row[_C_MOTOR] = self.applied
             if progress is not None and (i + 1) % every == 0:
