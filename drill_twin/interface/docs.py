@@ -10,7 +10,7 @@ from drill_twin.interface import topics as T
 from drill_twin.interface.sim_params import SIM_NODE_SPECS
 from drill_twin.model.params import SPECS
 
-__all__ = ['topic_table', 'parameter_table']
+__all__ = ['topic_table', 'parameter_table', 'update']
 
 
 def _cell(text: str) -> str:
@@ -48,7 +48,24 @@ def parameter_table() -> str:
     return '\n'.join(rows)
 
 
+def update(path: str) -> None:
+    """Rewrite the two tables of the Markdown file `path` between their markers."""
+    import re
+    from pathlib import Path
+    text = Path(path).read_text()
+    for name, table in (('topics', topic_table), ('params', parameter_table)):
+        pattern = re.compile(rf'(<!-- {name}:begin[^>]*-->\n)(.*?)(\n<!-- {name}:end -->)', re.S)
+        if not pattern.search(text):
+            raise SystemExit(f'{path}: no <!-- {name}:begin --> ... <!-- {name}:end --> markers')
+        text = pattern.sub(lambda m: m.group(1) + table() + m.group(3), text)
+    Path(path).write_text(text)
+
+
 if __name__ == '__main__':
-    print(topic_table())
-    print()
-    print(parameter_table())
+    import sys
+    if sys.argv[1:2] == ['--update'] and len(sys.argv) == 3:
+        update(sys.argv[2])
+    else:
+        print(topic_table())
+        print()
+        print(parameter_table())
