@@ -224,18 +224,23 @@ def _saturating_step(p, law_name, anti_windup='clamp', limits=(-60e3, 60e3)):
     return traj, overshoot, float(traj.saturated[after].sum() * Ts)
 
 
-def test_a_saturating_step_recovers_without_windup_overshoot():
-    """Stiff PI, braking drive +-60 kN m: overshoot 2.2 % with clamping, 12 % without.
+@pytest.mark.parametrize('case, bound', [('M1s', 0.02), ('M2e', 0.025), ('M2', 0.025)])
+def test_a_saturating_step_recovers_without_windup_overshoot(case, bound):
+    """Stiff PI, braking drive +-60 kN m, Omega0 -> 2 Omega0 off bottom.
 
-    The bound is 2.5 %: the law's author measured 1.33 % on the rigid two-inertia load; here the
-    step also sets the string's first mode ringing (top ripple before the step 0.13 rad/s p-p).
+    Overshoot with clamping / without anti-windup: M1 series 1.78 / 12.7 %, M2 by elements
+    2.12 / 12.3 %, M2 by characteristics 2.16 / 12.4 %. M1 series off bottom is the law author's
+    two-inertia load (he measured 1.33 % with T0 on it): bound 2 %. The wave strings add the
+    ringing of the string that the torque-limited ramp excites, and the ripple left by the
+    lift-off (0.11-0.13 rad/s peak to peak before the step): bound 2.5 %.
     """
-    traj, clamp, t_sat = _saturating_step(INERTIA, 'stiff_pi')
-    _, none, _ = _saturating_step(INERTIA, 'stiff_pi', anti_windup='none')
-    print(f'stiff PI Omega0 -> 2 Omega0: overshoot {100 * clamp:.2f} % (clamp), '
+    p = drive_params(case)
+    traj, clamp, t_sat = _saturating_step(p, 'stiff_pi')
+    _, none, _ = _saturating_step(p, 'stiff_pi', anti_windup='none')
+    print(f'{case} stiff PI Omega0 -> 2 Omega0: overshoot {100 * clamp:.2f} % (clamp), '
           f'{100 * none:.2f} % (none); saturated {t_sat:.3f} s')
     assert t_sat > 0.3                 # it did saturate
-    assert 0.0 < clamp < 0.025
+    assert 0.0 < clamp < bound
     assert none > 4 * clamp
     assert np.all(np.isfinite(traj.data))
     assert traj['motor_torque'].min() >= -60e3 and traj['motor_torque'].max() <= 60e3
