@@ -338,6 +338,12 @@ def _parser() -> argparse.ArgumentParser:
     sweep_arguments(sub.add_parser(
         'sweep', help='operating maps: parameter sweeps and ensembles on a local pool or Dask',
         description='operating maps: parameter sweeps and ensembles on a local pool or Dask'))
+    from drill_twin.controllers import add_arguments as controllers_arguments
+    controllers_arguments(sub.add_parser(
+        'controllers', help='surface control laws against stick-slip on M1 and M2: table, '
+        'figures, --json (config/controllers.yaml)',
+        description='surface control laws against stick-slip on M1 and M2: table, figures, '
+        '--json (config/controllers.yaml)'))
     add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
         '--count', type=int, default=6, help='how many (default 6)')
     sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)
