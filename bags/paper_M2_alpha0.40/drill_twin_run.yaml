@@ -10,6 +10,9 @@ params:
   cutting_scheme: characteristic
   M1_stiffness: printed
   dt: 0.0002
+  torsion_scheme: characteristics
+  wave_dt: 0.001
+  bit_substeps: 1
   L1: 1000.0
   L2: 200.0
   r_po: 0.0635
@@ -21,7 +24,7 @@ params:
   M: 24614.4
   I: 112.67
   C: 469.05
-  nb: 4
+  nb: 5
   a: 0.108
   l: 0.0012
   eps1: 252000000.0
@@ -39,6 +42,10 @@ params:
   dOmega0: 0.1
   top_drive_speed_max: 60.0
   W0_max: 1000000.0
+  top_drive: ideal
+  J_TD: 2900.0
+  tau_min: -60000.0
+  tau_max: 60000.0
   omega_stick: 0.5
   bounce_W: 0.01
   settle_time: 50.0

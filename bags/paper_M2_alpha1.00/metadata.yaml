@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 99990000001
+    nanoseconds: 99990000000
   starting_time:
     nanoseconds_since_epoch: 10000000
-  message_count: 120481
+  message_count: 150481
   topics_with_message_count:
   - topic_metadata:
       name: /drill/joint_states
@@ -31,6 +31,50 @@ rosbag2_bagfile_information:
     message_count: 10000
   - topic_metadata:
       name: /drill/bit/wrench
+      type: geometry_msgs/msg/WrenchStamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+    message_count: 10000
+  - topic_metadata:
+      name: /drill/bit/depth_of_cut_stamped
+      type: geometry_msgs/msg/Vector3Stamped
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+    message_count: 10000
+  - topic_metadata:
+      name: /drill/bit/weight_setpoint_stamped
       type: geometry_msgs/msg/WrenchStamped
       serialization_format: cdr
       offered_qos_profiles:
@@ -184,28 +228,6 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
     message_count: 10000
   - topic_metadata:
-      name: /drill/top_drive/speed
-      type: std_msgs/msg/Float64
-      serialization_format: cdr
-      offered_qos_profiles:
-      - history: keep_last
-        depth: 10
-        reliability: reliable
-        durability: volatile
-        deadline:
-          sec: 9223372036
-          nsec: 854775807
-        lifespan:
-          sec: 9223372036
-          nsec: 854775807
-        liveliness: system_default
-        liveliness_lease_duration:
-          sec: 9223372036
-          nsec: 854775807
-        avoid_ros_namespace_conventions: false
-      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-    message_count: 10000
-  - topic_metadata:
       name: /drill/top_drive/angle
       type: std_msgs/msg/Float64
       serialization_format: cdr
@@ -228,7 +250,51 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
     message_count: 10000
   - topic_metadata:
+      name: /drill/top_drive/speed
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 10000
+  - topic_metadata:
       name: /drill/top_drive/torque
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 10000
+  - topic_metadata:
+      name: /drill/bit/weight_setpoint
       type: std_msgs/msg/Float64
       serialization_format: cdr
       offered_qos_profiles:
@@ -434,7 +500,7 @@ rosbag2_bagfile_information:
     starting_time:
       nanoseconds_since_epoch: 10000000
     duration:
-      nanoseconds: 99990000001
-    message_count: 120481
+      nanoseconds: 99990000000
+    message_count: 150481
   custom_data: {}
   ros_distro: jazzy
