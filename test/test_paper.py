@@ -81,13 +81,18 @@ def test_reproduce_bags_read_back_at_100_hz_with_their_parameters(paper):
         assert run.sample_period == pytest.approx(0.01, rel=1e-9)
 
 
-def test_format_compares_with_the_paper(paper):
+def test_format_compares_with_the_paper(paper, tmp_path):
     result, _, calls = paper
     text = result.format()
     for needle in ('paper [Hz]', '7.40', '0.45', 'resolution', 'Natural frequencies',
                    'mode 1', 'Hann'):
         assert needle in text
-    assert any('M1' in note and '0.4488' in note for note in result.notes)  # series stiffness
+    # 4 s are too short for M1 at nb = 5 to settle; with nb = 4 it sticks and slips at ~0.31 Hz,
+    # and the note names the series stiffness's 0.4488 Hz as the paper's 0.45 Hz
+    nb4 = reproduce(tmp_path / 'nb4', duration=DURATION,
+                    scenario=Path(__file__).resolve().parents[1] / 'config'
+                    / 'scenario_paper_nb4.yaml')
+    assert any('M1' in note and '0.4488' in note for note in nb4.notes)
     total = DURATION * 4
     assert calls[-1] == (pytest.approx(total), total)
     assert all(a[0] <= b[0] for a, b in zip(calls, calls[1:]))

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # 2 x 2 points x 2 runs of M2 at alpha = 1 (chaotic: any difference in arithmetic would show)
 SMALL = {'name': 'small', 'set': {'model': 'M2'},
-         'axes': {'W0': [150.0e3, 250.0e3], 'Omega0': [10.0, 36.0]},
+         'axes': {'W0': [150.0e3, 190.0e3], 'Omega0': [10.0, 36.0]},
          'runs': 2, 'duration': 4.0, 'settle_time': 2.0, 'maps': ['Omega0', 'W0']}
 # 2 x 2 points x 3 runs of 30 s of M1 (about 0.1 s each): long enough to be stopped half way
 RESUMABLE = {'name': 'resumable', 'set': {'model': 'M1'},
@@ -263,7 +263,7 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch, cap
     real = drill_twin.batch.run_batch
 
     def flaky(params, *args, **kwargs):
-        if params.W0 == 250e3 and params.Omega0 == 36.0:
+        if params.W0 == 190e3 and params.Omega0 == 36.0:
             raise ModelError(1.25, 'omega', 'is no longer finite')
         return real(params, *args, **kwargs)
 
@@ -274,7 +274,7 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch, cap
     df = table(out)
     bad = df[(df.kind == 'run') & (df.status == 'failed')]
     assert len(bad) == 2 and bad.error.str.startswith('ModelError: simulation stopped').all()
-    point = df[(df.kind == 'point') & (df.W0 == 250e3) & (df.Omega0 == 36.0)].iloc[0]
+    point = df[(df.kind == 'point') & (df.W0 == 190e3) & (df.Omega0 == 36.0)].iloc[0]
     assert point.n_failed == 2 and point.n_ok == 0
     assert (df[df.kind == 'run'].status == 'ok').sum() == 6
     assert 'ModelError' in (out / 'summary.md').read_text()
@@ -296,7 +296,7 @@ def test_a_lost_task_is_not_journalled_and_a_rerun_retries_it(tmp_path, monkeypa
     real = core.run_tasks
 
     def broken_worker(tasks):
-        if any(t.params.W0 == 250e3 for t in tasks):
+        if any(t.params.W0 == 190e3 for t in tasks):
             raise ModuleNotFoundError("No module named 'drill_twin'")
         return real(tasks)
 
