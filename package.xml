@@ -17,12 +17,15 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- mcap, mcap-ros2-support, rosbags and numba have no rosdep keys: see requirements.txt -->
+  <exec_depend>python3-pandas</exec_depend>
+  <!-- mcap, mcap-ros2-support, rosbags, numba, pyarrow, dask, distributed and foxglove-sdk have
+       no rosdep keys: see requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 

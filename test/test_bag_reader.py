@@ -126,3 +126,14 @@ def test_recover_refuses_garbage(tmp_path):
     assert 'does not exist' in _error(tmp_path / 'none', recover)
     (tmp_path / 'emptydir').mkdir()
     assert 'nothing to recover' in _error(tmp_path / 'emptydir', recover)
+
+
+def test_info_of_a_twin_bag_says_its_stamps_are_simulated_time():
+    """A twin run starts at simulated time 0: bag info says why its dates are in 1970."""
+    from pathlib import Path
+
+    from drill_twin.bag import bag_info
+    text = bag_info(Path(__file__).resolve().parents[1] / 'bags' / 'paper_M1').format()
+    assert 'Start:             Jan 01 1970 00:00:00.010 UTC (0.010000000)' in text
+    assert '(stamps in 1970: simulated time, 0 = the start of the run)' in text
+    assert 'Topic: /drill/joint_states | Type: sensor_msgs/msg/JointState | Count: 10000' in text

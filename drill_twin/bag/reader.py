@@ -615,11 +615,16 @@ class BagInfo:
             ('Messages', str(self.message_count)),
         ]
         lines = [f'{name + ":":<19}{value}' for name, value in rows]
+        if self.end_ns < _SIMULATED_BEFORE_NS:
+            lines.append(f'{"":<19}(stamps in 1970: simulated time, 0 = the start of the run)')
         topic_lines = [f'Topic: {t.name} | Type: {t.type_name} | Count: {t.message_count} | '
                        f'Serialization Format: {t.serialization_format}' for t in self.topics]
         lines.append(f'{"Topic information:":<19}' + (topic_lines[0] if topic_lines else ''))
         lines.extend(' ' * 19 + line for line in topic_lines[1:])
         return '\n'.join(lines)
+
+
+_SIMULATED_BEFORE_NS = 946_684_800 * 1_000_000_000   # 2000-01-01: earlier stamps are sim time
 
 
 def _size(n: int) -> str:
