@@ -103,10 +103,12 @@ def test_modes_says_when_fewer_modes_exist_than_asked():
 def test_ctrl_c_stops_a_long_batch_run_within_a_second(tmp_path):
     import signal
     import time
+    # compile first (a fresh checkout has no numba cache; a signal waits out a compilation)
+    assert drill_twin('simulate', '--duration', '0.1', '--out', str(tmp_path)).returncode == 0
     proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'simulate', '--duration',
                              '100000', '--sample-period', '0.1', '--out', str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)   # imports, compilation (cached) and some stepping
+    time.sleep(4.0)   # imports, the cached kernel and some stepping
     assert proc.poll() is None
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)

@@ -27,10 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL = {'name': 'small', 'set': {'model': 'M2'},
          'axes': {'W0': [150.0e3, 190.0e3], 'Omega0': [10.0, 36.0]},
          'runs': 2, 'duration': 4.0, 'settle_time': 2.0, 'maps': ['Omega0', 'W0']}
-# 2 x 2 points x 3 runs of 30 s of M1 (about 0.1 s each): long enough to be stopped half way
+# 2 x 2 points x 3 runs of 120 s of M1 (about 0.4 s each): long enough to be stopped half way
 RESUMABLE = {'name': 'resumable', 'set': {'model': 'M1'},
              'axes': {'W0': [160.0e3, 200.0e3], 'Omega0': [12.0, 20.0]},
-             'runs': 3, 'duration': 30.0, 'settle_time': 15.0}
+             'runs': 3, 'duration': 120.0, 'settle_time': 60.0}
 
 
 def write_spec(directory, spec, name='spec.yaml'):
