@@ -105,9 +105,12 @@ def test_ctrl_c_stops_a_long_batch_run_within_a_second(tmp_path):
     import time
     # compile first (a fresh checkout has no numba cache; a signal waits out a compilation)
     assert drill_twin('simulate', '--duration', '0.1', '--out', str(tmp_path)).returncode == 0
+    # a background job of a non-interactive shell (CI) inherits SIGINT ignored: restore it, as
+    # a terminal would have it
     proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'simulate', '--duration',
                              '100000', '--sample-period', '0.1', '--out', str(tmp_path)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     time.sleep(4.0)   # imports, the cached kernel and some stepping
     assert proc.poll() is None
     sent = time.monotonic()

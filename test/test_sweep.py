@@ -145,7 +145,8 @@ def test_ctrl_c_stops_quickly_keeps_runs_and_says_how_to_resume(tmp_path):
     proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.sweep', str(spec), '--out',
                              str(out), '--workers', '2', '--batch', '1'], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,   # SIGINT as a terminal has it (CI may not)
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     journal = out / 'runs.csv'
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (
