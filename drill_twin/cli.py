@@ -338,12 +338,11 @@ def _parser() -> argparse.ArgumentParser:
     sweep_arguments(sub.add_parser(
         'sweep', help='operating maps: parameter sweeps and ensembles on a local pool or Dask',
         description='operating maps: parameter sweeps and ensembles on a local pool or Dask'))
-    from drill_twin.controllers import add_arguments as controllers_arguments
-    controllers_arguments(sub.add_parser(
-        'controllers', help='surface control laws against stick-slip on M1 and M2: table, '
-        'figures, --json (config/controllers.yaml)',
-        description='surface control laws against stick-slip on M1 and M2: table, figures, '
-        '--json (config/controllers.yaml)'))
+    # The study imports the whole twin: its own parser runs only when it is asked for.
+    sp = sub.add_parser('controllers', add_help=False,
+                        help='surface control laws against stick-slip on M1 and M2: table, '
+                        'figures, --json (config/controllers.yaml; --help for its options)')
+    sp.add_argument('arguments', nargs=argparse.REMAINDER)   # main() hands them to the study
     add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
         '--count', type=int, default=6, help='how many (default 6)')
     sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)
@@ -423,6 +422,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `drill-twin`; returns the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ['controllers']:   # its own parser, with its own --help
+        from drill_twin.controllers import main as controllers_main
+        return controllers_main(argv[1:])
     args = _parser().parse_args(argv)
     return run_command(f'drill-twin {args.command}', lambda: args.func(args))
 

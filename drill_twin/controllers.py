@@ -32,7 +32,7 @@ from drill_twin.analysis.metrics import spectrum
 from drill_twin.batch import describe, json_ready, metrics_of
 from drill_twin.control import (MotorLimits, drive_law_from_dict, pipe_impedance,
                                 reflection_coefficient)
-from drill_twin.errors import ConfigError, DrillTwinError, ModelError
+from drill_twin.errors import ConfigError, ModelError, run_command
 from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Simulator
@@ -453,11 +453,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         prog='drill-twin controllers',
         description='surface control laws against stick-slip on the twin, in batch'))
     args = parser.parse_args(argv)
-    try:
-        return run_args(args)
-    except DrillTwinError as exc:
-        print(f'drill-twin controllers: {exc}', file=sys.stderr)
-        return 2
+    return run_command('drill-twin controllers', lambda: run_args(args))
 
 
 if __name__ == '__main__':
