@@ -142,3 +142,11 @@ def test_params_lists_every_key_with_its_rule():
     assert list(table) == list(SPECS)
     assert table['alpha']['allowed'] == 'a number in [0.01, 1]' and table['alpha']['default'] == 1.0
     assert table['W0']['live'] is True and table['N1']['live'] is False
+
+
+def test_controllers_has_its_own_options_and_one_line_errors():
+    out = drill_twin('controllers', '--help')
+    assert out.returncode == 0 and '--quick' in out.stdout and 'drill-twin controllers' in out.stdout
+    out = drill_twin('controllers', '--runs', 'many')
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 2   # usage + error
+    assert 'Traceback' not in out.stderr
