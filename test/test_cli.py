@@ -146,7 +146,8 @@ def test_params_lists_every_key_with_its_rule():
 
 def test_controllers_has_its_own_options_and_one_line_errors():
     out = drill_twin('controllers', '--help')
-    assert out.returncode == 0 and '--quick' in out.stdout and 'drill-twin controllers' in out.stdout
+    assert out.returncode == 0 and '--quick' in out.stdout
+    assert 'drill-twin controllers' in out.stdout
     out = drill_twin('controllers', '--runs', 'many')   # argparse: its usage, then one error line
     assert out.returncode == 2 and out.stderr.strip().splitlines()[-1] == (
         "drill-twin controllers: error: argument --runs: invalid int value: 'many'")
