@@ -299,7 +299,8 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
         except KeyboardInterrupt:
             interrupted = True
         exit_codes = session.stop()
-        return _summary(monitor, joint, depth, params, rate, session.t_resume, exit_codes,
+        return _summary(monitor, joint, depth, setpoint, params, rate, session.t_resume,
+                        exit_codes,
                         interrupted, session.logs)
 
 
@@ -329,7 +330,7 @@ def _progress(row, d, W0, duration, params, wall) -> LiveProgress:
                         v=x['v'], regime=' '.join(names) or 'cutting', wall=wall)
 
 
-def _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrupted,
+def _summary(monitor, joint, depth, setpoint, params, rate, t_resume, exit_codes, interrupted,
              logs) -> LiveSummary:
     from drill_twin.analysis.errors import AnalysisError
     from drill_twin.analysis.metrics import summarize_run
@@ -338,7 +339,7 @@ def _summary(monitor, joint, depth, params, rate, t_resume, exit_codes, interrup
     walls = np.array([w for w, _ in monitor.records[joint]])
     depths = np.array([d for _, d in monitor.records[depth]], dtype=float)
     weights = np.array([w for _, w in
-                        monitor.records[depth.replace('depth_of_cut', 'weight_setpoint')]])
+                        monitor.records[setpoint]])
     diags = [d for _, d in monitor.records['/diagnostics'] if d]
     n = len(rows)
     note, metrics, lost, signals = '', None, 0, {}

@@ -92,18 +92,12 @@ def state_messages(state, params) -> list[tuple[str, Any]]:
     joint = JointState(name=list(JOINT_NAMES),
                        **{f: [values[JOINTS[(j, f)]] for j in JOINT_NAMES] for f in _FIELDS})
     joint.header.stamp = stamp
-    wrench = WrenchStamped()
-    wrench.header.stamp = stamp
-    wrench.header.frame_id = 'bit'
+    wrench = _stamped(WrenchStamped, stamp, 'bit')
     wrench.wrench.force.z = state.W
     wrench.wrench.torque.z = state.T
-    cut = Vector3Stamped()
-    cut.header.stamp = stamp
-    cut.header.frame_id = 'bit'
+    cut = _stamped(Vector3Stamped, stamp, 'bit')
     cut.vector.z = state.d
-    setpoint = WrenchStamped()
-    setpoint.header.stamp = stamp
-    setpoint.header.frame_id = 'bit'
+    setpoint = _stamped(WrenchStamped, stamp, 'bit')
     setpoint.wrench.force.z = state.W0
     return ([(T.JOINT_STATES, joint), (T.WRENCH, wrench), (T.DEPTH_OF_CUT, cut),
              (T.WEIGHT_SETPOINT, setpoint)]
@@ -136,20 +130,24 @@ def params_message(params) -> String:
     return String(data=yaml.safe_dump(params.as_dict(), sort_keys=False))
 
 
+def _stamped(cls, stamp: Time, frame: str):
+    """Return an empty message of stamped type `cls`, its header at `stamp` in `frame`."""
+    msg = cls()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame
+    return msg
+
+
 def speed_command_msg(speed: float, t: float, frame: str = 'top_drive') -> TwistStamped:
     """Build a top_drive/command: angular.z = top-drive speed [rad/s], stamped at `t` [s]."""
-    msg = TwistStamped()
-    msg.header.stamp = stamp_of(t)
-    msg.header.frame_id = frame
+    msg = _stamped(TwistStamped, stamp_of(t), frame)
     msg.twist.angular.z = float(speed)
     return msg
 
 
 def weight_command_msg(W0: float, t: float, frame: str = 'bit') -> WrenchStamped:
     """Build a bit/weight_command: force.z = weight-on-bit set-point W0 [N], stamped at `t` [s]."""
-    msg = WrenchStamped()
-    msg.header.stamp = stamp_of(t)
-    msg.header.frame_id = frame
+    msg = _stamped(WrenchStamped, stamp_of(t), frame)
     msg.wrench.force.z = float(W0)
     return msg
 
