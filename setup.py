@@ -27,6 +27,7 @@ setup(
             'drill-twin = drill_twin.cli:main',
             'sim = drill_twin.nodes.entry:sim',
             'controller = drill_twin.nodes.entry:controller',
+            'drive_controller = drill_twin.nodes.entry:drive_controller',
             'recorder = drill_twin.nodes.entry:recorder',
             'replay = drill_twin.nodes.entry:replay',
             'view = drill_twin.nodes.entry:view',

@@ -241,6 +241,23 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench_drive(args: argparse.Namespace) -> int:
+    from drill_twin.bench_drive import run_drive_benchmark
+    from drill_twin.errors import ConfigError
+
+    if args.set:   # both nodes read one parameter file; --set would reach the simulator only
+        raise ConfigError('--set', args.set, 'a parameter file (both nodes read it)')
+    result = run_drive_benchmark(args.duration, lockstep=args.lockstep,
+                                 real_time_factor=args.rtf, law=args.law,
+                                 control_period=args.period, config=args.config,
+                                 progress=_Progress('drive loop', not args.json))
+    if args.json:
+        _print_json(result.as_dict())
+    else:
+        print(result.format())
+    return 0
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from drill_twin.model.params import parse_overrides
     from drill_twin.runs import load_run
@@ -386,6 +403,17 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--duration', type=float, default=60.0, help='simulated time [s] (default 60)')
     sp.add_argument('--rtf', type=float, default=1.0, help='real-time factor (default 1)')
     sp.add_argument('--rate', type=float, default=100.0, help='publish rate [Hz] (default 100)')
+    sp = add('bench-drive', 'the drive loop over DDS: simulator and drive controller nodes, '
+             'control-loop latency and missed periods', _cmd_bench_drive, model=False)
+    sp.add_argument('--duration', type=float, default=20.0, help='simulated time [s] (default 20)')
+    sp.add_argument('--rtf', type=float, default=1.0,
+                    help='real-time factor (default 1; 0 = as fast as possible)')
+    sp.add_argument('--lockstep', action='store_true',
+                    help='the simulator waits for each period\'s command (default: free-running)')
+    sp.add_argument('--law', default='stiff_pi', choices=['stiff_pi', 'soft_torque', 'z_torque'],
+                    help='drive law (published tuning; default stiff_pi)')
+    sp.add_argument('--period', type=float, default=0.002,
+                    help='control period [s] (default 0.002: 2 wave steps, 1.989 ms)')
     sp = sub.add_parser('report', help='figures and a metrics table of any bag (live or batch)',
                         description='figures and a metrics table of any bag (live or batch)')
     sp.set_defaults(func=_cmd_report)

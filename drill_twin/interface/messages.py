@@ -28,7 +28,9 @@ from drill_twin.model.signals import COLUMNS, JOINT_NAMES, JOINTS, SCALAR_TOPICS
 
 __all__ = ['MESSAGE_CLASSES', 'PUBLICATIONS', 'stamp_of', 'seconds_of', 'regime_code',
            'state_messages', 'joint_values', 'metrics_messages', 'params_message',
-           'speed_command_msg', 'weight_command_msg', 'diagnostics_msg', 'clock_msg',
+           'speed_command_msg', 'weight_command_msg', 'drive_measurement_msg',
+           'drive_measurement_values', 'torque_command_msg', 'torque_command_values',
+           'diagnostics_msg', 'clock_msg',
            'sampled_profile', 'profile_names', 'profile_message', 'profile_values',
            'StringMarkers', 'z_rotation', 'speed_colour']
 
@@ -100,7 +102,7 @@ def state_messages(state, params) -> list[tuple[str, Any]]:
     setpoint = _stamped(WrenchStamped, stamp, 'bit')
     setpoint.wrench.force.z = state.W0
     return ([(T.JOINT_STATES, joint), (T.WRENCH, wrench), (T.DEPTH_OF_CUT, cut),
-             (T.WEIGHT_SETPOINT, setpoint)]
+             (T.WEIGHT_SETPOINT, setpoint), (T.DRIVE_MEASUREMENT, _measurement(stamp, values))]
             + [(topic, Float64(data=values[name])) for topic, name in SCALAR_TOPICS.items()]
             + [(T.REGIME, UInt8(data=regime_code(state, params)))])
 
@@ -150,6 +152,65 @@ def weight_command_msg(W0: float, t: float, frame: str = 'bit') -> WrenchStamped
     msg = _stamped(WrenchStamped, stamp_of(t), frame)
     msg.wrench.force.z = float(W0)
     return msg
+
+
+def _measurement(stamp: Time, v: dict[str, float]) -> JointState:
+    msg = JointState(name=list(T.DRIVE_JOINTS), position=[v['theta']] * 2,
+                     velocity=[v['theta_dot']] * 2,
+                     effort=[v['motor_torque'], v['surface_torque']])
+    msg.header.stamp = stamp
+    return msg
+
+
+def drive_measurement_msg(state) -> JointState:
+    """Build the top_drive/measurement of a `BitState` (`topics.DRIVE_MEASUREMENT`).
+
+    Raises
+    ------
+    ValueError
+        A value it carries is not finite.
+    """
+    values = {k: getattr(state, k) for k in ('theta', 'theta_dot', 'motor_torque',
+                                             'surface_torque')}
+    if not all(math.isfinite(x) for x in values.values()):
+        raise ValueError(f'non-finite drive measurement at t = {state.t}: not published')
+    return _measurement(stamp_of(state.t), values)
+
+
+def drive_measurement_values(msg) -> Optional[tuple[float, dict[str, float]]]:
+    """(t [s], measurement) of a top_drive/measurement, as the drive laws read it.
+
+    The measurement maps 'theta_dot', 'motor_torque' and 'surface_torque' (those the message
+    carries; joints found by name); None if it has no top_drive speed.
+    """
+    index = {name: i for i, name in enumerate(msg.name)}
+    motor, sub = (index.get(j) for j in T.DRIVE_JOINTS)
+    if motor is None or motor >= len(msg.velocity):
+        return None
+    out = {'theta_dot': float(msg.velocity[motor])}
+    if motor < len(msg.effort):
+        out['motor_torque'] = float(msg.effort[motor])
+    if sub is not None and sub < len(msg.effort):
+        out['surface_torque'] = float(msg.effort[sub])
+    return seconds_of(msg.header.stamp), out
+
+
+def torque_command_msg(tau: float, t: float, W0: Optional[float] = None) -> WrenchStamped:
+    """Build a top_drive/torque_command for the period from `t` [s]: torque.z = tau [N m].
+
+    force.z = the weight-on-bit set-point `W0` [N]; NaN (None) leaves it unchanged.
+    """
+    msg = _stamped(WrenchStamped, stamp_of(t), 'top_drive')
+    msg.wrench.torque.z = float(tau)
+    msg.wrench.force.z = math.nan if W0 is None else float(W0)
+    return msg
+
+
+def torque_command_values(msg) -> tuple[float, float, Optional[float]]:
+    """(t [s], motor torque [N m], W0 [N] or None) of a top_drive/torque_command."""
+    W0 = msg.wrench.force.z
+    return (seconds_of(msg.header.stamp), float(msg.wrench.torque.z),
+            None if math.isnan(W0) else float(W0))
 
 
 def diagnostics_msg(name: str, hardware_id: str, level: int, message: str,

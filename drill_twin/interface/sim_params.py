@@ -24,6 +24,10 @@ SIM_NODE_SPECS: dict = {
                                0.0, 60.0, live=True)),
     'profile_rate': (20.0, Spec('float', 'Hz', 'the string (profile, markers), per simulated '
                                 'second; 0 = off', 0.0, 100.0, live=True)),
+    'control_period': (0.002, Spec('float', 's', 'the drive loop with the inertia drive '
+                                   '(top_drive: inertia): a measurement and a torque command per '
+                                   'period; characteristics: the nearest whole number of wave '
+                                   'steps', 1e-3, 1e-2)),
     'metrics_period': (1.0, Spec('float', 's', 'windowed stick-slip metrics (bit/severity ...), '
                                  'every this much simulated time', 0.01, 3600.0, live=True)),
 }
@@ -31,6 +35,12 @@ SIM_NODE_SPECS: dict = {
 SIM_READ_ONLY_SPECS: dict = {
     'start_paused': (False, Spec('choice', '', 'start paused (resume with the pause service)')),
     'stats_period': (1.0, Spec('float', 's', '/diagnostics period (wall)', 0.1, 3600.0)),
+    'lockstep': (False, Spec('choice', '', 'inertia drive: step each control period only once '
+                             'the torque command stamped for it arrived (deterministic at any '
+                             'real-time factor); false = free-running, the newest command holds')),
+    'lockstep_timeout': (1.0, Spec('float', 's', 'lockstep: wait this long (wall) for a '
+                                   "period's command, then warn, hold the last one and step",
+                                   0.01, 3600.0)),
     'ack_topic': ('', Spec('text', '', "flow control: step only while this rosgraph_msgs/Clock "
                            "topic (a recorder's ~/ack) acknowledges the states published; '' = "
                            'off')),

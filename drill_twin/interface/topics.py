@@ -21,7 +21,8 @@ from drill_twin.model.signals import JOINT_NAMES, JOINTS, SCALAR_TOPICS, UNITS, 
 __all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', 'CLOCK',
            'DIAGNOSTICS', 'DEPTH_OF_CUT', 'WEIGHT_SETPOINT', 'PROFILE', 'MARKERS', 'MARKER_FRAME',
            'MARKER_WIDTH_SCALE', 'STAMPED_HOME', 'PROFILE_TOPICS',
-           'SPEED_COMMAND', 'WEIGHT_COMMAND', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
+           'SPEED_COMMAND', 'WEIGHT_COMMAND', 'DRIVE_MEASUREMENT', 'TORQUE_COMMAND',
+           'DRIVE_JOINTS', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
            'METRICS_TOPICS', 'STATE_TOPICS', 'TOPICS', 'COMMAND_TOPICS']
 
 NAMESPACE = '/drill'   # the namespace the live twin and batch bags use by default
@@ -33,6 +34,12 @@ CLOCK = '/clock'
 DIAGNOSTICS = '/diagnostics'
 SPEED_COMMAND = 'top_drive/command'
 WEIGHT_COMMAND = 'bit/weight_command'
+#: sensor_msgs/JointState: what a drive controller measures at the surface (`DRIVE_JOINTS`)
+DRIVE_MEASUREMENT = 'top_drive/measurement'
+#: geometry_msgs/WrenchStamped into the simulator: torque.z = motor torque for one control period
+TORQUE_COMMAND = 'top_drive/torque_command'
+#: the joints of DRIVE_MEASUREMENT: the motor (its torque) and the torque sub (the string's)
+DRIVE_JOINTS = ('top_drive', 'torque_sub')
 DEPTH_OF_CUT = 'bit/depth_of_cut_stamped'      # geometry_msgs/Vector3Stamped, vector.z = d
 WEIGHT_SETPOINT = 'bit/weight_setpoint_stamped'   # geometry_msgs/WrenchStamped, force.z = W0
 PROFILE = 'profile'     # sensor_msgs/JointState, one entry per grid point along the string
@@ -70,6 +77,7 @@ STAMPED_HOME: dict[str, str] = {
     'W': f'`{JOINT_STATES}` bit_axial effort, `{WRENCH}` force.z',
     'd': f'`{DEPTH_OF_CUT}` vector.z',
     'W0': f'`{WEIGHT_SETPOINT}` force.z',
+    'motor_torque': f'`{DRIVE_MEASUREMENT}` top_drive effort',
 }
 
 
@@ -108,6 +116,15 @@ STATE_TOPICS: dict[str, Topic] = {
        for topic, name in SCALAR_TOPICS.items()},
     REGIME: Topic('std_msgs/msg/UInt8', '-', Q.OUTPUT_QOS,
                   'bit flags: 1 stick, 2 backward, 4 bounce'),
+    DRIVE_MEASUREMENT: Topic(
+        'sensor_msgs/msg/JointState', 'rad, rad/s, N m', Q.OUTPUT_QOS,
+        'the surface measurements a drive controller reads, stamped t_k: joint top_drive '
+        '(position theta, velocity omega_TD, effort = the motor torque held over the period '
+        'that ended at t_k) and torque_sub (the same shaft; effort = the string torque at the '
+        'top, as a torque sub measures it); with the inertia drive a controller answers each '
+        f'one on `{TORQUE_COMMAND}`, stamped t_k',
+        'every state; with the inertia drive (`top_drive: inertia`) every control period '
+        '(`control_period`)'),
 }
 _PROFILE_RATE = '`profile_rate` (20 Hz of simulated time; 0 = off)'
 #: the state along the string, published every 1 / `profile_rate` of simulated time.
@@ -152,4 +169,10 @@ COMMAND_TOPICS: dict[str, Topic] = {
                          'twist.angular.z = top-drive speed set-point', 'the controller'),
     WEIGHT_COMMAND: Topic('geometry_msgs/msg/WrenchStamped', 'N', Q.COMMAND_QOS,
                           'force.z = weight-on-bit set-point W0 (frame bit)', 'the controller'),
+    TORQUE_COMMAND: Topic('geometry_msgs/msg/WrenchStamped', 'N m, N', Q.COMMAND_QOS,
+                          'the drive command for the control period starting at its stamp t_k '
+                          '(frame top_drive): torque.z = motor torque (clipped to tau_min .. '
+                          'tau_max), force.z = weight-on-bit set-point W0, NaN = unchanged; '
+                          'used with the inertia drive (`top_drive: inertia`)',
+                          f'a drive controller, once per `{DRIVE_MEASUREMENT}`'),
 }

@@ -59,9 +59,9 @@ SIGNALS: tuple[Signal, ...] = (
     Signal('surface_torque', 'N m', 'torque the top drive applies to the string',
            ('top_drive', 'effort'), 'top_drive/torque'),
     Signal('W0', 'N', 'weight-on-bit set-point in force (commanded)', None, 'bit/weight_setpoint'),
-    # no ROS home yet: every JointState field is taken and a Float64 topic needs the topic table
     Signal('motor_torque', 'N m', 'top-drive motor torque, held over each control period (ideal '
-           'drive: the torque that keeps the imposed speed, = surface_torque)'),
+           'drive: the torque that keeps the imposed speed, = surface_torque)', None,
+           'top_drive/motor_torque'),
 )
 
 COLUMNS: tuple[str, ...] = tuple(s.name for s in SIGNALS)

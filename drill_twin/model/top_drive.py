@@ -34,9 +34,11 @@ import numpy as np
 
 from drill_twin.errors import ConfigError
 from drill_twin.model.signals import COLUMNS, column
-from drill_twin.model.simulator import Simulator, Trajectory
+from drill_twin.model import characteristics as waves
+from drill_twin.model.params import Params
+from drill_twin.model.simulator import Simulator, Trajectory, uses_characteristics
 
-__all__ = ['ControlledRun', 'ControlledTrajectory', 'grid_period']
+__all__ = ['ControlledRun', 'ControlledTrajectory', 'grid_period', 'control_period']
 
 _C_MOTOR = column('motor_torque')
 _PROGRESS_EVERY = 1.0   # [s] of simulated time between progress calls
@@ -47,9 +49,18 @@ def grid_period(sim: Simulator, period: float, low: float = 1e-3) -> float:
 
     Characteristics: a whole number n >= 1 of wave steps (n dt >= low); elements: `period`.
     """
-    if not sim.waves:
+    return _whole_steps(sim.max_step, period, low) if sim.waves else float(period)
+
+
+def control_period(params: Params, period: float, low: float = 1e-3) -> float:
+    """`grid_period` of a simulator of `params`, without building one (no kernel is loaded)."""
+    if not uses_characteristics(params):
         return float(period)
-    dt = sim.max_step
+    return _whole_steps(waves.build_grid(params, params.wave_dt, params.bit_substeps).dt,
+                        period, low)
+
+
+def _whole_steps(dt: float, period: float, low: float) -> float:
     n = max(1, int(round(period / dt)))
     while n * dt < low * (1.0 - 1e-12):
         n += 1
@@ -85,8 +96,10 @@ class ControlledRun:
         Overrides ``law.period`` [s].
     """
 
-    def __init__(self, sim: Simulator, law: Any, period: Optional[float] = None) -> None:
+    def __init__(self, sim: Simulator, law: Any = None, period: Optional[float] = None) -> None:
         self.sim, self.law = sim, law
+        if law is None and period is None:
+            raise ConfigError('period', None, 'a control period [s] (no law gives one)')
         self.period = float(law.period if period is None else period)
         if not (math.isfinite(self.period) and self.period > 0.0):
             raise ConfigError('period', period, 'a control period > 0 s')
@@ -101,7 +114,8 @@ class ControlledRun:
         self._start_loop()
 
     def _start_loop(self) -> None:
-        self.law.reset()
+        if self.law is not None:
+            self.law.reset()
         self.k = 0
         self.applied = self.sim.motor_torque
         self.last_command = None
@@ -119,8 +133,16 @@ class ControlledRun:
 
     def period_step(self) -> tuple[Any, float, bool]:
         """Run one control period: sample, command, hold, step; (state, demanded, saturated)."""
+        return self.command_step(self.law.update(self.k * self.period, self.measurement()))
+
+    def command_step(self, cmd: Any) -> tuple[Any, float, bool]:
+        """Hold `cmd` over the next control period and step; (state, demanded, saturated).
+
+        `cmd` is what a law returns (``motor_torque``, ``W0``, ``saturated``, and for the
+        damper form ``reference_speed`` and ``damping``), computed here or by an external
+        controller (the simulator node in lockstep): both run this one code path.
+        """
         sim = self.sim
-        cmd = self.law.update(self.k * self.period, self.measurement())
         self.last_command = cmd
         if cmd.motor_torque is None:
             sim.set_damper(cmd.reference_speed, cmd.damping)
@@ -147,6 +169,8 @@ class ControlledRun:
         `on_period(self)` is called before each period (e.g. to change the command); `progress`
         about once per simulated second.
         """
+        if self.law is None:
+            raise ConfigError('law', None, 'a drive law (command_step runs external commands)')
         if not (math.isfinite(duration) and duration > 0.0):
             raise ConfigError('duration', duration, 'a finite time > 0 s')
         n = int(round(duration / self.period))

@@ -21,7 +21,11 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-__all__ = ['SteppingLoop', 'LoopStats']
+__all__ = ['SteppingLoop', 'LoopStats', 'WAIT']
+
+#: what ``advance`` returns to wait for an input (lockstep) with the deadlines kept: the loop
+#: calls it again at once after `SteppingLoop.poke`, else after _IDLE_WAIT.
+WAIT = object()
 
 _RING = 1 << 13          # publish intervals kept for the window percentiles (8 s at 1 kHz)
 _HIST_LOW, _HIST_PER_DECADE, _HIST_DECADES = 1e-7, 50, 8   # totals: log bins 1e-7 .. 10 s, 4.7 %
@@ -78,8 +82,9 @@ class SteppingLoop:
     Parameters
     ----------
     advance : callable
-        ``advance(period) -> payload or None``: step by `period` [s of simulated time]. None means
-        nothing was stepped (finished, failed); the loop idles until `wake`.
+        ``advance(period) -> payload, None or WAIT``: step by `period` [s of simulated time]. None
+        means nothing was stepped (finished, failed): the loop idles until `wake` and re-anchors
+        its deadlines; WAIT that the step waits for an input (`poke`), deadlines kept.
     emit : callable
         ``emit(payload)``: publish; called from the loop thread at the tick's deadline.
     period : float
@@ -154,6 +159,10 @@ class SteppingLoop:
             self._retime = True
         self._wake.set()
 
+    def poke(self) -> None:
+        """Retry a step that waits (``advance`` returned WAIT) at once; the deadlines stay."""
+        self._wake.set()
+
     def wake(self) -> None:
         """Re-check at once (after a reset or any change that may let an idle loop step)."""
         with self._lock:
@@ -206,6 +215,10 @@ class SteppingLoop:
                 continue
             try:
                 payload = self._advance(period)
+                if payload is WAIT:
+                    self._wake.wait(_IDLE_WAIT)
+                    self._wake.clear()   # before the retry, which sees any input that came
+                    continue
                 if payload is None:  # nothing stepped: idle until something changes
                     self._wake.wait(_IDLE_WAIT)
                     with self._lock:
@@ -217,11 +230,14 @@ class SteppingLoop:
                     wall_period = period / rtf
                     deadline = anchor + k * wall_period
                     wait = deadline - time.monotonic()
-                    if wait > 0.0:
-                        if self._wake.wait(wait):   # woken early: stop, pause or a change
-                            with self._lock:
-                                if self._stop:
-                                    return
+                    while wait > 0.0 and self._wake.wait(wait):   # woken early
+                        with self._lock:
+                            if self._stop:
+                                return
+                            if self._retime:   # pause or a change: emit, then re-anchor
+                                break
+                        self._wake.clear()     # a poke: keep to the deadline
+                        wait = deadline - time.monotonic()
                     late = time.monotonic() - deadline
                 self._emit(payload)
                 now = time.monotonic()

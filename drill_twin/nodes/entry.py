@@ -10,7 +10,7 @@ import signal
 import sys
 
 _label = 'node'   # the executable's name, for the one line a signal during start-up prints
-__all__ = ['quiet_start', 'sim', 'controller', 'recorder', 'replay', 'view']
+__all__ = ['quiet_start', 'sim', 'controller', 'drive_controller', 'recorder', 'replay', 'view']
 
 
 def _quiet_exit(*_):
@@ -50,6 +50,11 @@ def sim() -> None:
 def controller() -> None:
     """Run ``controller``, the surface controller node."""
     _main('controller')
+
+
+def drive_controller() -> None:
+    """Run ``drive_controller``, a drive law in the loop (torque commands)."""
+    _main('drive_controller')
 
 
 def recorder() -> None:

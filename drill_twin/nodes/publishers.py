@@ -1,7 +1,8 @@
 """The simulator's publishers: one per topic of `interface.topics.TOPICS`, fed by the pure builders.
 
 Per published state (``publish_rate``): ``joint_states``, ``bit/wrench``, the stamped depth of cut
-and W0 set-point, the Float64 scalars and ``bit/regime``; every ``metrics_period`` the windowed
+and W0 set-point, the drive measurement, the Float64 scalars and ``bit/regime``; with the inertia
+drive the drive measurement also every control period; every ``metrics_period`` the windowed
 metrics; every 1 / ``profile_rate`` the string (``profile``, ``markers``); ``params`` latched;
 /clock.
 """
@@ -68,6 +69,10 @@ class StatePublisher:
         self.publish_clock(state.t)
         for topic, msg in built:
             self._pubs[topic].publish(msg)
+
+    def publish_measurement(self, state) -> None:
+        """Publish the top_drive/measurement of a `BitState` alone (a control period's)."""
+        self._pubs[topics.DRIVE_MEASUREMENT].publish(messages.drive_measurement_msg(state))
 
     def publish_metrics(self, metrics) -> None:
         """Publish the windowed stick-slip metrics (`analysis.window.WindowMetrics`)."""

@@ -36,13 +36,16 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.analysis.window import MetricsWindow
+from drill_twin.control.drive import DriveCommand
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 from drill_twin.model.params import LIVE_KEYS, SPECS, Params, Spec, check_command, load_params
 from drill_twin.model.simulator import Simulator
+from drill_twin.model.top_drive import ControlledRun, grid_period
 from drill_twin.nodes import runtime
-from drill_twin.nodes._pacing import SteppingLoop
+from drill_twin.nodes._drive_link import DriveLink
+from drill_twin.nodes._pacing import WAIT, SteppingLoop
 from drill_twin.nodes.publishers import StatePublisher
 
 __all__ = ['SimNode', 'main', 'NODE_SPECS', 'descriptor']
@@ -52,6 +55,7 @@ _SWITCH_INTERVAL = 5e-4   # [s] the interpreter's GIL switch interval in the sim
 
 NODE_SPECS, _READ_ONLY = SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 _LOOP_FAILED = 'failed: stepping thread: '
+_REPUBLISH = 0.2   # [s] wall: lockstep re-publishes the measurement it waits on this often
 _TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
 
 
@@ -90,11 +94,19 @@ class SimNode(Node):
             self.declare_parameter(name, default, descriptor(spec, read_only=True))
         names = [*SPECS, *NODE_SPECS, *_READ_ONLY]
         self._cfg = {name: self.get_parameter(name).value for name in names}
-        for name, (_, spec) in [*NODE_SPECS.items(), *_READ_ONLY.items()]:
-            if name != 'start_paused':   # a bool: its type is the check
+        for name, (default, spec) in [*NODE_SPECS.items(), *_READ_ONLY.items()]:
+            if not isinstance(default, bool):   # a bool: its type is the check
                 self._cfg[name] = spec.check(name, self._cfg[name])
         params = self._model_params(self._cfg)
         self._sim = Simulator(params, start=self._cfg['start'])
+        self._link = DriveLink(1.0, self._cfg['lockstep'], self._cfg['lockstep_timeout'])
+        self._drive: Optional[ControlledRun] = None   # the drive loop (inertia drive)
+        self._drive_warned = 0.0    # monotonic time of the last lockstep warning
+        self._held = None           # the command the drive holds (`DriveLink.Received`)
+        self._measurement_wall = 0.0   # monotonic time of the last measurement published
+        self._stride = 1            # control periods per published state
+        self._missed_mark = 0       # missed periods up to the last diagnostics
+        self._configure_drive()
         self._sim_lock = threading.Lock()
         self._cmd_lock = threading.Lock()
         self._pending: dict[str, float] = {}
@@ -110,6 +122,8 @@ class SimNode(Node):
         self.create_subscription(TwistStamped, topics.SPEED_COMMAND, self._speed_callback,
                                  qos.COMMAND_QOS)
         self.create_subscription(WrenchStamped, topics.WEIGHT_COMMAND, self._weight_callback,
+                                 qos.COMMAND_QOS)
+        self.create_subscription(WrenchStamped, topics.TORQUE_COMMAND, self._torque_callback,
                                  qos.COMMAND_QOS)
         self._ack_t, self._ack_wall, self._ack_waits = 0.0, time.monotonic(), 0
         self._ack_lost = False
@@ -130,7 +144,7 @@ class SimNode(Node):
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('use_sim_time is true: the simulator owns /clock and paces '
                                       'itself on the wall clock; its timers ignore it')
-        self._loop = SteppingLoop(self._advance, self._emit, 1.0 / self._cfg['publish_rate'],
+        self._loop = SteppingLoop(self._advance, self._emit, self._tick_period(),
                                   self._cfg['real_time_factor'], self._cfg['max_catch_up'],
                                   on_error=self._loop_error)
         self._io.publish_clock(self._sim.t)
@@ -138,11 +152,50 @@ class SimNode(Node):
         self._loop.start()
         self.get_logger().info(
             f'{self._describe(params)}; {self._cfg["publish_rate"]:g} Hz at real-time factor '
-            f'{self._cfg["real_time_factor"]:g}' + (' (paused)' if self._loop.paused else ''))
+            f'{self._cfg["real_time_factor"]:g}' + (' (paused)' if self._loop.paused else '')
+            + self._describe_drive())
 
     # -- helpers --------------------------------------------------------------------------------
     def _model_params(self, cfg: dict) -> Params:
         return self._base.replace(**{k: cfg[k] for k in SPECS})
+
+    def _configure_drive(self) -> None:
+        """Set up the drive loop of the simulator's parameters (inertia drive), or none."""
+        sim, asked = self._sim, self._cfg['control_period']
+        self._link.reset()
+        self._held = None
+        if sim.params.top_drive != 'inertia':
+            self._drive, self._stride = None, 1
+            return
+        period = grid_period(sim, asked)
+        if abs(period - asked) > 1e-12:
+            self.get_logger().info(f'control period {asked:g} s -> {period:.9g} s (a whole '
+                                   f'number of wave steps of {sim.max_step:.6g} s)')
+        self._drive = ControlledRun(sim, period=period)
+        self._link.set_period(period)
+        self._set_stride()
+
+    def _set_stride(self) -> None:
+        publish = 1.0 / self._cfg['publish_rate']
+        self._stride = max(1, int(round(publish / self._drive.period))) if self._drive else 1
+
+    def _tick_period(self) -> float:
+        """Return the simulated time per tick [s]: a control period, else a publish period."""
+        return self._drive.period if self._drive else 1.0 / self._cfg['publish_rate']
+
+    def _publish_period(self) -> float:
+        """Return the simulated time between published states [s]."""
+        return self._tick_period() * self._stride
+
+    def _describe_drive(self) -> str:
+        d = self._drive
+        if d is None:
+            return ''
+        mode = (f'lockstep (timeout {self._cfg["lockstep_timeout"]:g} s)'
+                if self._cfg['lockstep'] else 'free-running')
+        return (f'; drive loop every {d.period * 1e3:.6g} ms, {mode}: measurements on '
+                f'{self.resolve_topic_name(topics.DRIVE_MEASUREMENT)}, torque commands on '
+                f'{self.resolve_topic_name(topics.TORQUE_COMMAND)}')
 
     def _describe(self, p: Params) -> str:
         torsion = (f', {p.torsion_scheme}' + (f' N1={p.N1}' if p.torsion_scheme == 'elements'
@@ -163,6 +216,11 @@ class SimNode(Node):
         text = (f'stopped at t = {self._sim.t:.3f} s: {s.ticks_total} ticks, {s.overruns_total} '
                 f'overruns, {s.slips_total} slips, achieved real-time factor '
                 f'{s.achieved_rtf_total:.4f}, {self._rejected} commands rejected')
+        if self._drive is not None:
+            p50, p99, n = self._link.latency()
+            text += (f'; drive loop: {self._drive.k} control periods, {n} torque commands, '
+                     f'{self._link.missed_total} missed, latency p50 {1e3 * p50:.3f} ms, '
+                     f'p99 {1e3 * p99:.3f} ms')
         if self.context.ok():
             self.get_logger().info(text)
         else:  # after a signal the context is gone, and with it /rosout: the console only
@@ -191,6 +249,8 @@ class SimNode(Node):
                 except ConfigError as exc:   # limits changed by a reset since it was checked
                     self.get_logger().warning(f'command rejected: {exc}')
             try:
+                if self._drive is not None:
+                    return self._drive_step()
                 return self._sim.step(period)
             except DrillTwinError as exc:
                 self._state = f'failed: {exc}'
@@ -207,7 +267,7 @@ class SimNode(Node):
         if not self._cfg['ack_topic']:
             return False
         ahead = self._sim.t + period - self._ack_t
-        if ahead <= self._cfg['ack_ticks'] * period + 1e-9:
+        if ahead <= self._cfg['ack_ticks'] * self._publish_period() + 1e-9:
             return False
         if time.monotonic() - self._ack_wall > self._cfg['ack_timeout']:
             if not self._ack_lost:
@@ -218,6 +278,79 @@ class SimNode(Node):
             return False
         self._ack_waits += 1
         return True
+
+    def _drive_step(self):
+        """One control period of the drive loop (called under the simulator's lock).
+
+        Publishes the first measurement of a run (t = 0, after a reset) itself; the others go
+        out with each tick (`_emit`). Returns the state reached, or WAIT (lockstep).
+        """
+        drive, t_k = self._drive, self._sim.t
+        with self._cmd_lock:
+            first = self._link.published_at(t_k) is None
+        if first:
+            self._publish_measurement(self._sim.state())
+        with self._cmd_lock:
+            action, cmd = self._link.decide(t_k)
+        if action in ('wait', 'no_controller'):
+            self._lockstep_wait(action, t_k)
+            return WAIT
+        if action == 'timeout':
+            self._warn_drive(f'lockstep: no torque command for t = {t_k:.6f} s within '
+                             f'{self._cfg["lockstep_timeout"]:g} s: holding '
+                             f'{drive.applied:.6g} N m and stepping on '
+                             f'({self._link.missed_total} periods missed)', 1.0)
+        if cmd is None:
+            tau, W0 = drive.applied, None
+        else:
+            new = cmd is not self._held
+            self._held = cmd
+            tau, W0 = cmd.torque, (cmd.W0 if new else None)
+        state, _, _ = drive.command_step(DriveCommand(None, W0, motor_torque=tau))
+        return state
+
+    def _lockstep_wait(self, action: str, t_k: float) -> None:
+        """Wait for the command of t_k: re-publish its measurement now and then, and warn."""
+        now = time.monotonic()
+        if now - self._measurement_wall > _REPUBLISH:   # lost, or sent before anyone listened
+            self._publish_measurement(self._sim.state())
+        if action == 'no_controller':
+            self._warn_drive(f'lockstep: waiting at t = {t_k:.6f} s for the first torque command '
+                             f'on {self.resolve_topic_name(topics.TORQUE_COMMAND)} (is a drive '
+                             'controller running?)', 5.0)
+
+    def _warn_drive(self, text: str, every: float) -> None:
+        now = time.monotonic()
+        if now - self._drive_warned >= every:
+            self._drive_warned = now
+            self.get_logger().warning(text)
+
+    def _publish_measurement(self, state) -> None:
+        with self._cmd_lock:
+            self._link.measured(state.t)
+        self._measurement_wall = time.monotonic()
+        self._io.publish_measurement(state)
+
+    def _torque_callback(self, msg: WrenchStamped) -> None:
+        t, tau, W0 = messages.torque_command_values(msg)
+        if self._drive is None:
+            return self._reject('motor torque', tau, 'only with the inertia drive (top_drive: '
+                                f'inertia; now {self._sim.params.top_drive})')
+        if not math.isfinite(tau):
+            return self._reject('motor torque', tau, 'a finite torque [N m]')
+        if W0 is not None:
+            try:
+                check_command(self._sim.params, 0.0, W0)
+            except ConfigError as exc:
+                return self._reject('weight on bit', W0, exc.allowed)
+        with self._cmd_lock:
+            self._link.received(t, tau, W0)
+        self._last_command = time.monotonic()
+        if self._silence_warned:
+            self._silence_warned = False
+            self.get_logger().info('commands arrive again')
+        if self._link.lockstep:   # the step waiting for it goes on, to the same deadlines
+            self._loop.poke()
 
     def _ack_callback(self, msg: ClockMsg) -> None:
         self._ack_t = messages.seconds_of(msg.clock)
@@ -233,8 +366,15 @@ class SimNode(Node):
         with self._sim_lock:
             if state.t > self._sim.t:
                 return
+            full = self._drive is None or self._drive.k % self._stride == 0
             try:
-                self._io.publish(state, self._sim.params)
+                if full:
+                    with self._cmd_lock:
+                        self._link.measured(state.t)
+                    self._measurement_wall = time.monotonic()
+                    self._io.publish(state, self._sim.params)
+                else:
+                    self._publish_measurement(state)
                 self._publish_profile(state)
             except ValueError as exc:   # a non-finite state is never published
                 self._state = f'failed: {exc}'
@@ -243,6 +383,8 @@ class SimNode(Node):
                 failed = None
         if failed is not None:
             self.get_logger().error(str(failed))
+            return
+        if not full:
             return
         metrics = self._metrics.push(state)   # empties itself when time goes back (a reset)
         if metrics is not None:
@@ -327,6 +469,8 @@ class SimNode(Node):
             params = self._model_params(self._cfg)
             with self._sim_lock:
                 self._sim.reset(params, self._cfg['start'])
+                with self._cmd_lock:
+                    self._configure_drive()
                 loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
                 self._ack_t, self._ack_wall = 0.0, time.monotonic()
@@ -337,6 +481,7 @@ class SimNode(Node):
             response.success, response.message = False, str(exc)
             return response
         self._metrics.configure(params)
+        self._loop.set_timing(period=self._tick_period())
         if loop_failed:   # the loop idled itself on the failure: step again
             self._loop.set_paused(False)
         self._io.publish_params(params)
@@ -389,7 +534,9 @@ class SimNode(Node):
         if 'metrics_period' in changed:
             self._metrics.period = changed['metrics_period']
         if any(name in changed for name in _TIMING):
-            self._loop.set_timing(period=1.0 / self._cfg['publish_rate'],
+            with self._sim_lock:
+                self._set_stride()
+            self._loop.set_timing(period=self._tick_period(),
                                   rtf=self._cfg['real_time_factor'],
                                   max_catch_up=self._cfg['max_catch_up'])
         with self._cmd_lock:
@@ -403,7 +550,7 @@ class SimNode(Node):
                     self._state = 'running'
             self._loop.wake()
         later = [f'{k}={v!r}' for k, v in changed.items()
-                 if (k in SPECS and k not in LIVE_KEYS) or k == 'start']
+                 if (k in SPECS and k not in LIVE_KEYS) or k in ('start', 'control_period')]
         if later:
             self.get_logger().info(', '.join(later) + ' will apply at the next reset')
 
@@ -424,7 +571,10 @@ class SimNode(Node):
         dwall, dcpu = wall - self._stats_mark[0], cpu - self._stats_mark[1]
         self._stats_mark = (wall, cpu)
         state = self.state
-        level = 2 if state.startswith('failed') else 1 if (s.overruns or s.slips) else 0
+        missed = self._link.missed_total - self._missed_mark
+        self._missed_mark = self._link.missed_total
+        level = (2 if state.startswith('failed') else 1 if (s.overruns or s.slips or missed)
+                 else 0)
         values = {
             'sim_time': self._sim.t, 'real_time_factor': self._cfg['real_time_factor'],
             'achieved_rtf': s.achieved_rtf, 'achieved_rtf_total': s.achieved_rtf_total,
@@ -435,6 +585,7 @@ class SimNode(Node):
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
             'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
             'ack_waits': self._ack_waits, 'model': self._sim.params.model,
+            **self._drive_values(),
         }
         if s.overruns or s.slips:
             self.get_logger().warning(
@@ -443,6 +594,16 @@ class SimNode(Node):
         # as diagnostic_updater: '<node name>: <task>', hardware_id 'none', the node's clock
         return messages.diagnostics_msg(f'{self.get_name()}: stepping', 'none', level, state,
                                         values, self.get_clock().now().to_msg())
+
+    def _drive_values(self) -> dict[str, object]:
+        """Return the drive loop's figures for /diagnostics (none without the inertia drive)."""
+        if self._drive is None:
+            return {'drive_loop': 'off'}
+        p50, p99, n = self._link.latency()
+        return {'drive_loop': 'lockstep' if self._link.lockstep else 'free-running',
+                'control_period': self._drive.period, 'control_periods': self._drive.k,
+                'missed_periods_total': self._link.missed_total, 'torque_commands': n,
+                'control_latency_p50': p50, 'control_latency_p99': p99}
 
 
 def _rss_mb() -> float:
