@@ -175,6 +175,12 @@ def _cmd_live(args: argparse.Namespace) -> int:
     params = _params(args)
     if args.schedule:
         load_schedule(args.schedule).check_limits(params)
+    if args.drive:
+        from drill_twin.live import _drive_law
+        _drive_law(args.drive, params, {})
+    elif args.free_running:
+        from drill_twin.errors import ConfigError
+        raise ConfigError('--free-running', True, 'only with --drive (a drive law in the loop)')
     stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
     record = None if args.no_record else (args.record or stem)
     _new_bag(record)
@@ -193,7 +199,8 @@ def _cmd_live(args: argparse.Namespace) -> int:
               'config/foxglove/drill_twin.json)', file=sys.stderr)
     summary = run_live(args.duration, config=config, schedule=args.schedule,
                        real_time_factor=args.rtf, publish_rate=args.rate, record=record,
-                       progress=progress, view=view)
+                       progress=progress, view=view, drive=args.drive,
+                       lockstep=not args.free_running)
     if not args.json and sys.stderr.isatty():
         sys.stderr.write('\n')
     clean = all(code == 0 for code in summary.exit_codes.values())
@@ -390,6 +397,11 @@ def _parser() -> argparse.ArgumentParser:
                     help='real-time factor: 1 real time, 5 five times faster, 0 fastest')
     sp.add_argument('--rate', type=float, default=100.0, help='publish rate [Hz] (default 100)')
     sp.add_argument('--schedule', help='controller schedule YAML (default: constant Omega0)')
+    sp.add_argument('--drive', metavar='YAML', help='close the loop: the top drive as an inertia '
+                    'with a motor, and the drive_controller node running this drive law (e.g. '
+                    'config/drive_soft_torque.yaml) on the surface measurements')
+    sp.add_argument('--free-running', action='store_true', help='with --drive: the simulator '
+                    'steps on the newest command instead of waiting for each (lockstep)')
     sp.add_argument('--record', help='bag directory to record (default out/live_<UTC time>)')
     sp.add_argument('--no-record', action='store_true', help='do not start the recorder')
     sp.add_argument('--view', action='store_true', help='serve the run to Foxglove (WebSocket; '

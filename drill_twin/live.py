@@ -112,6 +112,11 @@ class LiveSummary:
                          f'{d.get("ticks_total", "?")} ticks, publish jitter p99 '
                          f'{_scaled(d.get("jitter_p99_total"), 1e3, 3)} ms, CPU '
                          f'{_scaled(d.get("cpu_percent"), 1.0, 1)} %')
+        if d and d.get('drive_loop', 'off') != 'off':
+            lines.append(f'drive loop ({d["drive_loop"]}): {d.get("control_periods", "?")} '
+                         f'control periods, {d.get("missed_periods_total", "?")} missed, '
+                         f'latency p50 {_scaled(d.get("control_latency_p50"), 1e3, 3)} / p99 '
+                         f'{_scaled(d.get("control_latency_p99"), 1e3, 3)} ms')
         lines.append('nodes stopped: ' + ', '.join(f'{k} exit {v}' for k, v in
                                                    self.exit_codes.items()))
         if self.metrics is not None:
@@ -148,6 +153,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
              sim_params: Optional[Mapping[str, Any]] = None,
              extra_nodes: Sequence[tuple[str, str, Mapping[str, Any]]] = (),
              view: Optional[tuple[str, int]] = None,
+             drive: Optional[str | Path] = None, lockstep: bool = True,
              progress: Optional[Callable[[LiveProgress], None]] = None,
              log_dir: Optional[str | Path] = None, domain_id: Optional[int] = None,
              discovery: str = 'LOCALHOST', startup_timeout: float = 30.0) -> LiveSummary:
@@ -175,6 +181,14 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         More simulator parameters (``{'alpha': 0.8}``).
     view : (str, int), optional
         Also serve the run to Foxglove on this address and port (``drill_twin.nodes.view``).
+    drive : path, optional
+        Close the loop at the surface: the top drive becomes an inertia with a motor, and the
+        drive-controller node (``drill_twin.nodes.drive_controller``) runs the law of this YAML
+        (a `drive_law_from_dict` mapping) on the surface measurements instead of the set-point
+        controller; ``schedule`` is then refused (the law's own ``setpoint`` holds it).
+    lockstep : bool
+        With `drive`: the simulator waits for each period's command (deterministic at any
+        real-time factor); False free-runs on the newest command.
     extra_nodes : sequence of (name, module, params)
         More nodes to start in the namespace before the run (each must be up in time).
     progress : callable, optional
@@ -201,6 +215,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         A node exited early, or the graph did not come up within `startup_timeout`.
     """
     from drill_twin.control import load_schedule
+    from drill_twin.errors import ConfigError
     from drill_twin.interface.sim_params import SIM_NODE_SPECS
     from drill_twin.model.params import SPECS, load_params
     check_run(duration, real_time_factor, publish_rate)
@@ -213,6 +228,12 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
             SIM_NODE_SPECS[key][1].check(key, value)
     if schedule is not None:
         load_schedule(schedule).check_limits(params)   # validate before starting anything
+    if drive is not None:
+        if schedule is not None:
+            raise ConfigError('schedule', str(schedule), "nothing with a drive law (its "
+                              "'setpoint' takes the schedule mapping)")
+        drive_law, params = _drive_law(drive, params, overrides)
+        period = drive_law.period
     if domain_id is None:
         domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='drill_twin_live_'))
@@ -226,6 +247,13 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         ctl_cfg['schedule_file'] = str(Path(schedule).resolve())
     specs = [('sim', 'drill_twin.nodes.sim', sim_cfg),
              ('controller', 'drill_twin.nodes.controller', ctl_cfg)]
+    if drive is not None:   # the drive law in its own node; states every `stride` periods
+        sim_cfg.update(top_drive='inertia', lockstep=bool(lockstep), control_period=period)
+        drive_cfg = {'drive_file': str(Path(drive).resolve()), 'control_period': period}
+        if config is not None:
+            drive_cfg['config_file'] = sim_cfg['config_file']
+        specs[1] = ('drive_controller', 'drill_twin.nodes.drive_controller', drive_cfg)
+        publish_rate = 1.0 / (period * max(1, int(round(1.0 / (publish_rate * period)))))
     if record is not None:   # the sim steps only as fast as the recorder writes (flow control)
         sim_cfg['ack_topic'] = 'recorder/ack'
         specs.append(('recorder', 'drill_twin.nodes.recorder',
@@ -237,6 +265,18 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     with _sigterm_as_interrupt():
         return _run(duration, params, specs, namespace, progress, log_dir, domain_id,
                     discovery, startup_timeout, real_time_factor, publish_rate)
+
+
+def _drive_law(drive, params, overrides):
+    """Build the law the drive controller will run (checked before anything starts)."""
+    from drill_twin.errors import ConfigError
+    from drill_twin.model.params import read_yaml
+    from drill_twin.nodes.drive_controller import build_law
+    raw = read_yaml(drive, 'drive')
+    if not isinstance(raw, dict):
+        raise ConfigError('drive', str(drive), 'a YAML mapping (law: ..., tuning: ...)')
+    params = params.replace(top_drive='inertia')
+    return build_law(raw, params, float(overrides.get('control_period', 0.002))), params
 
 
 def _run(duration, params, specs, namespace, progress, log_dir, domain_id, discovery,
@@ -259,6 +299,7 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
         '/diagnostics': (DiagnosticArray, 10, _diag_values),
     }
     recording = any(name == 'recorder' for name, _, _ in specs)
+    closed_loop = any(name == 'drive_controller' for name, _, _ in specs)
     # the recorder subscribes to every topic; joint_states and depth_of_cut have us too
     subscribers = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth, setpoint) else 1)
                    for t in topics.TOPICS if recording and not t.startswith('/')}
@@ -266,17 +307,28 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
     with LiveSession(specs, watched, namespace=namespace, log_dir=log_dir, domain_id=domain_id,
                      discovery=discovery) as session:
         monitor = session.monitor
+        graph = monitor.node
         rows = monitor.records[joint]
 
+        def commanding() -> bool:   # the set-point controller's commands flow, or a drive law
+            if closed_loop:          # listens and can answer (the paused sim sends nothing)
+                return (graph.count_publishers(f'{ns}/{topics.TORQUE_COMMAND}') >= 1
+                        and graph.count_subscribers(f'{ns}/{topics.DRIVE_MEASUREMENT}') >= 1
+                        and graph.count_subscribers(f'{ns}/{topics.TORQUE_COMMAND}') >= 1)
+            return (bool(monitor.records[cmd])
+                    and graph.count_subscribers(cmd) >= 2)   # the simulator and us
+
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
-            return (monitor.matched(joint) and monitor.matched(depth)
-                    and bool(monitor.records[cmd])
-                    and monitor.node.count_subscribers(cmd) >= 2   # the simulator and us
+            return (monitor.matched(joint) and monitor.matched(depth) and commanding()
                     and all(monitor.node.count_subscribers(topic) >= n
                             for topic, n in subscribers.items()))
 
+        # the last state: the last tick (half a period early), or with a drive loop the last
+        # of the states published every few control periods
+        end = duration - (1.0 / rate if closed_loop else 0.5 / rate)
+
         def done() -> bool:
-            return bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate
+            return bool(rows) and rows[-1][1][0] >= end
 
         next_report = [time.monotonic()]
 
