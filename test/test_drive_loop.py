@@ -13,6 +13,7 @@ import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from drill_twin.errors import ConfigError
 from drill_twin.interface import messages as msgs, qos as Q
@@ -67,33 +68,47 @@ def _batch(duration):
     return t, rows, run.period
 
 
-def test_lockstep_over_dds_equals_the_batch_run(child_process, tmp_path, ros_context):
+def _first_of_each_stamp(records):
+    """(stamps, rows) of measurement records, each stamp once (t = 0 is re-sent while waiting)."""
+    got = {}
+    for _, row in records:
+        got.setdefault(row[0], row[1:])
+    stamps = np.array(sorted(got))
+    return stamps, np.array([got[t] for t in stamps])
+
+
+def test_lockstep_over_dds_equals_the_batch_run_also_after_a_reset(child_process, tmp_path,
+                                                                   ros_context):
     sim, ctl, mon = _start(child_process, tmp_path, ros_context)
     rec = mon.records[DRIVE_MEASUREMENT]
+    done = lambda: rec and rec[-1][1][0] >= DURATION - 0.01  # noqa: E731
     try:
-        assert mon.spin_until(lambda: rec and rec[-1][1][0] >= DURATION - 0.01, 60.0), \
-            f'{len(rec)} measurements'
+        assert mon.spin_until(done, 60.0), f'{len(rec)} measurements'
+        mon.spin_for(0.3)
+        first_run = list(rec)
+        rec.clear()
+        # the simulator starts again at t = 0; the controller sees time go back, resets its law
+        assert mon.call(Trigger, '/sim/reset', Trigger.Request()).success
+        assert mon.spin_until(done, 60.0), f'{len(rec)} measurements after the reset'
         mon.spin_for(0.3)
         results = [child.stop(signal.SIGINT) for child in (sim, ctl)]
     finally:
         mon.close()
     for code, out in results:
         assert code == 0, out
-    # the measurement of t = 0 is re-sent while the simulator waits for its controller
-    got = {}
-    for _, row in rec:
-        got.setdefault(row[0], row[1:])
-    t_ros = np.array(sorted(got))
-    ros = np.array([got[t] for t in t_ros])
     t, batch, period = _batch(DURATION)
-    n = len(t_ros)
-    assert n >= int(DURATION / period) - 1
-    np.testing.assert_allclose(t_ros, t[:n], rtol=0, atol=1e-9)   # stamps: ns rounding
-    # the same law on the same solver in the same order of operations: equal to round-off
-    np.testing.assert_allclose(ros, batch[:n], rtol=1e-12, atol=1e-9)
-    # and the law did something: the set-point step moved the drive by 4.4 rad/s
-    assert np.ptp(ros[:, 0]) > 3.0 and np.ptp(ros[:, 1]) > 1e3
-    assert 'missed' in results[0][1] and ' 0 missed' in results[0][1]
+    for records in (first_run, rec):
+        t_ros, ros = _first_of_each_stamp(records)
+        n = len(t_ros)
+        assert n >= int(DURATION / period) - 1
+        np.testing.assert_allclose(t_ros, t[:n], rtol=0, atol=1e-9)   # stamps: ns rounding
+        # the same law and solver, the same operations in the same order (ControlledRun.
+        # command_step on both sides), doubles carried exactly by CDR: bit-identical
+        np.testing.assert_array_equal(ros, batch[:n])
+        # and the law did something: the set-point step moved the drive by 4.4 rad/s
+        assert np.ptp(ros[:, 0]) > 3.0 and np.ptp(ros[:, 1]) > 1e3
+    assert ' 0 missed' in results[0][1]
+    assert 'drive law reset' in results[1][1]
 
 
 def test_lockstep_timeout_holds_the_last_torque_and_says_so(child_process, tmp_path,

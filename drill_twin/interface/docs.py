@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from drill_twin.interface import topics as T
-from drill_twin.interface.sim_params import SIM_NODE_SPECS
+from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 from drill_twin.model.params import SPECS
 
 __all__ = ['topic_table', 'parameter_table', 'update']
@@ -45,6 +45,11 @@ def parameter_table() -> str:
         rows.append(f'| `{name}` (node) | {_cell(spec.allowed())} | '
                     f'{"live" if spec.live else "at reset"} | {_cell(spec.description)} '
                     f'(default {default}) |')
+    for name, (default, spec) in SIM_READ_ONLY_SPECS.items():
+        allowed = 'true \\| false' if isinstance(default, bool) else _cell(spec.allowed())
+        rows.append(f'| `{name}` (node) | {allowed} | read-only (at start) | '
+                    f'{_cell(spec.description)} (default '
+                    f'{str(default).lower() if isinstance(default, bool) else repr(default)}) |')
     return '\n'.join(rows)
 
 

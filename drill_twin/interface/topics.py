@@ -161,7 +161,8 @@ TOPICS: dict[str, Topic] = {
                        'status `<node name>: stepping` (`sim: stepping`), hardware_id `none`, '
                        'stamped by the node\'s clock, as diagnostic_updater writes it: model, '
                        'achieved real-time factor, overruns, jitter, CPU, memory, rejected '
-                       'commands', '`stats_period` (1 s wall)'),
+                       'commands; with the inertia drive the drive loop (control periods, missed '
+                       'periods, command latency p50/p99; WARN on a missed one)', '`stats_period` (1 s wall)'),
 }
 #: what the simulator subscribes to.
 COMMAND_TOPICS: dict[str, Topic] = {
