@@ -162,7 +162,8 @@ TOPICS: dict[str, Topic] = {
                        'stamped by the node\'s clock, as diagnostic_updater writes it: model, '
                        'achieved real-time factor, overruns, jitter, CPU, memory, rejected '
                        'commands; with the inertia drive the drive loop (control periods, missed '
-                       'periods, command latency p50/p99; WARN on a missed one)', '`stats_period` (1 s wall)'),
+                       'periods, command latency p50/p99; WARN on a missed one)',
+                       '`stats_period` (1 s wall)'),
 }
 #: what the simulator subscribes to.
 COMMAND_TOPICS: dict[str, Topic] = {
