@@ -2,7 +2,8 @@
 
 The natural frequencies of the continuous string, the impedance scattering at the pipe/BHA joint,
 the nominal fixed point, the delay root of the linearised coupled model, the alpha -> 0 limit
-(M1 with the series stiffness), and the bit solve against kernel.solve_bit.
+(M1 with the series stiffness), and the bit solve (model/bit_solve.py) against its bracketed
+fall-back and kernel.solve_bit.
 """
 import cmath
 import math
@@ -14,6 +15,7 @@ from scipy.optimize import fsolve
 from drill_twin.errors import ConfigError
 from drill_twin.model import characteristics as ch
 from drill_twin.model.bit_rock import EPS1, SIGMA1, SIGMA2, contact, law_vector
+from drill_twin.model.bit_solve import bit_bracketed, bit_solve
 from drill_twin.model.kernel import solve_bit
 from drill_twin.model.modal import continuous_frequencies
 from drill_twin.model.params import load_params
@@ -286,10 +288,9 @@ def test_bit_solve_agrees_with_the_bracketed_solve_and_with_solve_bit_where_it_c
         d = rng.choice([0.0, rng.uniform(0.0, 3e-3)])
         guess_om = omega_star if rng.random() < 0.3 else rng.uniform(-1.0, 20.0)
         guess_v = v_star if rng.random() < 0.5 else rng.uniform(-1e-3, 2e-2)
-        om, v, W, T = ch.bit_solve(m, omega_star, M, v_star, W0, d, k, law, guess_om,
-                                   guess_v)
-        om_b, v_b, W_b, T_b = ch._bit_bracketed(m, omega_star, M, v_star, W0, d, k, law,
-                                                omega_star, v_star)
+        om, v, W, T = bit_solve(m, omega_star, M, v_star, W0, d, k, law, guess_om, guess_v)
+        om_b, v_b, W_b, T_b = bit_bracketed(m, omega_star, M, v_star, W0, d, k, law,
+                                            omega_star, v_star)
         assert om == pytest.approx(om_b, rel=1e-10, abs=1e-10)
         assert v == pytest.approx(v_b, rel=1e-10, abs=1e-13)
         W1, T1 = contact(d, om, v, law)[:2]
@@ -298,6 +299,26 @@ def test_bit_solve_agrees_with_the_bracketed_solve_and_with_solve_bit_where_it_c
         if abs(om_ref - om) > 1e-9 * max(abs(om), 1.0):
             solve_bit_off += 1
     assert solve_bit_off < 40
+
+
+def test_bit_solve_solves_the_element_kernels_bit_step_where_solve_bit_does_not():
+    """The element kernel's bit step m (omega_b - omega_0) = dt (F_el - T), M (v - v0) =
+    dt (W0 - W) is `bit_solve` with omega_star = omega_0 + dt F_el / m. At this step of the pinned
+    M1 run (t = 0.4724 s, the bit leaving a stick phase) the kernel's `solve_bit` stops after its
+    200 iterations at omega_b = 0.0040217 rad/s, T = 6234.6 N m, a residual of 0.71 kg m^2 rad/s;
+    the root, to the last digits, is the one below."""
+    p = PAPER.replace(model='M1')
+    law, M, W0, dt = law_vector(p), p.M, p.W0, 2e-4
+    m, om0, v0 = 112.67, 0.004102249633603004, 1.0312561367091586e-05
+    F_el, d = 2625.035765159664, 0.0010223191965729002
+    om, v, W, T = bit_solve(m, om0 + dt * F_el / m, M, v0, W0, d, dt, law, om0, v0)
+    assert om == pytest.approx(5.794965349782e-4, rel=1e-9)
+    assert v == pytest.approx(4.682735239719e-6, rel=1e-9)
+    assert T == pytest.approx(4609.578723270, rel=1e-9)
+    assert W == pytest.approx(172692.8739611, rel=1e-9)
+    W1, T1 = contact(d, om, v, law)[:2]
+    assert abs(m * (om - om0) - dt * (F_el - T1)) < 1e-12 * m
+    assert abs(M * (v - v0) - dt * (W0 - W1)) < 1e-12 * M * 1e-3
 
 
 # -- the paper scenario ----------------------------------------------------------------------------

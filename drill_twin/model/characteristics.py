@@ -51,14 +51,15 @@ stick fraction is 1.5 % low with BDF2 and 3.0 % low with backward Euler (order 1
 kernel's scheme, d at the start of the step), against the finest grid (the convergence study of
 `drill_twin.waves_bench`, README).
 
-The implicit solve is `bit_solve`, not `kernel.solve_bit`: the same two equations and the same
-tolerance, by Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1) coordinates
-where the law's regularisations are steep, warm-started from the last solution, with a bracketed
-safeguarded Newton (`_bit_bracketed`) as the guaranteed fall-back (0.9 % of the solves). At the
-default step it is 2.7x faster than solve_bit (285 against 755 ns per solve on the solves of a
-100 s paper run, 3.2 evaluations of the law each on average) and converged on all of them;
-solve_bit left 19 of those 100 542 solves unconverged (stick steps where its Newton cycles inside
-its bracket until its 200 iterations run out; test_characteristics checks both).
+The implicit solve is `bit_solve.bit_solve` (model/bit_solve.py), not `kernel.solve_bit`: the
+same two equations and the same tolerance, by Newton in (omega, v) that switches to
+asinh(omega / c3), asinh(v / c1) coordinates where the law's regularisations are steep,
+warm-started from the last solution, with a bracketed safeguarded Newton
+(`bit_solve.bit_bracketed`) as the guaranteed fall-back (0.9 % of the solves). At the default
+step it is 2.7x faster than solve_bit (285 against 755 ns per solve on the solves of a 100 s paper
+run, 3.2 evaluations of the law each on average) and converged on all of them; solve_bit left 19
+of those 100 542 solves unconverged (stick steps where its Newton cycles inside its bracket until
+its 200 iterations run out; test_characteristics checks both).
 
 Outputs (`kernel.store_row`, the columns of `signals.SIGNALS`) exist only at grid times t = k dt: a
 row every `out_every` wave steps (the 'last' row after every call). The surface torque is the
@@ -90,8 +91,8 @@ import numpy as np
 
 from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model._jit import njit
-from drill_twin.model.bit_rock import (A, C1, C3, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2,
-                                       contact, law_vector)
+from drill_twin.model.bit_rock import law_vector
+from drill_twin.model.bit_solve import bit_solve
 from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_of_cut,
                                       initial_surface)
 # top boundary modes (`kernel`): imposed speed, top-drive inertia, matched damper
@@ -121,18 +122,6 @@ DEFAULT_ORDER = 2
 N_BND = 13
 # coef indices
 K_DT, K_H, K_NSUB, K_ZP, K_ZC, K_I2, K_ORDER, K_JTD, K_DAMP = range(9)
-# the bit solve
-_TOL = 1e-13           # relative convergence, as kernel.solve_bit
-_V_SCALE = 1e-3        # [m/s] floor of the axial-speed tolerance scale
-_OMEGA_SCALE = 1.0     # [rad/s] floor of the bit-speed tolerance scale
-_PLAIN = 2             # Newton iterations in (omega, v) before switching to asinh coordinates
-_NEWTON_ITER = 12      # then the bracketed path takes over
-_MAX_ITER = 200
-_OMEGA_STEEP = 1.0     # [rad/s] below: the bit-speed unknown starts in asinh coordinates
-_V_STEEP = 1e-3        # [m/s] below: the axial-speed unknown starts in asinh coordinates
-_ASINH_MAX = 33.0      # |asinh coordinate| beyond which Newton has diverged
-_ASINH_STEP = 3.0      # largest Newton step in asinh coordinates (a factor e^3 in |x|)
-_SATURATED = 20.0      # |x| / c beyond which tanh(x / c) is 1 to the last bit
 
 
 @dataclass(frozen=True)
@@ -249,169 +238,6 @@ def joint(down_pipe, up_bha, Z_p, Z_c):
     """Pipe/BHA interface: (omega_I, up emitted into the pipe, down emitted into the BHA)."""
     omega = (Z_p * down_pipe + Z_c * up_bha) / (Z_p + Z_c)
     return omega, 2.0 * omega - down_pipe, 2.0 * omega - up_bha
-
-
-# -- the bit solve --------------------------------------------------------------------------------
-@njit
-def _axial(M, v_star, W0, d, omega, dt, law, v):
-    """Return v solving M (v - v_star) = dt (W0 - W(d, omega, v)), W increasing with v.
-
-    Safeguarded Newton (Newton inside a shrinking bracket, bisection when it leaves it or
-    stalls) from v.
-    """
-    lo = v_star + dt * (W0 - contact(d, omega, 1.0e3, law)[0]) / M
-    hi = v_star + dt * (W0 - contact(d, omega, -1.0e3, law)[0]) / M
-    if not lo < hi:
-        return lo
-    v = min(max(v, lo), hi)
-    step_old = step = hi - lo
-    for _ in range(_MAX_ITER):
-        W, T, W_om, W_v, T_om, T_v = contact(d, omega, v, law)
-        f = M * (v - v_star) - dt * (W0 - W)
-        if f == 0.0:
-            return v
-        if f < 0.0:
-            lo = v
-        else:
-            hi = v
-        df = M + dt * W_v
-        if ((v - hi) * df - f) * ((v - lo) * df - f) > 0.0 or abs(2.0 * f) > abs(step_old * df):
-            step_old, step = step, 0.5 * (hi - lo)
-            v = lo + step
-        else:
-            step_old, step = step, f / df
-            v -= step
-        if abs(step) <= _TOL * max(abs(v), _V_SCALE):
-            return v
-    return v
-
-
-@njit
-def _bit_bracketed(m, omega_star, M, v_star, W0, d, dt, law, om, v):
-    """Solve the bit step the guaranteed way (the fall-back of `bit_solve`).
-
-    Safeguarded Newton in omega over the bracket the law's torque bounds give (as
-    kernel.solve_bit), v(omega) from `_axial` (f(omega) increases).
-    """
-    sigma_max = max(law[SIGMA1], law[SIGMA2])
-    T_max = 0.5 * law[A] ** 2 * law[NB] * (law[EPS1] * d + law[MU] * law[GAMMA] * sigma_max
-                                           * law[L])
-    lo, hi = omega_star - dt * T_max / m, omega_star + dt * T_max / m
-    om = min(max(om, lo), hi)
-    step_old = step = hi - lo
-    for _ in range(_MAX_ITER):
-        v = _axial(M, v_star, W0, d, om, dt, law, v)
-        W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
-        f = m * (om - omega_star) + dt * T
-        if f == 0.0:
-            return om, v, W, T
-        if f < 0.0:
-            lo = om
-        else:
-            hi = om
-        df = m + dt * (T_om - T_v * dt * W_om / (M + dt * W_v))
-        if ((om - hi) * df - f) * ((om - lo) * df - f) > 0.0 or abs(2.0 * f) > abs(step_old * df):
-            step_old, step = step, 0.5 * (hi - lo)
-            om = lo + step
-        else:
-            step_old, step = step, f / df
-            om -= step
-        if abs(step) <= _TOL * max(abs(om), _OMEGA_SCALE):
-            break
-    v = _axial(M, v_star, W0, d, om, dt, law, v)
-    W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
-    return om, v, W, T
-
-
-@njit
-def _step(x, w, ew, transformed, step, scale, c, stay):
-    """One Newton update of an unknown x (w = asinh(x / c) and ew = exp(w) while `transformed`).
-
-    `step` is the Newton step in the current coordinate, `scale` = dx/dw (1 if not transformed).
-    A step of more than `_ASINH_STEP` in w overshoots when the root lies where the law is
-    saturated (Newton on an exponential from below): then the plain step is taken if it lands
-    there (|x| >= `_SATURATED` c, unless `stay`), else the step is capped. Returns (x, w, ew,
-    transformed).
-    """
-    if not transformed:
-        return x - step, w, ew, False
-    if abs(step) > _ASINH_STEP:
-        x_plain = x - step * scale
-        if not stay and abs(x_plain) >= _SATURATED * c:
-            return x_plain, w, ew, False
-        step = math.copysign(_ASINH_STEP, step)
-    w -= step
-    if not abs(w) < _ASINH_MAX:
-        return math.nan, w, ew, True   # diverged: the bracketed path takes over
-    ew = math.exp(w)
-    return 0.5 * c * (ew - 1.0 / ew), w, ew, True
-
-
-@njit
-def bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v):
-    """Return (omega_b, v, W, T) at the end of an implicit bit step, from the guess (om, v).
-
-    The equations:
-
-        m (omega_b - omega_star) = -dt T(d, omega_b, v),
-        M (v - v_star) = dt (W0 - W(d, omega_b, v)),
-
-    the equations of `kernel.solve_bit(m, omega_star, 0, M, v_star, W0, d, dt, law)`, the law
-    from `bit_rock.contact`. Newton in (omega, v), after `_PLAIN` iterations in (asinh(omega/c3),
-    asinh(v/c1)), coordinates in which the regularised law's steps (widths c3, c2, c1) are smooth;
-    if that has not converged within `_NEWTON_ITER` iterations, `_bit_bracketed`, which always
-    converges. Both stop at kernel.solve_bit's tolerance.
-    """
-    c_om, c_v = law[C3], law[C1]
-    # Per unknown, Newton in the variable itself where the law is saturated (slip, cutting) and in
-    # asinh coordinates where its regularisation is steep (stick, wearflat contact), switching by
-    # where the iterate is (`_step`).
-    tz, ty = abs(om) < _OMEGA_STEEP, abs(v) < _V_STEEP
-    z = math.asinh(om / c_om) if tz else 0.0
-    y = math.asinh(v / c_v) if ty else 0.0
-    ez = math.exp(z)
-    ey = math.exp(y)
-    size_old = math.inf
-    for it in range(_NEWTON_ITER):
-        if it == _PLAIN:   # not converged yet: both in asinh coordinates from here on
-            if not tz:
-                z = math.asinh(om / c_om)
-                ez = math.exp(z)
-            if not ty:
-                y = math.asinh(v / c_v)
-                ey = math.exp(y)
-            tz = ty = True
-        W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
-        f1 = m * (om - omega_star) + dt * T
-        f2 = M * (v - v_star) - dt * (W0 - W)
-        a, b = m + dt * T_om, dt * T_v
-        c, e = dt * W_om, M + dt * W_v
-        # chain rule: d omega / dz = c3 cosh z, d v / dy = c1 cosh y (cosh, sinh from one exp)
-        sz = 0.5 * c_om * (ez + 1.0 / ez) if tz else 1.0
-        sy = 0.5 * c_v * (ey + 1.0 / ey) if ty else 1.0
-        a, c, b, e = a * sz, c * sz, b * sy, e * sy
-        det = a * e - b * c
-        om_new, z, ez, tz = _step(om, z, ez, tz, (f1 * e - b * f2) / det, sz, c_om, it >= _PLAIN)
-        v_new, y, ey, ty = _step(v, y, ey, ty, (a * f2 - c * f1) / det, sy, c_v, it >= _PLAIN)
-        if not (math.isfinite(om_new) and math.isfinite(v_new)):
-            break
-        size = max(abs(om_new - om) / max(abs(om_new), _OMEGA_SCALE),
-                   abs(v_new - v) / max(abs(v_new), _V_SCALE))
-        if size <= _TOL:
-            return om, v, W, T   # the point evaluated: within the tolerance of the root
-        if (size_old <= 1e-3 and size <= 1e-3 * size_old
-                and size * size * size <= _TOL * size_old * size_old):
-            # converging quadratically close to the root, and the next step (size^2 / size_old^2
-            # times this one) would be below the tolerance:
-            # the updated point is the root to the tolerance; W, T there to first order in the
-            # step (the error, quadratic in it, is below the tolerance too)
-            d_om, d_v = om_new - om, v_new - v
-            return (om_new, v_new, W + W_om * d_om + W_v * d_v, T + T_om * d_om + T_v * d_v)
-        size_old = size
-        om, v = om_new, v_new
-    if not (math.isfinite(om) and math.isfinite(v)):
-        om, v = omega_star, v_star
-    return _bit_bracketed(m, omega_star, M, v_star, W0, d, dt, law, om, v)
 
 
 # -- the driver ----------------------------------------------------------------------------------
