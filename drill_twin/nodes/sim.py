@@ -107,6 +107,10 @@ class SimNode(Node):
         self._stride = 1            # control periods per published state
         self._missed_mark = 0       # missed periods up to the last diagnostics
         self._configure_drive()
+        if self._cfg['lockstep'] and self._drive is None:
+            self.get_logger().warning(f'lockstep has no effect with top_drive: '
+                                      f'{params.top_drive} (no drive loop until a reset with '
+                                      'top_drive: inertia)')
         self._sim_lock = threading.Lock()
         self._cmd_lock = threading.Lock()
         self._pending: dict[str, float] = {}
