@@ -57,6 +57,7 @@ class DriveLink:
         self._latency = np.zeros(_RING)
         self._n_latency = 0
         self.missed_total = 0
+        self.received_total = 0   # commands filed since the start
         self.reset()
 
     def set_period(self, period: float) -> None:
@@ -89,6 +90,7 @@ class DriveLink:
             return
         self.newest = Received(float(t), float(torque), W0, wall)
         self.heard = True
+        self.received_total += 1
         sent = self._match(t)
         if sent is not None:
             self._latency[self._n_latency % _RING] = wall - sent

@@ -221,8 +221,9 @@ class SimNode(Node):
                 f'overruns, {s.slips_total} slips, achieved real-time factor '
                 f'{s.achieved_rtf_total:.4f}, {self._rejected} commands rejected')
         if self._drive is not None:
-            p50, p99, n = self._link.latency()
-            text += (f'; drive loop: {self._drive.k} control periods, {n} torque commands, '
+            p50, p99, _ = self._link.latency()
+            text += (f'; drive loop: {self._drive.k} control periods, '
+                     f'{self._link.received_total} torque commands, '
                      f'{self._link.missed_total} missed, latency p50 {1e3 * p50:.3f} ms, '
                      f'p99 {1e3 * p99:.3f} ms')
         if self.context.ok():
@@ -606,7 +607,8 @@ class SimNode(Node):
         p50, p99, n = self._link.latency()
         return {'drive_loop': 'lockstep' if self._link.lockstep else 'free-running',
                 'control_period': self._drive.period, 'control_periods': self._drive.k,
-                'missed_periods_total': self._link.missed_total, 'torque_commands': n,
+                'missed_periods_total': self._link.missed_total,
+                'torque_commands': self._link.received_total, 'latency_samples': n,
                 'control_latency_p50': p50, 'control_latency_p99': p99}
 
 
