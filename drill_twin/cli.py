@@ -7,6 +7,7 @@ machine-readable output instead.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import time
@@ -98,7 +99,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from drill_twin.batch import describe, run_batch, write_outputs
+    from drill_twin.batch import PlotWorker, describe, run_batch, write_outputs
 
     p = _params(args)
     _output_dir(args.out)            # everything checked before anything runs or is written
@@ -107,11 +108,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from drill_twin.errors import ConfigError
         raise ConfigError('--profile-rate', args.profile_rate, 'only with --bag (the profile '
                           'travels in the bag)')
-    result = run_batch(p, args.duration, args.start, args.sample_period,
-                       progress=_Progress(f'{p.model} {args.start}', not args.json),
-                       profile_rate=args.profile_rate)
-    stem = args.name or f'simulate_{p.model}_{args.start}'
-    paths = write_outputs(result, args.out, stem, parallel=True)
+    # the plot's child imports matplotlib while this process loads the compiled kernels and runs
+    plotter = PlotWorker.start()
+    try:
+        result = run_batch(p, args.duration, args.start, args.sample_period,
+                           progress=_Progress(f'{p.model} {args.start}', not args.json),
+                           profile_rate=args.profile_rate)
+        stem = args.name or f'simulate_{p.model}_{args.start}'
+        paths = write_outputs(result, args.out, stem, parallel=True, plotter=plotter)
+    finally:
+        if plotter is not None:
+            plotter.close()
     if args.bag:
         from drill_twin.recording import write_trajectory_bag
         paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite,
@@ -461,13 +468,29 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of `drill-twin`; returns the exit code."""
+    """Entry point of `drill-twin`; returns the exit code.
+
+    Without `argv` (the process's own command line: the console script, ``python -m``) the
+    process ends when this returns, so three start-up and exit costs are cut: numba imports
+    `coverage` when it is installed, for measuring coverage of compiled code (40 ms; skipped
+    unless coverage is already running), the garbage collector's youngest generation runs every
+    50 000 allocations instead of 700 while numba and numpy import (20-40 ms), and the
+    interpreter's last collection over the objects they leave is spared (0.12 s; `gc.freeze`).
+    """
+    own_process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
+    if own_process:
+        sys.modules.setdefault('coverage', None)   # `import coverage` fails: numba skips it
+        gc.set_threshold(50_000)
     if argv[:1] == ['controllers']:   # its own parser, with its own --help
         from drill_twin.controllers import main as controllers_main
         return controllers_main(argv[1:])
     args = _parser().parse_args(argv)
-    return run_command(f'drill-twin {args.command}', lambda: args.func(args))
+    try:
+        return run_command(f'drill-twin {args.command}', lambda: args.func(args))
+    finally:
+        if own_process:
+            gc.freeze()
 
 
 if __name__ == '__main__':
