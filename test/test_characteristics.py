@@ -2,8 +2,8 @@
 
 The natural frequencies of the continuous string, the impedance scattering at the pipe/BHA joint,
 the nominal fixed point, the delay root of the linearised coupled model, the alpha -> 0 limit
-(M1 with the series stiffness), and the bit solve (model/bit_solve.py) against its bracketed
-fall-back and kernel.solve_bit.
+(M1 with the series stiffness), and the shared bit solve (model/bit_solve.py) against its bracketed
+fall-back and as the element kernel's bit step.
 """
 import cmath
 import math
@@ -16,7 +16,6 @@ from drill_twin.errors import ConfigError
 from drill_twin.model import characteristics as ch
 from drill_twin.model.bit_rock import EPS1, SIGMA1, SIGMA2, contact, law_vector
 from drill_twin.model.bit_solve import bit_bracketed, bit_solve
-from drill_twin.model.kernel import solve_bit
 from drill_twin.model.modal import continuous_frequencies
 from drill_twin.model.params import load_params
 from drill_twin.model.signals import COLUMNS
@@ -272,14 +271,12 @@ def test_alpha_to_zero_matches_m1_with_the_series_stiffness():
 
 
 # -- the bit solve ---------------------------------------------------------------------------------
-def test_bit_solve_agrees_with_the_bracketed_solve_and_with_solve_bit_where_it_converges():
+def test_bit_solve_agrees_with_the_bracketed_solve():
     """On 4000 random bit steps across stick, slip, backward rotation and lift-off, from random
     guesses, `bit_solve` (Newton in asinh coordinates) returns the root the guaranteed bracketed
-    solve returns (f(omega) increases: the root is unique), and so does kernel.solve_bit, except
-    where its Newton cycles inside its bracket and runs out of iterations."""
+    solve returns (f(omega) increases: the root is unique), with W and T the law's values there."""
     rng = np.random.default_rng(1)
     law, M, W0 = law_vector(PAPER), PAPER.M, PAPER.W0
-    solve_bit_off = 0
     for _ in range(4000):
         k = rng.choice([1e-4, 6.6e-4, 1e-3, 3e-3])
         m = k * 1274.2 + rng.choice([0.0, 22.5, 111.5])
@@ -295,18 +292,14 @@ def test_bit_solve_agrees_with_the_bracketed_solve_and_with_solve_bit_where_it_c
         assert v == pytest.approx(v_b, rel=1e-10, abs=1e-13)
         W1, T1 = contact(d, om, v, law)[:2]
         assert T == pytest.approx(T1, rel=1e-8, abs=1e-6) and W == pytest.approx(W1, rel=1e-8)
-        om_ref, v_ref, _, _ = solve_bit(m, omega_star, 0.0, M, v_star, W0, d, k, law)
-        if abs(om_ref - om) > 1e-9 * max(abs(om), 1.0):
-            solve_bit_off += 1
-    assert solve_bit_off < 40
 
 
-def test_bit_solve_solves_the_element_kernels_bit_step_where_solve_bit_does_not():
+def test_bit_solve_solves_the_element_kernels_bit_step_where_its_old_solver_did_not():
     """The element kernel's bit step m (omega_b - omega_0) = dt (F_el - T), M (v - v0) =
     dt (W0 - W) is `bit_solve` with omega_star = omega_0 + dt F_el / m. At this step of the pinned
-    M1 run (t = 0.4724 s, the bit leaving a stick phase) the kernel's `solve_bit` stops after its
-    200 iterations at omega_b = 0.0040217 rad/s, T = 6234.6 N m, a residual of 0.71 kg m^2 rad/s;
-    the root, to the last digits, is the one below."""
+    M1 run (t = 0.4724 s, the bit leaving a stick phase) the kernel's former solver (`solve_bit`,
+    removed) stopped after its 200 iterations at omega_b = 0.0040217 rad/s, T = 6234.6 N m, a
+    residual of 0.71 kg m^2 rad/s; the root, to the last digits, is the one below."""
     p = PAPER.replace(model='M1')
     law, M, W0, dt = law_vector(p), p.M, p.W0, 2e-4
     m, om0, v0 = 112.67, 0.004102249633603004, 1.0312561367091586e-05

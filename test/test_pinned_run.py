@@ -1,9 +1,18 @@
-"""A fixed batch run gives the values it gave before the restructuring (issue 8), to the last bit.
+"""A fixed batch run gives the values pinned in test/data (issue 8), to the last bit.
 
-`test/data/pinned_M*.csv` hold 2 s of each model from the paper start (perturbation 1e-6,
-sampled every 10 ms) as the kernel wrote them before the signal table existed: the 11 columns t,
-omega, T, d, W, v, U, phi, theta, theta_dot, surface_torque. The run today must reproduce them
+`test/data/pinned_M*.csv` hold 2 s of each model's element scheme from the paper start
+(perturbation 1e-6, sampled every 10 ms; `np.savetxt(fmt='%.17g', delimiter=',')`): the 11 columns
+t, omega, T, d, W, v, U, phi, theta, theta_dot, surface_torque. The run today must reproduce them
 exactly, its new W0 column must be the set-point, and its bag must carry the same values.
+
+Regenerated once since the signal table: when the element kernel's own bit solve
+(`kernel.solve_bit`) gave way to the shared `model/bit_solve.bit_solve` (same equations, same
+1e-13 tolerance; omega_star = omega_0 + dt F_el / m). M2: round-off only, at most 1.2e-11 rad/s
+in omega (4e-13 of its range), 2.7e-7 N m in T, 1.9e-6 N in W. M1: round-off (<= 3e-13 rad/s)
+up to t = 0.47 s, where the old solver stopped unconverged after its 200 iterations (a residual
+of 0.71 kg m^2 rad/s, omega_b = 4.02e-3 against the root 5.79e-4 rad/s; test_characteristics
+pins that step); from there the stick-slip trajectory takes the other path (omega up to 3.7e-3
+rad/s apart, T 5.9 kN m, d 1.0 mm at stick transitions; U 9e-9 m, surface torque 2e-3 N m).
 """
 from pathlib import Path
 

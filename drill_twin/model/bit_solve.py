@@ -8,9 +8,9 @@ Over a step dt [s] the bit's speed omega_b [rad/s] and the axial speed v [m/s] s
 with m [kg m^2] the bit's (effective) inertia, M [kg] the axial mass, W0 [N] the weight on bit,
 d [m] the depth of cut and W, T the rock's reactions (`bit_rock.contact`). The characteristics
 scheme (`characteristics.advance_waves`) calls `bit_solve` once per bit sub-step with its BDF2 or
-backward-Euler omega_star, v_star. The element kernel's bit step (`kernel.advance`, still by its
-own `kernel.solve_bit`), m (omega_b - omega_0) = dt (F_el - T) with F_el [N m] the elastic torque
-of the element above the bit, is the same equation with omega_star = omega_0 + dt F_el / m.
+backward-Euler omega_star, v_star; the element kernel (`kernel.advance`) once per step for the
+bit node's backward Euler step m (omega_b - omega_0) = dt (F_el - T), F_el [N m] the elastic
+torque of the element above the bit: the same equation with omega_star = omega_0 + dt F_el / m.
 
 `bit_solve` is Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1)
 coordinates where the law's regularisations are steep, warm-started from a guess, with a
@@ -144,8 +144,8 @@ def bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v):
         m (omega_b - omega_star) = -dt T(d, omega_b, v),
         M (v - v_star) = dt (W0 - W(d, omega_b, v)),
 
-    the law from `bit_rock.contact`: the equations of `kernel.solve_bit(m, omega_0, F_el, M,
-    v_star, W0, d, dt, law)` with omega_star = omega_0 + dt F_el / m. Newton in (omega, v), after
+    the law from `bit_rock.contact` (the element kernel's bit step with the elastic torque F_el:
+    omega_star = omega_0 + dt F_el / m). Newton in (omega, v), after
     `_PLAIN` iterations in (asinh(omega/c3), asinh(v/c1)), coordinates in which the regularised
     law's steps (widths c3, c2, c1) are smooth; if that has not converged within `_NEWTON_ITER`
     iterations, `bit_bracketed`, which always converges. Both stop at the relative tolerance

@@ -34,7 +34,7 @@ by BDF2 (order 2, default; the first step, without history, by backward Euler):
 
     y_1 = (4 y_0 - y_-1) / 3 + k y_1',   k = 2 h / 3,   for omega_b, v, phi and U,
 
-so each sub-step is one implicit solve of the form of `kernel.solve_bit` with F_el = 0:
+so each sub-step is one implicit solve of the bit's two equations (`bit_solve.bit_solve`):
 
     m' (omega_b - omega*) = -k T,   m' = I2 + k Z_c,   omega* = (I2 omega_bar + k Z_c down_1) / m',
     M (v - v*) = k (W0 - W),        v* = (4 v_0 - v_-1) / 3,
@@ -51,15 +51,14 @@ stick fraction is 1.5 % low with BDF2 and 3.0 % low with backward Euler (order 1
 kernel's scheme, d at the start of the step), against the finest grid (the convergence study of
 `drill_twin.waves_bench`, README).
 
-The implicit solve is `bit_solve.bit_solve` (model/bit_solve.py), not `kernel.solve_bit`: the
-same two equations and the same tolerance, by Newton in (omega, v) that switches to
-asinh(omega / c3), asinh(v / c1) coordinates where the law's regularisations are steep,
-warm-started from the last solution, with a bracketed safeguarded Newton
-(`bit_solve.bit_bracketed`) as the guaranteed fall-back (0.9 % of the solves). At the default
-step it is 2.7x faster than solve_bit (285 against 755 ns per solve on the solves of a 100 s paper
-run, 3.2 evaluations of the law each on average) and converged on all of them; solve_bit left 19
-of those 100 542 solves unconverged (stick steps where its Newton cycles inside its bracket until
-its 200 iterations run out; test_characteristics checks both).
+The implicit solve is `bit_solve.bit_solve` (model/bit_solve.py), shared with the element
+kernel: Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1) coordinates where
+the law's regularisations are steep, warm-started from the last solution, with a bracketed
+safeguarded Newton (`bit_solve.bit_bracketed`) as the guaranteed fall-back (0.9 % of the solves).
+At the default step it was 2.7x faster than the element kernel's former solver (285 against
+755 ns per solve on the solves of a 100 s paper run, 3.2 evaluations of the law each on average)
+and converged on all of them, where that solver left 19 of those 100 542 solves unconverged
+(stick steps where its Newton cycled inside its bracket until its 200 iterations ran out).
 
 Outputs (`kernel.store_row`, the columns of `signals.SIGNALS`) exist only at grid times t = k dt: a
 row every `out_every` wave steps (the 'last' row after every call). The surface torque is the

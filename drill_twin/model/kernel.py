@@ -9,7 +9,8 @@ Each step of length dt [s] (from t to t + dt):
    microseconds at the bit):
        m_n (omega_b - omega_b0) = dt (k_n (Phi_n-1 - Phi_n) - T(d, omega_b, v))      [eq. 2 / 4]
        M (v - v0)              = dt (W0 - W(d, omega_b, v))                          [eq. 1]
-   solved as nested safeguarded Newton iterations (bracketed, so they always converge);
+   by `bit_solve.bit_solve` (the solver of the characteristics scheme too) with
+   omega_star = omega_b0 + dt k_n (Phi_n-1 - Phi_n) / m_n, from the guess (omega_b0, v0);
 4. the top drive turns at the commanded speed (or, with the drive in the loop, its inertia moves
    under the held motor torque, or the matched damper of impedance matching sets its speed: the
    `top_mode` of `advance`); U += dt v; the rock surface advances (`cutting`).
@@ -22,12 +23,11 @@ from __future__ import annotations
 import math
 
 from drill_twin.model._jit import njit
-from drill_twin.model.bit_rock import A, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2, contact
+from drill_twin.model.bit_solve import bit_solve
 from drill_twin.model.cutting import advance_surface, depth_of_cut
 from drill_twin.model.signals import COLUMNS, column
 
-__all__ = ['OUTPUTS', 'TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'advance', 'solve_bit',
-           'store_row']
+__all__ = ['OUTPUTS', 'TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'advance', 'store_row']
 
 OUTPUTS = COLUMNS  # columns of the output rows (`signals.SIGNALS`)
 # Column indices: module constants, so numba compiles them in.
@@ -39,84 +39,6 @@ _C_MOTOR = column('motor_torque')
 #: top boundary modes (shared with `characteristics`): imposed speed (the paper's ideal drive),
 #: the top-drive inertia under a held motor torque, the matched damper of impedance matching
 TOP_SPEED, TOP_INERTIA, TOP_DAMPER = 0, 1, 2
-_TOL = 1e-13        # relative convergence of the Newton iterations
-_V_SCALE = 1e-3     # [m/s] absolute floor of the axial-speed tolerance scale
-_OMEGA_SCALE = 1.0  # [rad/s] absolute floor of the bit-speed tolerance scale
-_MAX_ITER = 200
-
-
-@njit
-def _solve_v(M, v0, W0, d, omega, dt, law, guess):
-    """Axial speed v [m/s] solving M (v - v0) = dt (W0 - W(d, omega, v)); W increases with v.
-
-    Newton from `guess` [m/s], kept inside a bracket that bisection shrinks when Newton leaves it.
-    """
-    # Bracket: W lies between the cutting force (no wearflat contact) and cutting + full contact.
-    W_lo, _, _, _, _, _ = contact(d, omega, -1.0e3, law)
-    W_hi, _, _, _, _, _ = contact(d, omega, 1.0e3, law)
-    lo = v0 + dt * (W0 - W_hi) / M
-    hi = v0 + dt * (W0 - W_lo) / M
-    v = min(max(guess, lo), hi)
-    for _ in range(_MAX_ITER):
-        W, T, W_om, W_v, T_om, T_v = contact(d, omega, v, law)
-        f = M * (v - v0) - dt * (W0 - W)
-        if f == 0.0:
-            return v
-        if f < 0.0:
-            lo = v
-        else:
-            hi = v
-        step = f / (M + dt * W_v)
-        if abs(step) <= _TOL * max(abs(v), _V_SCALE):
-            return v - step
-        v = v - step
-        if not (lo <= v <= hi):
-            v = 0.5 * (lo + hi)
-        if hi - lo <= _TOL * max(abs(v), _V_SCALE):
-            return v
-    return v
-
-
-@njit
-def solve_bit(m, omega0, F_el, M, v0, W0, d, dt, law):
-    """Implicit bit update: (omega_b [rad/s], v [m/s], W [N], T [N m]) at the end of the step.
-
-    Parameters are the bit inertia m [kg m^2], the bit speed omega0 [rad/s] and axial speed v0 [m/s]
-    at the start, the elastic torque on the bit F_el [N m], the axial mass M [kg], the weight on
-    bit W0 [N], the depth of cut d [m], the step dt [s] and the law vector.
-    """
-    # Bracket from the bounds of T over all omega and v (T is bounded by the law's saturations).
-    sigma_max = max(law[SIGMA1], law[SIGMA2])
-    friction = law[MU] * law[GAMMA] * sigma_max * law[L]
-    T_max = 0.5 * law[A] ** 2 * law[NB] * (law[EPS1] * d + friction)
-    lo = omega0 + dt * (F_el - T_max) / m
-    hi = omega0 + dt * (F_el + T_max) / m
-    om = min(max(omega0, lo), hi)
-    v = v0
-    for _ in range(_MAX_ITER):
-        v = _solve_v(M, v0, W0, d, om, dt, law, v)
-        W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
-        f = m * (om - omega0) - dt * (F_el - T)
-        if f == 0.0:
-            return om, v, W, T
-        if f < 0.0:
-            lo = om
-        else:
-            hi = om
-        dv_dom = -dt * W_om / (M + dt * W_v)
-        df = m + dt * (T_om + T_v * dv_dom)
-        step = f / df if df > 0.0 else om - 0.5 * (lo + hi)
-        if abs(step) <= _TOL * max(abs(om), _OMEGA_SCALE):
-            om -= step
-            break
-        om -= step
-        if not (lo <= om <= hi):
-            om = 0.5 * (lo + hi)
-        if hi - lo <= _TOL * max(abs(om), _OMEGA_SCALE):
-            break
-    v = _solve_v(M, v0, W0, d, om, dt, law, v)
-    W, T, W_om, W_v, T_om, T_v = contact(d, om, v, law)
-    return om, v, W, T
 
 
 @njit
@@ -191,7 +113,9 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, command, 
         for i in range(1, n):
             torque = kel[i] * (phi[i - 1] - phi[i]) - kel[i + 1] * (phi[i] - phi[i + 1])
             om[i] += dt / mass[i] * torque
-        om_b, v_new, W, T = solve_bit(mass[n], om[n], F_el, M, v, W0, d, dt, law)
+        # m_n (om_b - om_n) = dt (F_el - T) as m_n (om_b - om_star) = -dt T
+        om_b, v_new, W, T = bit_solve(mass[n], om[n] + dt * F_el / mass[n], M, v, W0, d, dt, law,
+                                      om[n], v)
         om[n] = om_b
         if top_mode == TOP_SPEED:
             om[0] = command
