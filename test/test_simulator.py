@@ -108,13 +108,20 @@ def test_m2_dominant_frequency_is_among_the_higher_modes(paper_runs, model):
     assert np.min(np.abs(modes - f_dom)) < 0.1 * f_dom   # close to a torsional mode (the 5th here)
 
 
-def test_both_m2_torsion_schemes_stick_and_slip_alike(paper_runs):
-    # Single runs of a chaotic system: the frequency agrees closely, the rest within the scatter
-    # of single runs (the ensemble study of drill_twin.waves_bench: README).
-    a, b = paper_runs['M2'].metrics, paper_runs['M2e'].metrics
-    assert a.dominant_frequency_hz == pytest.approx(b.dominant_frequency_hz, rel=0.01)
-    assert a.omega_mean == pytest.approx(b.omega_mean, rel=0.01)
-    assert a.stick_fraction == pytest.approx(b.stick_fraction, rel=0.25)
+def test_both_m2_torsion_schemes_stick_and_slip_alike():
+    # A chaotic system with two coexisting limit cycles on the paper's string: stick-slip on the
+    # fifth mode (6.1 Hz) and, for ~4 % of starts (2-3 of 60 perturbed runs with either bit
+    # solver), on the fourth (4.7 Hz). So compare ensembles by their medians, not single runs:
+    # 5 perturbed runs of each scheme (an unlucky single run is one of five, not the answer).
+    def medians(model):
+        runs = [run_batch(params(model), 100.0, perturbation=1e-6 * (i + 1)).metrics
+                for i in range(5)]
+        return {k: float(np.median([getattr(m, k) for m in runs]))
+                for k in ('dominant_frequency_hz', 'omega_mean', 'stick_fraction')}
+    a, b = medians('M2'), medians('M2e')
+    assert a['dominant_frequency_hz'] == pytest.approx(b['dominant_frequency_hz'], rel=0.01)
+    assert a['omega_mean'] == pytest.approx(b['omega_mean'], rel=0.01)
+    assert a['stick_fraction'] == pytest.approx(b['stick_fraction'], rel=0.25)
 
 
 @pytest.mark.parametrize('model', MODELS)
