@@ -9,6 +9,7 @@ M1, M2 by characteristics (the default) and M2 by elements side by side.
 """
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -20,6 +21,7 @@ from drill_twin.batch import run_batch
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator
+from drill_twin.model.top_drive import control_period
 
 __all__ = ['STATISTICS', 'ModelBench', 'bench_model', 'bench_all', 'interpreted_speed',
            'format_bench', 'as_dict', 'ConvergenceRow', 'convergence', 'format_convergence',
@@ -60,7 +62,12 @@ def _refined(p: Params, refine: int) -> Params:
 
 
 def _ensemble(p: Params, duration: float, runs: int) -> tuple:
-    results = [run_batch(p, duration, 'paper', perturbation=1e-6 * i) for i in range(runs)]
+    # samples on grid times (every round(1 ms / dt) wave steps; elements: 1 ms): omega max and
+    # the stick fraction are read off the samples, and samples interpolated between grid states
+    # 1 ms apart would cut the stick fraction by ~3 % at the default grid (waves_bench does so too)
+    sample = control_period(p, 1e-3, low=0.0)
+    results = [run_batch(p, duration, 'paper', sample_period=sample, perturbation=1e-6 * i)
+               for i in range(runs)]
     stats = np.array([[getattr(r.metrics, s) for s in STATISTICS] for r in results])
     return results[0], stats
 
@@ -76,8 +83,11 @@ def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int =
     mean, fine_mean = stats.mean(axis=0), fine_stats.mean(axis=0)
     spread, fine_spread = stats.std(axis=0, ddof=1), fine_stats.std(axis=0, ddof=1)
     std_error = np.sqrt((spread ** 2 + fine_spread ** 2) / runs)
+    # a deterministic run (M1's limit cycle: every perturbed run the same) has a spread of
+    # round-off only, and no z: NaN, printed n/a
+    resolved = std_error > 1e-9 * np.maximum(np.abs(mean), np.abs(fine_mean))
     with np.errstate(divide='ignore', invalid='ignore'):
-        z = np.where(std_error > 0, (mean - fine_mean) / std_error, 0.0)
+        z = np.where(resolved, (mean - fine_mean) / std_error, np.nan)
     step = Simulator(p).max_step
     steps = duration / step
     return ModelBench(
@@ -172,7 +182,8 @@ def format_bench(benches: list[ModelBench], interpreted: dict[str, float] | None
         for s in STATISTICS:
             lines.append(f'  {s:<24}{b.mean[s]:>12.4f}{b.spread[s]:>9.4f}{b.fine_mean[s]:>14.4f}'
                          f'{b.fine_spread[s]:>9.4f}{100 * b.rel_diff[s]:>11.2f}%'
-                         f'{b.z_score[s]:>7.1f}')
+                         + (f'{b.z_score[s]:>7.1f}' if math.isfinite(b.z_score[s])
+                            else f'{"n/a":>7}'))
         lines.append(f'  ({b.runs} perturbed runs of {b.duration:g} s per step size; spread = '
                      'standard deviation between runs; z = difference / its standard error)')
     return '\n'.join(lines)
