@@ -36,16 +36,14 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.analysis.window import MetricsWindow
-from drill_twin.control.drive import DriveCommand
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 from drill_twin.model.params import LIVE_KEYS, SPECS, Params, Spec, check_command, load_params
 from drill_twin.model.simulator import Simulator
-from drill_twin.model.top_drive import ControlledRun, grid_period
 from drill_twin.nodes import runtime
-from drill_twin.nodes._drive_link import DriveLink
-from drill_twin.nodes._pacing import WAIT, SteppingLoop
+from drill_twin.nodes._drive_loop import DriveLoop
+from drill_twin.nodes._pacing import SteppingLoop
 from drill_twin.nodes.publishers import StatePublisher
 
 __all__ = ['SimNode', 'main', 'NODE_SPECS', 'descriptor']
@@ -55,7 +53,6 @@ _SWITCH_INTERVAL = 5e-4   # [s] the interpreter's GIL switch interval in the sim
 
 NODE_SPECS, _READ_ONLY = SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 _LOOP_FAILED = 'failed: stepping thread: '
-_REPUBLISH = 0.2   # [s] wall: lockstep re-publishes the measurement it waits on this often
 _TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
 
 
@@ -99,15 +96,13 @@ class SimNode(Node):
                 self._cfg[name] = spec.check(name, self._cfg[name])
         params = self._model_params(self._cfg)
         self._sim = Simulator(params, start=self._cfg['start'])
-        self._link = DriveLink(1.0, self._cfg['lockstep'], self._cfg['lockstep_timeout'])
-        self._drive: Optional[ControlledRun] = None   # the drive loop (inertia drive)
-        self._drive_warned = 0.0    # monotonic time of the last lockstep warning
-        self._held = None           # the command the drive holds (`DriveLink.Received`)
-        self._measurement_wall = 0.0   # monotonic time of the last measurement published
+        self._io = StatePublisher(self)
+        self._drive = DriveLoop(self, self._io, self._cfg['lockstep'],
+                                self._cfg['lockstep_timeout'])
+        self._drive.configure(self._sim, self._cfg['control_period'])
         self._stride = 1            # control periods per published state
-        self._missed_mark = 0       # missed periods up to the last diagnostics
-        self._configure_drive()
-        if self._cfg['lockstep'] and self._drive is None:
+        self._set_stride()
+        if self._cfg['lockstep'] and self._drive.run is None:
             self.get_logger().warning(f'lockstep has no effect with top_drive: '
                                       f'{params.top_drive} (no drive loop until a reset with '
                                       'top_drive: inertia)')
@@ -120,7 +115,6 @@ class SimNode(Node):
         self._warned: dict[str, tuple[float, int]] = {}   # kind -> (last warning, suppressed)
         self._state = 'running'       # running | finished | failed: <reason>
         self._next_profile: Optional[float] = None   # [s] next profile; None: next multiple
-        self._io = StatePublisher(self)
         self._metrics = MetricsWindow.of(params, self._cfg['metrics_period'])
         self._io.publish_params(self._sim.params)
         self.create_subscription(TwistStamped, topics.SPEED_COMMAND, self._speed_callback,
@@ -157,49 +151,25 @@ class SimNode(Node):
         self.get_logger().info(
             f'{self._describe(params)}; {self._cfg["publish_rate"]:g} Hz at real-time factor '
             f'{self._cfg["real_time_factor"]:g}' + (' (paused)' if self._loop.paused else '')
-            + self._describe_drive())
+            + self._drive.describe(self._cfg['lockstep_timeout']))
 
     # -- helpers --------------------------------------------------------------------------------
     def _model_params(self, cfg: dict) -> Params:
         return self._base.replace(**{k: cfg[k] for k in SPECS})
 
-    def _configure_drive(self) -> None:
-        """Set up the drive loop of the simulator's parameters (inertia drive), or none."""
-        sim, asked = self._sim, self._cfg['control_period']
-        self._link.reset()
-        self._held = None
-        if sim.params.top_drive != 'inertia':
-            self._drive, self._stride = None, 1
-            return
-        period = grid_period(sim, asked)
-        if abs(period - asked) > 1e-12:
-            self.get_logger().info(f'control period {asked:g} s -> {period:.9g} s (a whole '
-                                   f'number of wave steps of {sim.max_step:.6g} s)')
-        self._drive = ControlledRun(sim, period=period)
-        self._link.set_period(period)
-        self._set_stride()
-
     def _set_stride(self) -> None:
+        run = self._drive.run
         publish = 1.0 / self._cfg['publish_rate']
-        self._stride = max(1, int(round(publish / self._drive.period))) if self._drive else 1
+        self._stride = max(1, int(round(publish / run.period))) if run else 1
 
     def _tick_period(self) -> float:
         """Return the simulated time per tick [s]: a control period, else a publish period."""
-        return self._drive.period if self._drive else 1.0 / self._cfg['publish_rate']
+        run = self._drive.run
+        return run.period if run else 1.0 / self._cfg['publish_rate']
 
     def _publish_period(self) -> float:
         """Return the simulated time between published states [s]."""
         return self._tick_period() * self._stride
-
-    def _describe_drive(self) -> str:
-        d = self._drive
-        if d is None:
-            return ''
-        mode = (f'lockstep (timeout {self._cfg["lockstep_timeout"]:g} s)'
-                if self._cfg['lockstep'] else 'free-running')
-        return (f'; drive loop every {d.period * 1e3:.6g} ms, {mode}: measurements on '
-                f'{self.resolve_topic_name(topics.DRIVE_MEASUREMENT)}, torque commands on '
-                f'{self.resolve_topic_name(topics.TORQUE_COMMAND)}')
 
     def _describe(self, p: Params) -> str:
         torsion = (f', {p.torsion_scheme}' + (f' N1={p.N1}' if p.torsion_scheme == 'elements'
@@ -220,12 +190,7 @@ class SimNode(Node):
         text = (f'stopped at t = {self._sim.t:.3f} s: {s.ticks_total} ticks, {s.overruns_total} '
                 f'overruns, {s.slips_total} slips, achieved real-time factor '
                 f'{s.achieved_rtf_total:.4f}, {self._rejected} commands rejected')
-        if self._drive is not None:
-            p50, p99, _ = self._link.latency()
-            text += (f'; drive loop: {self._drive.k} control periods, '
-                     f'{self._link.received_total} torque commands, '
-                     f'{self._link.missed_total} missed, latency p50 {1e3 * p50:.3f} ms, '
-                     f'p99 {1e3 * p99:.3f} ms')
+        text += self._drive.summary()
         if self.context.ok():
             self.get_logger().info(text)
         else:  # after a signal the context is gone, and with it /rosout: the console only
@@ -254,8 +219,8 @@ class SimNode(Node):
                 except ConfigError as exc:   # limits changed by a reset since it was checked
                     self.get_logger().warning(f'command rejected: {exc}')
             try:
-                if self._drive is not None:
-                    return self._drive_step()
+                if self._drive.run is not None:
+                    return self._drive.step(self._sim)
                 return self._sim.step(period)
             except DrillTwinError as exc:
                 self._state = f'failed: {exc}'
@@ -284,77 +249,15 @@ class SimNode(Node):
         self._ack_waits += 1
         return True
 
-    def _drive_step(self):
-        """One control period of the drive loop (called under the simulator's lock).
-
-        Publishes the first measurement of a run (t = 0, after a reset) itself; the others go
-        out with each tick (`_emit`). Returns the state reached, or WAIT (lockstep).
-        """
-        drive, t_k = self._drive, self._sim.t
-        with self._cmd_lock:
-            first = self._link.published_at(t_k) is None
-        if first:
-            self._publish_measurement(self._sim.state())
-        with self._cmd_lock:
-            action, cmd = self._link.decide(t_k)
-        if action in ('wait', 'no_controller'):
-            self._lockstep_wait(action, t_k)
-            return WAIT
-        if action == 'timeout':
-            self._warn_drive(f'lockstep: no torque command for t = {t_k:.6f} s within '
-                             f'{self._cfg["lockstep_timeout"]:g} s: holding '
-                             f'{drive.applied:.6g} N m and stepping on '
-                             f'({self._link.missed_total} periods missed)', 1.0)
-        if cmd is None:
-            tau, W0 = drive.applied, None
-        else:
-            new = cmd is not self._held
-            self._held = cmd
-            tau, W0 = cmd.torque, (cmd.W0 if new else None)
-        state, _, _ = drive.command_step(DriveCommand(None, W0, motor_torque=tau))
-        return state
-
-    def _lockstep_wait(self, action: str, t_k: float) -> None:
-        """Wait for the command of t_k: re-publish its measurement now and then, and warn."""
-        now = time.monotonic()
-        if now - self._measurement_wall > _REPUBLISH:   # lost, or sent before anyone listened
-            self._publish_measurement(self._sim.state())
-        if action == 'no_controller':
-            self._warn_drive(f'lockstep: waiting at t = {t_k:.6f} s for the first torque command '
-                             f'on {self.resolve_topic_name(topics.TORQUE_COMMAND)} (is a drive '
-                             'controller running?)', 5.0)
-
-    def _warn_drive(self, text: str, every: float) -> None:
-        now = time.monotonic()
-        if now - self._drive_warned >= every:
-            self._drive_warned = now
-            self.get_logger().warning(text)
-
-    def _publish_measurement(self, state) -> None:
-        with self._cmd_lock:
-            self._link.measured(state.t)
-        self._measurement_wall = time.monotonic()
-        self._io.publish_measurement(state)
-
     def _torque_callback(self, msg: WrenchStamped) -> None:
-        t, tau, W0 = messages.torque_command_values(msg)
-        if self._drive is None:
-            return self._reject('motor torque', tau, 'only with the inertia drive (top_drive: '
-                                f'inertia; now {self._sim.params.top_drive})')
-        if not math.isfinite(tau):
-            return self._reject('motor torque', tau, 'a finite torque [N m]')
-        if W0 is not None:
-            try:
-                check_command(self._sim.params, 0.0, W0)
-            except ConfigError as exc:
-                return self._reject('weight on bit', W0, exc.allowed)
-        with self._cmd_lock:
-            self._link.received(t, tau, W0)
+        refused = self._drive.receive(msg, self._sim.params)
+        if refused is not None:
+            return self._reject(*refused)
         self._last_command = time.monotonic()
         if self._silence_warned:
             self._silence_warned = False
             self.get_logger().info('commands arrive again')
-        if self._link.lockstep:   # the step waiting for it goes on, to the same deadlines
+        if self._drive.lockstep:   # the step waiting for it goes on, to the same deadlines
             self._loop.poke()
 
     def _ack_callback(self, msg: ClockMsg) -> None:
@@ -371,15 +274,14 @@ class SimNode(Node):
         with self._sim_lock:
             if state.t > self._sim.t:
                 return
-            full = self._drive is None or self._drive.k % self._stride == 0
+            run = self._drive.run
+            full = run is None or run.k % self._stride == 0
             try:
                 if full:
-                    with self._cmd_lock:
-                        self._link.measured(state.t)
-                    self._measurement_wall = time.monotonic()
+                    self._drive.measured(state)
                     self._io.publish(state, self._sim.params)
                 else:
-                    self._publish_measurement(state)
+                    self._drive.publish_measurement(state)
                 self._publish_profile(state)
             except ValueError as exc:   # a non-finite state is never published
                 self._state = f'failed: {exc}'
@@ -474,8 +376,8 @@ class SimNode(Node):
             params = self._model_params(self._cfg)
             with self._sim_lock:
                 self._sim.reset(params, self._cfg['start'])
-                with self._cmd_lock:
-                    self._configure_drive()
+                self._drive.configure(self._sim, self._cfg['control_period'])
+                self._set_stride()
                 loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
                 self._ack_t, self._ack_wall = 0.0, time.monotonic()
@@ -576,8 +478,7 @@ class SimNode(Node):
         dwall, dcpu = wall - self._stats_mark[0], cpu - self._stats_mark[1]
         self._stats_mark = (wall, cpu)
         state = self.state
-        missed = self._link.missed_total - self._missed_mark
-        self._missed_mark = self._link.missed_total
+        missed = self._drive.missed_since()
         level = (2 if state.startswith('failed') else 1 if (s.overruns or s.slips or missed)
                  else 0)
         values = {
@@ -590,7 +491,7 @@ class SimNode(Node):
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
             'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
             'ack_waits': self._ack_waits, 'model': self._sim.params.model,
-            **self._drive_values(),
+            **self._drive.values(),
         }
         if s.overruns or s.slips:
             self.get_logger().warning(
@@ -599,17 +500,6 @@ class SimNode(Node):
         # as diagnostic_updater: '<node name>: <task>', hardware_id 'none', the node's clock
         return messages.diagnostics_msg(f'{self.get_name()}: stepping', 'none', level, state,
                                         values, self.get_clock().now().to_msg())
-
-    def _drive_values(self) -> dict[str, object]:
-        """Return the drive loop's figures for /diagnostics (none without the inertia drive)."""
-        if self._drive is None:
-            return {'drive_loop': 'off'}
-        p50, p99, n = self._link.latency()
-        return {'drive_loop': 'lockstep' if self._link.lockstep else 'free-running',
-                'control_period': self._drive.period, 'control_periods': self._drive.k,
-                'missed_periods_total': self._link.missed_total,
-                'torque_commands': self._link.received_total, 'latency_samples': n,
-                'control_latency_p50': p50, 'control_latency_p99': p99}
 
 
 def _rss_mb() -> float:
