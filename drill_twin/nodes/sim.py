@@ -3,7 +3,10 @@
 An adapter, no physics: a stepping thread (`_pacing.SteppingLoop`, absolute deadlines) advances
 the model by one publish period per tick and publishes the state (`publishers.StatePublisher`,
 topics of `drill_twin.interface.topics`) and /clock; the main thread spins for parameters,
-services and the surface command. The two share the simulator under a lock.
+services and the surface commands. The two share the simulator under a lock. With the inertia
+drive (``top_drive: inertia``) a tick is one control period of the drive loop (`_drive_loop`):
+a measurement out and a torque command in per period, lockstep or free-running, and the state
+every few periods.
 
 Parameters: every key of `Params` (declared once in `drill_twin.model.params`: range, unit,
 live or at the next reset; defaults from ``config_file``) and the node's own timing keys
