@@ -183,8 +183,8 @@ def _cmd_live(args: argparse.Namespace) -> int:
     if args.schedule:
         load_schedule(args.schedule).check_limits(params)
     if args.drive:
-        from drill_twin.live import _drive_law
-        _drive_law(args.drive, params, {})
+        from drill_twin.live import check_drive
+        check_drive(args.drive, params)
     elif args.free_running:
         from drill_twin.errors import ConfigError
         raise ConfigError('--free-running', True, 'only with --drive (a drive law in the loop)')

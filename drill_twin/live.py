@@ -30,7 +30,7 @@ from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
 from drill_twin.session import LiveError, LiveSession
 
 __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
-           'check_run', 'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
+           'check_drive', 'check_run', 'node_command', 'ros_env', 'DEFAULT_NAMESPACE']
 
 DEFAULT_NAMESPACE = NAMESPACE
 _PROGRESS_PERIOD = 1.0        # [s] wall between progress reports
@@ -216,7 +216,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     """
     from drill_twin.control import load_schedule
     from drill_twin.errors import ConfigError
-    from drill_twin.interface.sim_params import SIM_NODE_SPECS
+    from drill_twin.interface.sim_params import SIM_NODE_SPECS, state_stride
     from drill_twin.model.params import SPECS, load_params
     check_run(duration, real_time_factor, publish_rate)
     overrides = dict(sim_params or {})
@@ -232,7 +232,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         if schedule is not None:
             raise ConfigError('schedule', str(schedule), "nothing with a drive law (its "
                               "'setpoint' takes the schedule mapping)")
-        drive_law, params = _drive_law(drive, params, overrides)
+        drive_law, params = check_drive(drive, params, overrides.get('control_period', 0.002))
         period = drive_law.period
     if domain_id is None:
         domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
@@ -253,7 +253,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         if config is not None:
             drive_cfg['config_file'] = sim_cfg['config_file']
         specs[1] = ('drive_controller', 'drill_twin.nodes.drive_controller', drive_cfg)
-        publish_rate = 1.0 / (period * max(1, int(round(1.0 / (publish_rate * period)))))
+        publish_rate = 1.0 / (period * state_stride(publish_rate, period))
     if record is not None:   # the sim steps only as fast as the recorder writes (flow control)
         sim_cfg['ack_topic'] = 'recorder/ack'
         specs.append(('recorder', 'drill_twin.nodes.recorder',
@@ -267,8 +267,12 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
                     discovery, startup_timeout, real_time_factor, publish_rate)
 
 
-def _drive_law(drive, params, overrides):
-    """Build the law the drive controller will run (checked before anything starts)."""
+def check_drive(drive: str | Path, params, control_period: float = 0.002):
+    """Build the law a drive YAML gives the drive controller, for `params`: (law, params).
+
+    Checks everything before anything starts (ConfigError names the key); the params returned
+    have the inertia drive. `control_period` [s] holds where the YAML has no ``period``.
+    """
     from drill_twin.errors import ConfigError
     from drill_twin.model.params import read_yaml
     from drill_twin.nodes.drive_controller import build_law
@@ -276,7 +280,7 @@ def _drive_law(drive, params, overrides):
     if not isinstance(raw, dict):
         raise ConfigError('drive', str(drive), 'a YAML mapping (law: ..., tuning: ...)')
     params = params.replace(top_drive='inertia')
-    return build_law(raw, params, float(overrides.get('control_period', 0.002))), params
+    return build_law(raw, params, float(control_period)), params
 
 
 def _run(duration, params, specs, namespace, progress, log_dir, domain_id, discovery,

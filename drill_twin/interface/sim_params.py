@@ -6,7 +6,7 @@ derives its ROS parameter descriptors from them.
 from drill_twin.model.params import Spec
 from drill_twin.model.simulator import STARTS
 
-__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS']
+__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS', 'state_stride']
 
 #: name -> (default, Spec) of the node's live and at-reset parameters.
 SIM_NODE_SPECS: dict = {
@@ -49,3 +49,11 @@ SIM_READ_ONLY_SPECS: dict = {
     'ack_timeout': (5.0, Spec('float', 's', 'flow control: without an acknowledgement for this '
                               'long (wall), warn and step on', 0.1, 3600.0)),
 }
+
+
+def state_stride(publish_rate: float, control_period: float) -> int:
+    """Control periods per published state with the drive loop: round(1 / (rate Ts)), >= 1.
+
+    `publish_rate` [Hz], `control_period` [s]; the states then come at 1 / (stride Ts).
+    """
+    return max(1, int(round(1.0 / (publish_rate * control_period))))

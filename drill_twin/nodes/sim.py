@@ -41,7 +41,7 @@ from std_srvs.srv import SetBool, Trigger
 from drill_twin.analysis.window import MetricsWindow
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
-from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
+from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS, state_stride
 from drill_twin.model.params import LIVE_KEYS, SPECS, Params, Spec, check_command, load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes import runtime
@@ -162,8 +162,7 @@ class SimNode(Node):
 
     def _set_stride(self) -> None:
         run = self._drive.run
-        publish = 1.0 / self._cfg['publish_rate']
-        self._stride = max(1, int(round(publish / run.period))) if run else 1
+        self._stride = state_stride(self._cfg['publish_rate'], run.period) if run else 1
 
     def _tick_period(self) -> float:
         """Return the simulated time per tick [s]: a control period, else a publish period."""
