@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+
 
 def drill_twin(*args, cwd=None):
     return subprocess.run([sys.executable, '-m', 'drill_twin.cli', *args], capture_output=True,
@@ -55,6 +57,10 @@ def test_simulate_writes_series_metrics_and_plot(tmp_path):
     (['simulate', '--duration', '1', '--sample-period', '10'], 'sample_period=10.0 is invalid'),
     (['simulate', '--duration', '2e6', '--sample-period', '2e-4'], 'do not fit in memory'),
     (['live', '--rtf', '-1'], 'real_time_factor=-1.0 is invalid'),
+    (['live', '--free-running'], '--free-running=True is invalid; allowed: only with --drive'),
+    (['live', '--drive', 'no/such/law.yaml'], "drive='no/such/law.yaml' is invalid"),
+    (['live', '--drive', str(CONFIG / 'controllers.yaml')], 'is invalid'),   # not a drive law
+    (['bench-drive', '--set', 'W0=2e5'], 'allowed: a parameter file (both nodes read it)'),
     (['report', 'no/such/bag'], 'no/such/bag'),
     (['sweep', 'no/such/spec.yaml'], 'no/such/spec.yaml'),
 ])
