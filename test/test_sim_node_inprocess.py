@@ -108,3 +108,28 @@ def test_diagnostics_as_diagnostic_updater_writes_them(node_factory):
     assert Q.DIAGNOSTICS_QOS.depth == 1
     assert node._diag_pub.qos_profile.depth == 1   # the graph does not carry the depth
     assert node._diag_pub.topic_name == T.DIAGNOSTICS
+
+
+def _diagnostic_values(node):
+    return {kv.key: kv.value for kv in node.diagnostics().status[0].values}
+
+
+def test_torque_commands_need_the_inertia_drive_and_finite_values(node_factory):
+    import math
+
+    from drill_twin.interface.messages import torque_command_msg
+    ideal = node_factory()                    # the paper's imposed speed: no drive loop
+    ideal._torque_callback(torque_command_msg(1e4, 0.0))
+    assert _diagnostic_values(ideal)['commands_rejected'] == '1'
+    assert _diagnostic_values(ideal)['drive_loop'] == 'off'
+    node = node_factory(top_drive='inertia', control_period=0.005)
+    for tau, W0 in ((math.nan, None), (math.inf, None), (1e4, -5.0), (1e4, math.inf)):
+        node._torque_callback(torque_command_msg(tau, 0.0, W0))
+    values = _diagnostic_values(node)
+    assert values['commands_rejected'] == '4' and values['torque_commands'] == '0'
+    node._torque_callback(torque_command_msg(1e4, 0.0, 2e5))
+    values = _diagnostic_values(node)
+    assert values['commands_rejected'] == '4' and values['torque_commands'] == '1'
+    # the period is moved to a whole number of wave steps: 5 of 0.994608 ms
+    assert values['drive_loop'] == 'free-running'
+    assert float(values['control_period']) == pytest.approx(5 * 0.000994608, rel=1e-6)
