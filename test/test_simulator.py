@@ -56,6 +56,31 @@ def test_axial_chatter_root_is_the_known_delay_root():
     assert s.real > 0                    # the nominal state is linearly unstable
 
 
+def _zeros_inside(f, re0, re1, im0, im1, n=4000):
+    """Count the zeros of f in a rectangle by the argument principle (winding of f round it)."""
+    t = np.linspace(0.0, 1.0, n, endpoint=False)
+    edge = np.concatenate([re0 + (re1 - re0) * t + 1j * im0, re1 + 1j * (im0 + (im1 - im0) * t),
+                           re1 - (re1 - re0) * t + 1j * im1, re0 + 1j * (im1 - (im1 - im0) * t)])
+    values = f(np.append(edge, edge[0]))
+    return int(round(np.sum(np.angle(values[1:] / values[:-1])) / (2 * np.pi)))
+
+
+@pytest.mark.parametrize('omega0', [2.0, 14.42, 25.0, 39.5, 60.0])
+def test_axial_chatter_root_is_the_rightmost_root_at_every_speed(omega0):
+    p = PAPER.replace(Omega0=omega0)
+    M, K, tau = p.M, p.eps1 * p.zeta * p.a * p.nb, p.derived.t_n0
+    f = lambda z: M * z * z + K * (1 - np.exp(-z * tau))  # noqa: E731
+    s = axial_chatter_root(p)
+    assert abs(f(s)) < 1e-9 * K and s.imag > 0
+    # no root right of it in the upper half plane (a root with Re >= 0 has |s| <= sqrt(2 K / M))
+    w0 = np.sqrt(K / M)
+    assert _zeros_inside(f, s.real + 0.05 * w0, 2 * w0, 1e-3 * w0, 2 * w0) == 0
+    assert _zeros_inside(f, s.real - 0.05 * w0, s.real + 0.05 * w0, s.imag - 0.05 * w0,
+                         s.imag + 0.05 * w0) == 1   # and the winding count does see a root
+    # slow drilling: unstable (the chatter that selects M2's mode); fast: the delay damps it
+    assert (s.real > 0) == (omega0 < 29.0)   # the rate crosses 0 at 28.99 rad/s (nb = 4)
+
+
 @pytest.mark.parametrize('model', MODELS)
 def test_tiny_perturbation_of_nominal_grows_at_the_chatter_rate(model):
     p = params(model)
