@@ -71,28 +71,37 @@ class DriveBenchResult:
 
 def run_drive_benchmark(duration: float = 20.0, lockstep: bool = False,
                         real_time_factor: float = 1.0, law: str = 'stiff_pi',
-                        control_period: float = 0.002, config: Optional[str] = None,
+                        control_period: Optional[float] = None, config: Optional[str] = None,
                         progress: Optional[Callable[[float, float], None]] = None,
                         domain_id: Optional[int] = None, log_dir: Optional[str] = None,
                         startup_timeout: float = 30.0) -> DriveBenchResult:
     """Run the simulator and a drive controller for `duration` [s] simulated; measure the loop.
 
     `law` is a drive law name (stiff_pi, soft_torque, z_torque) with its published tuning;
-    `real_time_factor` 0 runs as fast as the loop goes (lockstep only makes sense there).
+    `real_time_factor` 0 runs as fast as the loop goes (lockstep only makes sense there);
+    `control_period` [s] defaults to the simulator's. Everything is checked before a node starts.
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
 
     from drill_twin.errors import ConfigError
     from drill_twin.interface.qos import MONITOR_QOS
+    from drill_twin.interface.sim_params import SIM_NODE_SPECS
+    from drill_twin.live import check_drive
+    from drill_twin.model.params import load_params
     from drill_twin.session import LiveError, LiveSession
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError('duration', duration, 'a simulated time > 0 s')
     if not (math.isfinite(real_time_factor) and real_time_factor >= 0):
         raise ConfigError('real_time_factor', real_time_factor, '>= 0 (0: as fast as possible)')
+    if control_period is None:
+        control_period = SIM_NODE_SPECS['control_period'][0]
+    SIM_NODE_SPECS['control_period'][1].check('control_period', control_period)
+    SIM_NODE_SPECS['real_time_factor'][1].check('real_time_factor', real_time_factor)
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix='drill_twin_bench_drive_'))
     drive_file = log_dir / 'drive.yaml'
     drive_file.write_text(yaml.safe_dump({'law': law}))
+    check_drive(drive_file, load_params(config), control_period)
     common = {'config_file': str(Path(config).resolve())} if config else {}
     sim = {**common, 'top_drive': 'inertia', 'lockstep': bool(lockstep), 'start': 'nominal',
            'start_paused': True, 'duration': float(duration), 'profile_rate': 0.0,
@@ -130,7 +139,11 @@ def run_drive_benchmark(duration: float = 20.0, lockstep: bool = False,
         n_diag = len(mon.records['/diagnostics'])
         mon.spin_until(lambda: len(mon.records['/diagnostics']) > n_diag + 1, 5.0)
         codes = session.stop()
-    d = next(r for _, r in reversed(mon.records['/diagnostics']) if 'control_periods' in r)
+    d = next((r for _, r in reversed(mon.records['/diagnostics']) if 'control_periods' in r),
+             None)
+    if d is None:
+        raise LiveError('the simulator sent no drive-loop diagnostics; logs: '
+                        + ', '.join(session.logs.values()))
     num = lambda key: float(d[key]) if d[key] != 'n/a' else math.nan  # noqa: E731
     first = {}
     for wall, t in rows:

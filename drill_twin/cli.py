@@ -184,6 +184,10 @@ def _cmd_live(args: argparse.Namespace) -> int:
         load_schedule(args.schedule).check_limits(params)
     if args.drive:
         from drill_twin.live import check_drive
+        if args.schedule:
+            from drill_twin.errors import ConfigError
+            raise ConfigError('--schedule', args.schedule, "nothing with --drive (the drive "
+                              "law's 'setpoint' takes the schedule mapping)")
         check_drive(args.drive, params)
     elif args.free_running:
         from drill_twin.errors import ConfigError
@@ -431,8 +435,9 @@ def _parser() -> argparse.ArgumentParser:
                     help='the simulator waits for each period\'s command (default: free-running)')
     sp.add_argument('--law', default='stiff_pi', choices=['stiff_pi', 'soft_torque', 'z_torque'],
                     help='drive law (published tuning; default stiff_pi)')
-    sp.add_argument('--period', type=float, default=0.002,
-                    help='control period [s] (default 0.002: 2 wave steps, 1.989 ms)')
+    sp.add_argument('--period', type=float,
+                    help="control period [s] (default: the simulator's, 2 ms = 2 wave steps, "
+                    '1.989 ms)')
     sp = sub.add_parser('report', help='figures and a metrics table of any bag (live or batch)',
                         description='figures and a metrics table of any bag (live or batch)')
     sp.set_defaults(func=_cmd_report)

@@ -232,7 +232,13 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         if schedule is not None:
             raise ConfigError('schedule', str(schedule), "nothing with a drive law (its "
                               "'setpoint' takes the schedule mapping)")
-        drive_law, params = check_drive(drive, params, overrides.get('control_period', 0.002))
+        model_keys = sorted(k for k in overrides if k in SPECS and k != 'top_drive')
+        if model_keys:   # the drive controller reads the parameter file only
+            raise ConfigError('sim_params', model_keys, 'none of the model keys with a drive '
+                              'law: put them in the parameter file (config), which both the '
+                              'simulator and the drive controller read')
+        drive_law, params = check_drive(drive, params, overrides.get(
+            'control_period', SIM_NODE_SPECS['control_period'][0]))
         period = drive_law.period
     if domain_id is None:
         domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
@@ -267,19 +273,23 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
                     discovery, startup_timeout, real_time_factor, publish_rate)
 
 
-def check_drive(drive: str | Path, params, control_period: float = 0.002):
+def check_drive(drive: str | Path, params, control_period: Optional[float] = None):
     """Build the law a drive YAML gives the drive controller, for `params`: (law, params).
 
     Checks everything before anything starts (ConfigError names the key); the params returned
-    have the inertia drive. `control_period` [s] holds where the YAML has no ``period``.
+    have the inertia drive. `control_period` [s] holds where the YAML has no ``period``
+    (default: the simulator's).
     """
     from drill_twin.errors import ConfigError
+    from drill_twin.interface.sim_params import SIM_NODE_SPECS
     from drill_twin.model.params import read_yaml
     from drill_twin.nodes.drive_controller import build_law
     raw = read_yaml(drive, 'drive')
     if not isinstance(raw, dict):
         raise ConfigError('drive', str(drive), 'a YAML mapping (law: ..., tuning: ...)')
     params = params.replace(top_drive='inertia')
+    if control_period is None:
+        control_period = SIM_NODE_SPECS['control_period'][0]
     return build_law(raw, params, float(control_period)), params
 
 

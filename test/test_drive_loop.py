@@ -77,19 +77,28 @@ def _first_of_each_stamp(records):
     return stamps, np.array([got[t] for t in stamps])
 
 
+def _runs(records):
+    """Split measurement records where time goes back (a reset): one list per run."""
+    runs, last = [[]], -1.0
+    for record in records:
+        if record[1][0] < last - 1e-9:
+            runs.append([])
+        runs[-1].append(record)
+        last = record[1][0]
+    return runs
+
+
 def test_lockstep_over_dds_equals_the_batch_run_also_after_a_reset(child_process, tmp_path,
                                                                    ros_context):
     sim, ctl, mon = _start(child_process, tmp_path, ros_context)
     rec = mon.records[DRIVE_MEASUREMENT]
-    done = lambda: rec and rec[-1][1][0] >= DURATION - 0.01  # noqa: E731
+    reached = lambda t: lambda: rec and rec[-1][1][0] >= t  # noqa: E731
     try:
-        assert mon.spin_until(done, 60.0), f'{len(rec)} measurements'
-        mon.spin_for(0.3)
-        first_run = list(rec)
-        rec.clear()
-        # the simulator starts again at t = 0; the controller sees time go back, resets its law
+        assert mon.spin_until(reached(0.5), 60.0), f'{len(rec)} measurements'
+        # a reset in the middle of the run, with a measurement and its answer in flight: the
+        # answer stamped with the old time must not shadow the new run's commands
         assert mon.call(Trigger, '/sim/reset', Trigger.Request()).success
-        assert mon.spin_until(done, 60.0), f'{len(rec)} measurements after the reset'
+        assert mon.spin_until(lambda: len(_runs(rec)) == 2 and reached(DURATION - 0.01)(), 60.0)
         mon.spin_for(0.3)
         results = [child.stop(signal.SIGINT) for child in (sim, ctl)]
     finally:
@@ -97,16 +106,17 @@ def test_lockstep_over_dds_equals_the_batch_run_also_after_a_reset(child_process
     for code, out in results:
         assert code == 0, out
     t, batch, period = _batch(DURATION)
-    for records in (first_run, rec):
+    first, second = _runs(rec)
+    for records, until in ((first, 0.5), (second, DURATION - 0.01)):
         t_ros, ros = _first_of_each_stamp(records)
         n = len(t_ros)
-        assert n >= int(DURATION / period) - 1
+        assert t_ros[-1] >= until
         np.testing.assert_allclose(t_ros, t[:n], rtol=0, atol=1e-9)   # stamps: ns rounding
         # the same law and solver, the same operations in the same order (ControlledRun.
         # command_step on both sides), doubles carried exactly by CDR: bit-identical
         np.testing.assert_array_equal(ros, batch[:n])
-        # and the law did something: the set-point step moved the drive by 4.4 rad/s
-        assert np.ptp(ros[:, 0]) > 3.0 and np.ptp(ros[:, 1]) > 1e3
+    # and the law did something: the set-point step at 0.5 s moved the drive by 4.4 rad/s
+    assert np.ptp(ros[:, 0]) > 3.0 and np.ptp(ros[:, 1]) > 1e3
     assert ' 0 missed' in results[0][1]
     assert 'drive law reset' in results[1][1]
 
@@ -154,9 +164,23 @@ def test_drive_link_lockstep_decisions():
 def test_drive_link_free_running_counts_periods_without_a_fresh_command():
     link = DriveLink(0.002, lockstep=False, timeout=0.5)
     assert link.decide(0.0) == ('step', None) and link.missed_total == 0
+    link.measured(0.0)
     link.received(0.0, 1.0, None)
     assert link.decide(0.002)[1].torque == 1.0 and link.missed_total == 0   # one period late
     assert link.decide(0.006)[1].torque == 1.0 and link.missed_total == 1   # three: missed
+
+
+def test_a_command_in_flight_across_a_reset_is_dropped():
+    # the controller answers t = 1.5 s while the simulator resets to 0: filed, that stale stamp
+    # would shadow every fresh command (older than the newest) for 1.5 s of simulated time
+    link = DriveLink(0.002, lockstep=True, timeout=0.5)
+    link.measured(1.5)
+    link.reset()
+    link.measured(0.0)
+    assert not link.received(1.5, 9e3, None)          # answers no measurement since the reset
+    assert link.received(0.0, 1e3, None)
+    assert link.decide(0.0)[0] == 'step' and link.newest.torque == 1e3
+    assert link.received(0.0, 1e3, None) and link.latency()[2] == 1   # a repeat: no 2nd sample
 
 
 def test_impedance_matching_is_refused_by_the_drive_controller():

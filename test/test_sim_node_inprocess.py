@@ -127,9 +127,11 @@ def test_torque_commands_need_the_inertia_drive_and_finite_values(node_factory):
         node._torque_callback(torque_command_msg(tau, 0.0, W0))
     values = _diagnostic_values(node)
     assert values['commands_rejected'] == '4' and values['torque_commands'] == '0'
+    # a valid command, but paused at the start the node has published no measurement for it to
+    # answer: not filed (so an answer in flight across a reset cannot shadow the new run)
     node._torque_callback(torque_command_msg(1e4, 0.0, 2e5))
     values = _diagnostic_values(node)
-    assert values['commands_rejected'] == '4' and values['torque_commands'] == '1'
+    assert values['commands_rejected'] == '4' and values['torque_commands'] == '0'
     # the period is moved to a whole number of wave steps: 5 of 0.994608 ms
     assert values['drive_loop'] == 'free-running'
     assert float(values['control_period']) == pytest.approx(5 * 0.000994608, rel=1e-6)

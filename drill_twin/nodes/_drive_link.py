@@ -83,18 +83,26 @@ class DriveLink:
         return self._published.get(t)
 
     def received(self, t: float, torque: float, W0: Optional[float],
-                 wall: Optional[float] = None) -> None:
-        """File a torque command stamped `t` [s]; an older stamp than the newest is ignored."""
+                 wall: Optional[float] = None) -> bool:
+        """File a torque command stamped `t` [s]; True if filed.
+
+        Ignored: a command older than the newest, and one that answers no measurement published
+        since the last `reset` (one in flight across a reset is stamped with the old time line:
+        filed, it would shadow every fresh command until time caught up with it). A command seen
+        again for the same stamp replaces the first but adds no latency sample.
+        """
         wall = time.monotonic() if wall is None else wall
-        if self.newest is not None and t < self.newest.t - self._tol:
-            return
+        sent = self._match(t)
+        if sent is None or (self.newest is not None and t < self.newest.t - self._tol):
+            return False
+        again = self.newest is not None and abs(self.newest.t - t) <= self._tol
         self.newest = Received(float(t), float(torque), W0, wall)
         self.heard = True
         self.received_total += 1
-        sent = self._match(t)
-        if sent is not None:
+        if not again:
             self._latency[self._n_latency % _RING] = wall - sent
             self._n_latency += 1
+        return True
 
     def _match(self, t: float) -> Optional[float]:
         for stamp in reversed(self._published):

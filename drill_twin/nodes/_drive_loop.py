@@ -24,6 +24,7 @@ from drill_twin.nodes._pacing import WAIT
 __all__ = ['DriveLoop']
 
 _REPUBLISH = 0.2   # [s] wall: lockstep re-publishes the measurement it waits on this often
+_QUIET_START = 2.0  # [s] wall: lockstep waits this long for a first command before it warns
 
 
 class DriveLoop:
@@ -49,6 +50,7 @@ class DriveLoop:
         self._warned = 0.0              # monotonic time of the last warning
         self._published = 0.0           # monotonic time of the last measurement
         self._missed_mark = 0           # missed periods up to the last `missed_since`
+        self._waiting_since: Optional[float] = None   # lockstep: waiting for a first command
 
     @property
     def lockstep(self) -> bool:
@@ -63,6 +65,7 @@ class DriveLoop:
         with self._lock:
             self.link.reset()
             self._held = None
+            self._waiting_since = None
             if sim.params.top_drive != 'inertia':
                 self.run = None
                 return
@@ -86,8 +89,10 @@ class DriveLoop:
 
     # -- the stepping thread ----------------------------------------------------------------
     def step(self, sim):
-        """Step one control period from t_k; the state reached, or WAIT (lockstep).
+        """Step one control period from t_k; the state reached, WAIT or None (lockstep).
 
+        WAIT: the command of t_k is due (the deadlines stay); None: no command has come since the
+        start or the reset (the loop idles and starts its deadlines afresh once one comes).
         Publishes the first measurement of a run (t = 0, after a reset) itself; the others go out
         with the ticks (`measured`, `publish_measurement`).
         """
@@ -99,13 +104,19 @@ class DriveLoop:
         with self._lock:
             action, cmd = self.link.decide(t_k)
         if action in ('wait', 'no_controller'):
-            if time.monotonic() - self._published > _REPUBLISH:   # lost, or sent too early
+            now = time.monotonic()
+            if now - self._published > _REPUBLISH:   # lost, or sent before anyone listened
                 self.publish_measurement(sim.state())
-            if action == 'no_controller':
+            if action == 'wait':
+                return WAIT
+            if self._waiting_since is None:
+                self._waiting_since = now
+            elif now - self._waiting_since > _QUIET_START:
                 self._warn(f'lockstep: waiting at t = {t_k:.6f} s for the first torque command on '
                            f'{self._node.resolve_topic_name(topics.TORQUE_COMMAND)} (is a drive '
                            'controller running?)', 5.0)
-            return WAIT
+            return None
+        self._waiting_since = None
         if action == 'timeout':
             self._warn(f'lockstep: no torque command for t = {t_k:.6f} s within '
                        f'{self.link.timeout:g} s: holding {drive.applied:.6g} N m and stepping on '

@@ -24,12 +24,13 @@ import numpy as np
 __all__ = ['SteppingLoop', 'LoopStats', 'WAIT']
 
 #: what ``advance`` returns to wait for an input (lockstep) with the deadlines kept: the loop
-#: calls it again at once after `SteppingLoop.poke`, else after _IDLE_WAIT.
+#: calls it again at once after `SteppingLoop.poke`, else after _WAIT_POLL (10 ms).
 WAIT = object()
 
 _RING = 1 << 13          # publish intervals kept for the window percentiles (8 s at 1 kHz)
 _HIST_LOW, _HIST_PER_DECADE, _HIST_DECADES = 1e-7, 50, 8   # totals: log bins 1e-7 .. 10 s, 4.7 %
 _IDLE_WAIT = 0.1         # [s] wall: how often an idle loop (paused, finished) re-checks
+_WAIT_POLL = 0.01        # [s] wall: how often a waiting step (WAIT) retries without a poke
 
 
 @dataclass(frozen=True)
@@ -210,13 +211,14 @@ class SteppingLoop:
                     self._wake.clear()
                     anchor = last_emit = time.monotonic()
                     k = 0
-            if paused:
+            if paused:   # every flag is read again above: a poke must not turn this into a spin
                 self._wake.wait(_IDLE_WAIT)
+                self._wake.clear()
                 continue
             try:
                 payload = self._advance(period)
                 if payload is WAIT:
-                    self._wake.wait(_IDLE_WAIT)
+                    self._wake.wait(_WAIT_POLL)
                     self._wake.clear()   # before the retry, which sees any input that came
                     continue
                 if payload is None:  # nothing stepped: idle until something changes

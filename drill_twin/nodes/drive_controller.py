@@ -24,16 +24,18 @@ import sys
 from typing import Optional
 
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from drill_twin.control.laws import ImpedanceMatching, drive_law_from_dict
 from drill_twin.errors import ConfigError
 from drill_twin.interface import messages, qos, topics
+from drill_twin.interface.sim_params import SIM_NODE_SPECS
 from drill_twin.model.params import load_params, read_yaml
 from drill_twin.model.top_drive import control_period
 from drill_twin.nodes import runtime
+from drill_twin.nodes._descriptor import descriptor
 
 __all__ = ['DriveControllerNode', 'build_law', 'main']
 
@@ -48,7 +50,8 @@ def build_law(drive: Optional[dict], params, period: float):
     applies at each of its steps, not a torque a separate controller can send.
     """
     raw = dict(drive or {'law': 'stiff_pi'})
-    raw['period'] = control_period(params, float(raw.get('period', period)))
+    asked = SIM_NODE_SPECS['control_period'][1].check('period', raw.get('period', period))
+    raw['period'] = control_period(params, asked)
     law = drive_law_from_dict(raw, params)
     if isinstance(law, ImpedanceMatching):
         raise ConfigError('law', 'impedance_matching', 'stiff_pi | soft_torque | z_torque '
@@ -68,10 +71,9 @@ class DriveControllerNode(Node):
         drive_file = self.declare_parameter('drive_file', '', ParameterDescriptor(
             description="drive law YAML (a drive_law_from_dict mapping, e.g. law: soft_torque); "
                         "'' = the stiff PI speed loop", read_only=True)).value
-        period = self.declare_parameter('control_period', 0.002, ParameterDescriptor(
-            description='control period when the drive file gives none [s]; moved to a whole '
-                        'number of wave steps, as the simulator does', read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=1e-2)])).value
+        default, spec = SIM_NODE_SPECS['control_period']   # the simulator's, declared once
+        period = self.declare_parameter('control_period', default,
+                                        descriptor(spec, read_only=True)).value
         params = load_params(config or None)
         drive = read_yaml(drive_file, 'drive_file') if drive_file else None
         if drive is not None and not isinstance(drive, dict):

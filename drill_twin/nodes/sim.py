@@ -30,8 +30,7 @@ from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, WrenchStamped
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -42,9 +41,10 @@ from drill_twin.analysis.window import MetricsWindow
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS, state_stride
-from drill_twin.model.params import LIVE_KEYS, SPECS, Params, Spec, check_command, load_params
+from drill_twin.model.params import LIVE_KEYS, SPECS, Params, check_command, load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes import runtime
+from drill_twin.nodes._descriptor import descriptor
 from drill_twin.nodes._drive_loop import DriveLoop
 from drill_twin.nodes._pacing import SteppingLoop
 from drill_twin.nodes.publishers import StatePublisher
@@ -57,25 +57,6 @@ _SWITCH_INTERVAL = 5e-4   # [s] the interpreter's GIL switch interval in the sim
 NODE_SPECS, _READ_ONLY = SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 _LOOP_FAILED = 'failed: stepping thread: '
 _TIMING = ('real_time_factor', 'publish_rate', 'max_catch_up')
-
-
-def descriptor(spec: Spec, read_only: bool = False) -> ParameterDescriptor:
-    """Build the ROS ParameterDescriptor of a `Spec`: its range, and its unit and rule in words."""
-    when = 'live' if spec.live else 'read-only' if read_only else 'applies at the next reset'
-    text = f'{spec.description} [{spec.unit}]; {when}' if spec.unit else \
-        f'{spec.description}; {when}'
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if spec.kind == 'float':
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
-                                                     to_value=float(spec.high), step=0.0)]
-        if spec.low_open or spec.high_open:
-            d.additional_constraints = spec.allowed()
-    elif spec.kind == 'int':
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                        step=1)]
-    elif spec.choices:
-        d.additional_constraints = spec.allowed()
-    return d
 
 
 class SimNode(Node):
@@ -268,7 +249,9 @@ class SimNode(Node):
         if self._ack_lost:
             self._ack_lost = False
             self.get_logger().info(f'acknowledgements on {self._cfg["ack_topic"]} again')
-        self._loop.wake()
+        # a tick held back goes on at once; a tick waiting for its deadline keeps to it (a wake
+        # would emit it early and re-anchor: with acks coming every tick, far above real time)
+        self._loop.poke()
 
     def _emit(self, state) -> None:
         # Publish under the simulator's lock: a reset between `_advance` and here made this state
@@ -276,8 +259,11 @@ class SimNode(Node):
         with self._sim_lock:
             if state.t > self._sim.t:
                 return
-            run = self._drive.run
-            full = run is None or run.k % self._stride == 0
+            run, end = self._drive.run, self._cfg['duration']
+            # every state with the ideal drive; with the drive loop every `stride` periods and the
+            # last one of a run (so the bag and the state topics end at the duration too)
+            full = (run is None or run.k % self._stride == 0
+                    or (end > 0.0 and state.t >= end - 0.5 * run.period))
             try:
                 if full:
                     self._drive.measured(state)
@@ -367,10 +353,11 @@ class SimNode(Node):
         silence = time.monotonic() - last
         if silence > self._cfg['command_timeout'] and self._state == 'running':
             self._silence_warned = True
-            c = self._sim.command
-            self.get_logger().warning(
-                f'no command for {silence:.2f} s: holding the last one (top-drive speed '
-                f'{c.top_drive_speed:g} rad/s, W0 {c.W0:g} N)')
+            c, run = self._sim.command, self._drive.run
+            held = (f'motor torque {run.applied:g} N m' if run is not None
+                    else f'top-drive speed {c.top_drive_speed:g} rad/s')
+            self.get_logger().warning(f'no command for {silence:.2f} s: holding the last one '
+                                      f'({held}, W0 {c.W0:g} N)')
 
     # -- services -------------------------------------------------------------------------------
     def _reset_callback(self, request: Trigger.Request, response: Trigger.Response):
