@@ -78,6 +78,15 @@ def _print_json(obj) -> None:
     print(json.dumps(json_ready(obj), indent=2))
 
 
+def _show(result, as_json: bool) -> int:
+    """Print a result (``as_dict()`` as JSON, or its ``format()``); exit code 0."""
+    if as_json:
+        _print_json(result.as_dict())
+    else:
+        print(result.format())
+    return 0
+
+
 def _cmd_modes(args: argparse.Namespace) -> int:
     from drill_twin.model.modal import natural_frequencies
 
@@ -252,11 +261,7 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
     result = run_benchmark(args.duration, real_time_factor=args.rtf, publish_rate=args.rate,
                            model=args.model, config=args.config,
                            progress=_Progress('simulator node', not args.json))
-    if args.json:
-        _print_json(result.as_dict())
-    else:
-        print(result.format())
-    return 0
+    return _show(result, args.json)
 
 
 def _cmd_bench_drive(args: argparse.Namespace) -> int:
@@ -269,11 +274,7 @@ def _cmd_bench_drive(args: argparse.Namespace) -> int:
                                  real_time_factor=args.rtf, law=args.law,
                                  control_period=args.period, config=args.config,
                                  progress=_Progress('drive loop', not args.json))
-    if args.json:
-        _print_json(result.as_dict())
-    else:
-        print(result.format())
-    return 0
+    return _show(result, args.json)
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -288,11 +289,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     else:
         params = None
     report = make_report(args.path, args.out, params=params)
-    if args.json:
-        _print_json(report.as_dict())
-    else:
-        print(report.format())
-    return 0
+    return _show(report, args.json)
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
@@ -300,22 +297,14 @@ def _cmd_paper(args: argparse.Namespace) -> int:
 
     result = reproduce(args.out, args.duration, progress=_Progress('paper', not args.json),
                        scenario=args.scenario, overwrite=args.overwrite)
-    if args.json:
-        _print_json(result.as_dict())
-    else:
-        print(result.format())
-    return 0
+    return _show(result, args.json)
 
 
 def _cmd_bag_info(args: argparse.Namespace) -> int:
     from drill_twin.bag import bag_info
 
     info = bag_info(args.path)
-    if args.json:
-        _print_json(info.as_dict())
-    else:
-        print(info.format())
-    return 0
+    return _show(info, args.json)
 
 
 def _cmd_bag_recover(args: argparse.Namespace) -> int:
