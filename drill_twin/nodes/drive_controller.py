@@ -25,6 +25,7 @@ from typing import Optional
 
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -133,7 +134,7 @@ class DriveControllerNode(Node):
 
 def main(args: Optional[list[str]] = None) -> int:
     """Entry point ``drive_controller`` (exit codes: `drill_twin.nodes.runtime`)."""
-    return runtime.run('drive_controller', DriveControllerNode, args)
+    return runtime.run('drive_controller', DriveControllerNode, args, executor=EventsExecutor)
 
 
 if __name__ == '__main__':

@@ -26,7 +26,7 @@ from typing import Callable, Optional
 import rclpy
 from rclpy.exceptions import InvalidNamespaceException, InvalidNodeNameException
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -48,7 +48,8 @@ def signal_stop_event() -> threading.Event:
     return stop
 
 
-def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = None) -> int:
+def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = None,
+        executor: Callable[[], Executor] = SingleThreadedExecutor) -> int:
     """Run one node to its end and return the exit code (module docstring).
 
     Parameters
@@ -60,6 +61,8 @@ def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = N
         raises is a bad configuration.
     args : list of str, optional
         Command-line arguments (``--ros-args ...``); default sys.argv.
+    executor : callable
+        Makes the executor that spins the node (default SingleThreadedExecutor).
     """
     stop = signal_stop_event()
     try:
@@ -92,13 +95,12 @@ def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = N
         except DrillTwinError as exc:
             print(f'{label}: error: {exc}', file=sys.stderr)
             return EXIT_FAILED
-        return _spin(label, node, stop)
+        return _spin(label, node, stop, executor())
     finally:
         rclpy.try_shutdown()
 
 
-def _spin(label: str, node: Node, stop: threading.Event) -> int:
-    executor = SingleThreadedExecutor()
+def _spin(label: str, node: Node, stop: threading.Event, executor: Executor) -> int:
     executor.add_node(node)
     done = getattr(node, 'done', None) or threading.Event()
     code = EXIT_OK
