@@ -31,16 +31,17 @@ class StatePublisher:
         self._markers: messages.StringMarkers | None = None
         self._names: list[str] = []
 
-    def publish_profile(self, profile, state, params) -> None:
-        """Publish ``profile`` and ``markers`` of one (t, x, omega, tau) `sampled_profile`.
+    def profile_messages(self, profile, state, params) -> tuple:
+        """Build ``profile`` and ``markers`` of one (t, x, omega, tau) `sampled_profile`.
 
         The profile is stamped with its own time, the markers with the state's (`state`, a
-        `BitState`: the angles phi and theta that turn the bit and top-drive arrows).
+        `BitState`: the angles phi and theta that turn the bit and top-drive arrows). Built
+        apart from `publish_profile` so the simulator builds them before a tick's deadline.
 
         Raises
         ------
         ValueError
-            A value is not finite (nothing is published).
+            A value is not finite.
         """
         t, x, omega, tau = profile
         markers = self._markers
@@ -48,8 +49,12 @@ class StatePublisher:
                 or markers.omega_red != 3.0 * params.Omega0):   # a new grid (a reset)
             markers = self._markers = messages.StringMarkers(x, params)
             self._names = messages.profile_names(x)
-        profile_msg = messages.profile_message(t, x, omega, tau, self._names)
-        markers_msg = markers.message(state.t, omega, state.phi, state.theta)
+        return (messages.profile_message(t, x, omega, tau, self._names),
+                markers.message(state.t, omega, state.phi, state.theta))
+
+    def publish_profile(self, built: tuple) -> None:
+        """Publish what `profile_messages` built."""
+        profile_msg, markers_msg = built
         self._pubs[topics.PROFILE].publish(profile_msg)
         self._pubs[topics.MARKERS].publish(markers_msg)
 

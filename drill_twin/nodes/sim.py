@@ -47,7 +47,7 @@ from drill_twin.model.simulator import Simulator
 from drill_twin.nodes import runtime
 from drill_twin.nodes._descriptor import descriptor
 from drill_twin.nodes._drive_loop import DriveLoop
-from drill_twin.nodes._pacing import SteppingLoop
+from drill_twin.nodes._pacing import WAIT, SteppingLoop
 from drill_twin.nodes.publishers import StatePublisher
 
 __all__ = ['SimNode', 'main', 'NODE_SPECS', 'descriptor']
@@ -204,9 +204,15 @@ class SimNode(Node):
                     self.get_logger().warning(f'command rejected: {exc}')
             try:
                 if self._drive.run is not None:
-                    return self._drive.step(self._sim)
-                return self._sim.step(period)
-            except DrillTwinError as exc:
+                    state = self._drive.step(self._sim)
+                else:
+                    state = self._sim.step(period)
+                if state is None or state is WAIT:
+                    return state
+                # the string's messages are built now, before the tick's deadline: built after
+                # it, they delayed the next tick (publish jitter p99 3.1 ms against 0.9 ms)
+                return state, self._profile_messages(state)
+            except (DrillTwinError, ValueError) as exc:   # ValueError: a non-finite profile
                 self._state = f'failed: {exc}'
                 self.get_logger().error(f'{exc}; stepping stops (reset to run again)')
                 return None
@@ -254,7 +260,8 @@ class SimNode(Node):
         # would emit it early and re-anchor: with acks coming every tick, far above real time)
         self._loop.poke()
 
-    def _emit(self, state) -> None:
+    def _emit(self, payload) -> None:
+        state, profile = payload
         # Publish under the simulator's lock: a reset between `_advance` and here made this state
         # stale (it is ahead of the simulator's time), and it must not follow the reset's /clock.
         with self._sim_lock:
@@ -271,7 +278,8 @@ class SimNode(Node):
                     self._io.publish(state, self._sim.params)
                 else:
                     self._drive.publish_measurement(state)
-                self._publish_profile(state)
+                if profile is not None:
+                    self._io.publish_profile(profile)
             except ValueError as exc:   # a non-finite state is never published
                 self._state = f'failed: {exc}'
                 failed = exc
@@ -286,20 +294,22 @@ class SimNode(Node):
         if metrics is not None:
             self._io.publish_metrics(metrics)
 
-    def _publish_profile(self, state) -> None:
-        """Publish the string (profile, markers) when `state` reaches the next profile time.
+    def _profile_messages(self, state) -> Optional[tuple]:
+        """Build the string (profile, markers) when `state` reaches the next profile time.
 
-        Called under the simulator's lock, so the profile is the model's state of this tick.
+        Called under the simulator's lock right after the step, so the profile is the model's
+        state of this tick. None when no profile is due.
         """
         rate = self._cfg['profile_rate']
         if rate <= 0.0:
-            return
+            return None
         if self._next_profile is None:   # at the start: profiles at multiples of 1 / rate
             self._next_profile = math.ceil(state.t * rate - 1e-6) / rate
         if state.t < self._next_profile - 1e-9:
-            return
-        self._io.publish_profile(messages.sampled_profile(self._sim), state, self._sim.params)
+            return None
         self._next_profile = (math.floor(state.t * rate + 1e-6) + 1.0) / rate
+        return self._io.profile_messages(messages.sampled_profile(self._sim), state,
+                                         self._sim.params)
 
     def _loop_error(self, exc: BaseException) -> None:
         """Fail the node until a reset: an exception escaped the stepping thread."""
