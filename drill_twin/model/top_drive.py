@@ -90,8 +90,10 @@ class ControlledRun:
     sim : Simulator
         Its ``params.top_drive`` must be 'inertia' for a torque law (the damper form runs on
         either).
-    law : drive law
-        ``period`` [s] (the control period Ts), ``reset()``, ``update(t, measurement)``.
+    law : drive law, optional
+        ``period`` [s] (the control period Ts), ``reset()``, ``update(t, measurement)``. None:
+        the commands come from outside, one per `command_step` (the simulator node's drive
+        loop); then `period` is required.
     period : float, optional
         Overrides ``law.period`` [s].
     """
