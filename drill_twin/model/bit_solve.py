@@ -41,6 +41,27 @@ _SATURATED = 20.0      # |x| / c beyond which tanh(x / c) is 1 to the last bit
 
 
 @njit
+def _bracketed_newton_step(x, f, df, lo, hi, step_old, step):
+    """One safeguarded Newton step on an increasing f(x) bracketed by [lo, hi].
+
+    Shrinks the bracket to the side of x that f's sign rules out, then takes the Newton step
+    f / df, or bisects when that step would leave the bracket or is not halving (|2 f| >
+    |step_old df|). Returns (x, lo, hi, step_old, step).
+    """
+    if f < 0.0:
+        lo = x
+    else:
+        hi = x
+    if ((x - hi) * df - f) * ((x - lo) * df - f) > 0.0 or abs(2.0 * f) > abs(step_old * df):
+        step_old, step = step, 0.5 * (hi - lo)
+        x = lo + step
+    else:
+        step_old, step = step, f / df
+        x -= step
+    return x, lo, hi, step_old, step
+
+
+@njit
 def _axial(M, v_star, W0, d, omega, dt, law, v):
     """Return v solving M (v - v_star) = dt (W0 - W(d, omega, v)), W increasing with v.
 
@@ -58,17 +79,8 @@ def _axial(M, v_star, W0, d, omega, dt, law, v):
         f = M * (v - v_star) - dt * (W0 - W)
         if f == 0.0:
             return v
-        if f < 0.0:
-            lo = v
-        else:
-            hi = v
-        df = M + dt * W_v
-        if ((v - hi) * df - f) * ((v - lo) * df - f) > 0.0 or abs(2.0 * f) > abs(step_old * df):
-            step_old, step = step, 0.5 * (hi - lo)
-            v = lo + step
-        else:
-            step_old, step = step, f / df
-            v -= step
+        v, lo, hi, step_old, step = _bracketed_newton_step(v, f, M + dt * W_v, lo, hi,
+                                                           step_old, step)
         if abs(step) <= _TOL * max(abs(v), _V_SCALE):
             return v
     return v
@@ -93,17 +105,8 @@ def bit_bracketed(m, omega_star, M, v_star, W0, d, dt, law, om, v):
         f = m * (om - omega_star) + dt * T
         if f == 0.0:
             return om, v, W, T
-        if f < 0.0:
-            lo = om
-        else:
-            hi = om
         df = m + dt * (T_om - T_v * dt * W_om / (M + dt * W_v))
-        if ((om - hi) * df - f) * ((om - lo) * df - f) > 0.0 or abs(2.0 * f) > abs(step_old * df):
-            step_old, step = step, 0.5 * (hi - lo)
-            om = lo + step
-        else:
-            step_old, step = step, f / df
-            om -= step
+        om, lo, hi, step_old, step = _bracketed_newton_step(om, f, df, lo, hi, step_old, step)
         if abs(step) <= _TOL * max(abs(om), _OMEGA_SCALE):
             break
     v = _axial(M, v_star, W0, d, om, dt, law, v)
