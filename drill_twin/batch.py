@@ -159,17 +159,11 @@ def write_csv(path: str | Path, data: np.ndarray, split: bool = False) -> None:
     child = None
     if half < rows:
         child = os.fork()
-        if child == 0:   # the child: the last rows, then leave at once (no atexit, no buffers)
-            code = 0
-            try:
+        if child == 0:   # the child: the last rows, then leave at once
+            def write_tail() -> None:
                 with open(tail, 'w', encoding='utf-8') as fh:
                     _format_rows(fh, data[half:])
-            except KeyboardInterrupt:
-                code = 130
-            except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
-                print(f'{path}: {exc}', file=sys.stderr, flush=True)
-                code = 1
-            os._exit(code)
+            _exit_child(write_tail, lambda: str(path))
     try:
         with open(path, 'w', encoding='utf-8') as fh:
             fh.write(csv_header() + '\n')
@@ -282,10 +276,28 @@ class PlotWorker:
         self.wait()
 
 
+def _exit_child(work: Callable[[], None], label: Callable[[], str]) -> None:
+    """Run `work` in a forked child, then leave at once (no atexit, no buffers flushed twice).
+
+    Exit 0; 130 on Ctrl-C; 1 on any error, reported on stderr as ``<label()>: <error>`` (the
+    parent sees the code and raises).
+    """
+    code = 0
+    try:
+        work()
+    except KeyboardInterrupt:
+        code = 130
+    except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
+        print(f'{label()}: {exc}', file=sys.stderr, flush=True)
+        code = 1
+    os._exit(code)
+
+
 def _plot_child(read_fd: int, buffer: mmap.mmap) -> None:
     """Run the worker: import the plotting now, then draw what the parent sends; exit."""
-    code, path = 0, 'plot'
-    try:
+    path = ['plot']   # what an error names: the plot's path once it is known
+
+    def draw() -> None:
         from drill_twin.analysis.plots import plot_omega   # noqa: F401 (imported ahead)
         chunks = []
         while True:
@@ -294,15 +306,10 @@ def _plot_child(read_fd: int, buffer: mmap.mmap) -> None:
                 break
             chunks.append(chunk)
         if chunks:
-            n, path, omega_nominal, title = pickle.loads(b''.join(chunks))
+            n, path[0], omega_nominal, title = pickle.loads(b''.join(chunks))
             points = np.frombuffer(buffer, dtype=np.float64, count=2 * n)
-            _draw(points[:n], points[n:], Path(path), omega_nominal, title)
-    except KeyboardInterrupt:
-        code = 130
-    except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
-        print(f'{path}: {exc}', file=sys.stderr, flush=True)
-        code = 1
-    os._exit(code)
+            _draw(points[:n], points[n:], Path(path[0]), omega_nominal, title)
+    _exit_child(draw, lambda: path[0])
 
 
 def _envelope(t: np.ndarray, x: np.ndarray, bins: int = 2000) -> tuple[np.ndarray, np.ndarray]:
