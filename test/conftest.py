@@ -78,3 +78,38 @@ def child_process():
     yield start
     for child in children:
         child.stop(signal.SIGKILL, timeout=5)
+
+
+def record_sim_run(ros_context, child_process, duration, params=None, topics=None,
+                   before_resume=None, start_timeout=30.0):
+    """Run the sim node paused, record `topics`, resume it and stop it at `duration` [s].
+
+    `params`: more sim parameters; `topics`: relative name -> message class (``joint_states``
+    is always recorded: it says when the run is done); `before_resume(monitor)` runs once every
+    topic is matched. Returns name -> the messages received; asserts the node exits 0.
+    """
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import SetBool
+
+    from drill_twin.interface import messages as msgs, qos as Q, topics as T
+    from drill_twin.live import Monitor, node_command
+    child = child_process(node_command('drill_twin.nodes.sim', params={
+        'start_paused': True, 'duration': duration, **(params or {})}))
+    watched = {T.JOINT_STATES: JointState, **(topics or {})}
+    mon = Monitor({t: (cls, Q.MONITOR_QOS, None) for t, cls in watched.items()},
+                  context=ros_context)
+    try:
+        assert mon.spin_until(lambda: all(mon.matched(t) for t in watched), start_timeout)
+        if before_resume is not None:
+            before_resume(mon)
+        reply = mon.call(SetBool, '/sim/pause', SetBool.Request(data=False))
+        assert reply is not None and reply.success
+        joints = mon.records[T.JOINT_STATES]
+        assert mon.spin_until(lambda: joints and msgs.seconds_of(joints[-1][1].header.stamp)
+                              >= duration - 1e-6, duration + 15.0)
+        mon.spin_for(0.3)
+        code, out = child.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert code == 0, out
+    return {t: [m for _, m in mon.records[t]] for t in watched}

@@ -4,21 +4,16 @@ The node runs in a child process on this test's ROS domain (conftest.py); a `Mon
 subscribes to ``markers``, ``profile`` and ``joint_states``.
 """
 import math
-import signal
 
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
 from visualization_msgs.msg import Marker, MarkerArray
 
-from drill_twin.interface import messages as msgs, qos as Q, topics as T
-from drill_twin.live import Monitor, node_command
+from conftest import record_sim_run
+from drill_twin.interface import messages as msgs, topics as T
 from drill_twin.model.params import load_params
 from drill_twin.model.simulator import Simulator
-
-SIM = 'drill_twin.nodes.sim'
-START_TIMEOUT = 30.0   # [s] a node process importing rclpy + numba on a loaded 2-core machine
 
 
 def stamp_ns(msg):
@@ -73,25 +68,10 @@ def test_the_elements_scheme_has_its_own_cells():
 def test_the_node_publishes_the_schematic(ros_context, child_process):
     p = load_params()
     duration = 1.0
-    child = child_process(node_command(SIM, params={'start_paused': True, 'duration': duration}))
-    topics = {T.MARKERS: (MarkerArray, Q.MONITOR_QOS, None),
-              T.PROFILE: (JointState, Q.MONITOR_QOS, None),
-              T.JOINT_STATES: (JointState, Q.MONITOR_QOS, None)}
-    mon = Monitor(topics, context=ros_context)
-    try:
-        assert mon.spin_until(lambda: all(mon.matched(t) for t in topics), START_TIMEOUT)
-        assert mon.call(SetBool, '/sim/pause', SetBool.Request(data=False)).success
-        joints = mon.records[T.JOINT_STATES]
-        assert mon.spin_until(lambda: joints and stamp_ns(joints[-1][1]) >= duration * 1e9 - 1e3,
-                              duration + 15.0)
-        mon.spin_for(0.3)
-        code, out = child.stop(signal.SIGINT)
-    finally:
-        mon.close()
-    assert code == 0, out
-    states = {stamp_ns(m): m for _, m in joints}
-    profiles = [m for _, m in mon.records[T.PROFILE]]
-    arrays = [m for _, m in mon.records[T.MARKERS]]
+    got = record_sim_run(ros_context, child_process, duration,
+                         topics={T.MARKERS: MarkerArray, T.PROFILE: JointState})
+    states = {stamp_ns(m): m for m in got[T.JOINT_STATES]}
+    profiles, arrays = got[T.PROFILE], got[T.MARKERS]
     assert len(arrays) == len(profiles) == 20   # 20 Hz (the default profile_rate) over 1 s
     grid_dt = (p.L1 + p.L2) / 384 / p.derived.wave_speed
     for array, profile in zip(arrays, profiles):

@@ -4,19 +4,15 @@ torsional front after a top-drive speed step, travelling at c.
 The simulator runs in a child process on this test's ROS domain (conftest.py); a `Monitor`
 subscribes to ``profile`` and ``joint_states``.
 """
-import signal
 
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
 
+from conftest import record_sim_run
 from drill_twin.interface import messages as msgs, qos as Q, topics as T
-from drill_twin.live import Monitor, node_command
 from drill_twin.model.params import load_params
 
-SIM = 'drill_twin.nodes.sim'
-START_TIMEOUT = 30.0   # [s] a node process importing rclpy + numba on a loaded 2-core machine
 RATE = 20.0            # [Hz] profile_rate (the default)
 
 
@@ -25,35 +21,20 @@ def stamp(msg):
 
 
 def run_node(ros_context, child_process, duration, command=None):
-    """Run the sim from the nominal state for `duration` s; (profiles, joint_states records).
+    """Run the sim from the nominal state for `duration` s; (profiles, joint_states messages).
 
     `command` (rad/s), if given, is published while the node is paused, before it steps.
     """
-    child = child_process(node_command(SIM, params={
-        'start': 'nominal', 'start_paused': True, 'duration': duration,
-        'profile_rate': RATE}))
-    topics = {T.PROFILE: (JointState, Q.MONITOR_QOS, None),
-              T.JOINT_STATES: (JointState, Q.MONITOR_QOS, None)}
-    mon = Monitor(topics, context=ros_context)
-    try:
-        assert mon.spin_until(lambda: all(mon.matched(t) for t in topics), START_TIMEOUT)
-        if command is not None:
-            pub = mon.node.create_publisher(type(msgs.speed_command_msg(0.0, 0.0)),
-                                            T.SPEED_COMMAND, Q.COMMAND_QOS)
-            assert mon.spin_until(lambda: pub.get_subscription_count() > 0, 5.0)
-            pub.publish(msgs.speed_command_msg(command, 0.0))
-            mon.spin_for(0.5)
-        reply = mon.call(SetBool, '/sim/pause', SetBool.Request(data=False))
-        assert reply is not None and reply.success
-        joints = mon.records[T.JOINT_STATES]
-        assert mon.spin_until(lambda: joints and stamp(joints[-1][1]) >= duration - 1e-6,
-                              duration + 15.0)
-        mon.spin_for(0.3)
-        code, out = child.stop(signal.SIGINT)
-    finally:
-        mon.close()
-    assert code == 0, out
-    return [m for _, m in mon.records[T.PROFILE]], [m for _, m in mon.records[T.JOINT_STATES]]
+    def publish_command(mon):
+        pub = mon.node.create_publisher(type(msgs.speed_command_msg(0.0, 0.0)),
+                                        T.SPEED_COMMAND, Q.COMMAND_QOS)
+        assert mon.spin_until(lambda: pub.get_subscription_count() > 0, 5.0)
+        pub.publish(msgs.speed_command_msg(command, 0.0))
+        mon.spin_for(0.5)
+    got = record_sim_run(ros_context, child_process, duration,
+                         {'start': 'nominal', 'profile_rate': RATE}, {T.PROFILE: JointState},
+                         None if command is None else publish_command)
+    return got[T.PROFILE], got[T.JOINT_STATES]
 
 
 def test_the_nominal_state_along_the_string(ros_context, child_process):
