@@ -243,10 +243,7 @@ class SimNode(Node):
         refused = self._drive.receive(msg, self._sim.params)
         if refused is not None:
             return self._reject(*refused)
-        self._last_command = time.monotonic()
-        if self._silence_warned:
-            self._silence_warned = False
-            self.get_logger().info('commands arrive again')
+        self._heard_command()
         if self._drive.lockstep:   # the step waiting for it goes on, to the same deadlines
             self._loop.poke()
 
@@ -352,6 +349,10 @@ class SimNode(Node):
     def _accept(self, key: str, value: float) -> None:
         with self._cmd_lock:
             self._pending[key] = value
+        self._heard_command()
+
+    def _heard_command(self) -> None:
+        """Note that a command came now (the watchdog's clock; it says when they come again)."""
         self._last_command = time.monotonic()
         if self._silence_warned:
             self._silence_warned = False
