@@ -47,6 +47,7 @@ _KEYS = {'config', 'duration', 'settle_time', 'start', 'runs', 'perturbation', '
 QUICK = {'duration': 6.0, 'settle_time': 2.0, 'runs': 2}
 _TAIL = 10.0        # [s] shown in the time figures
 _FIG_EVERY = 0.01   # [s] figure sampling
+_DPI = 110          # [dots/in] of the figures
 
 
 def default_spec_path() -> Path:
@@ -318,17 +319,13 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
 # -- figures --------------------------------------------------------------------------------------
 def _figures(sc: ScenarioSpec, runs: Sequence[tuple[str, dict]], out: Path) -> list[Path]:
     """Bit and top-drive speed, motor torque and spectra of one scenario, one line per law."""
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from drill_twin.analysis.plots import new_figure, save_figure
 
     if not runs:
         return []
     paths = []
     n = len(runs)
-    fig = Figure(figsize=(9.0, 1.6 * n + 0.8), layout='constrained')
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    fig, axes = new_figure(n, (9.0, 1.6 * n + 0.8))
     for ax, (name, f) in zip(axes, runs):
         ax.plot(f['t'], f['omega'], lw=0.8, label='bit ω')
         ax.plot(f['t'], f['theta_dot'], lw=0.8, label='top drive Θ̇')
@@ -338,11 +335,9 @@ def _figures(sc: ScenarioSpec, runs: Sequence[tuple[str, dict]], out: Path) -> l
     axes[0].legend(loc='upper right', fontsize=8)
     axes[-1].set_xlabel('t [s]')
     fig.suptitle(f'{sc.name}: bit and top-drive speed ({sc.text})', fontsize=10)
-    paths.append(_save(fig, out / f'{sc.name}_speeds.png', matplotlib))
+    paths.append(save_figure(fig, out / f'{sc.name}_speeds.png', _DPI))
 
-    fig = Figure(figsize=(9.0, 4.5), layout='constrained')
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
+    fig, (ax,) = new_figure(1, (9.0, 4.5))
     for name, f in runs:
         ax.plot(f['t'], np.asarray(f['motor_torque']) / 1e3, lw=0.8, label=name)
     ax.set_xlabel('t [s]')
@@ -351,11 +346,9 @@ def _figures(sc: ScenarioSpec, runs: Sequence[tuple[str, dict]], out: Path) -> l
     ax.legend(fontsize=8)
     ax.set_title(f'{sc.name}: motor torque (ideal: the torque that keeps the imposed speed)',
                  fontsize=10)
-    paths.append(_save(fig, out / f'{sc.name}_motor_torque.png', matplotlib))
+    paths.append(save_figure(fig, out / f'{sc.name}_motor_torque.png', _DPI))
 
-    fig = Figure(figsize=(9.0, 4.5), layout='constrained')
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
+    fig, (ax,) = new_figure(1, (9.0, 4.5))
     for name, f in runs:
         sp = f['spectrum']
         sel = sp.freq <= 10.0
@@ -365,15 +358,8 @@ def _figures(sc: ScenarioSpec, runs: Sequence[tuple[str, dict]], out: Path) -> l
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f'{sc.name}: bit-speed spectra (settled window)', fontsize=10)
-    paths.append(_save(fig, out / f'{sc.name}_spectra.png', matplotlib))
+    paths.append(save_figure(fig, out / f'{sc.name}_spectra.png', _DPI))
     return paths
-
-
-def _save(fig, path: Path, matplotlib) -> Path:
-    with matplotlib.rc_context({'agg.path.chunksize': 20000}):
-        fig.savefig(path, dpi=110)
-    fig.clear()
-    return path
 
 
 # -- table ----------------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.results import Spectrum
 
 __all__ = ['plot_omega', 'plot_spectrum', 'plot_compare', 'plot_forces', 'plot_panels',
-           'plot_space_time']
+           'plot_space_time', 'new_figure', 'save_figure']
 
 _SIZE = (8.0, 4.5)    # figure size [in]
 _DPI = 120            # raster resolution [dots/in]
@@ -31,18 +31,20 @@ _LABEL_T = 't [s]'
 _LABEL_OMEGA = 'ω [rad/s]'
 
 
-def _figure(rows: int = 1, size: tuple[float, float] = _SIZE) -> tuple[Figure, list[Axes]]:
+def new_figure(rows: int = 1, size: tuple[float, float] = _SIZE) -> tuple[Figure, list[Axes]]:
+    """Return a figure of `rows` axes one above the other, sharing x; `size` [in], no pyplot."""
     fig = Figure(figsize=size, layout='constrained')
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     return fig, list(axes)
 
 
-def _save(fig: Figure, path: str | Path) -> Path:
+def save_figure(fig: Figure, path: str | Path, dpi: int = _DPI) -> Path:
+    """Write `fig` as a PNG at `path` (its folder made) at `dpi` [dots/in]; free it; the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     with matplotlib.rc_context({'agg.path.chunksize': 20000}):  # long dense lines render in chunks
-        fig.savefig(out, dpi=_DPI)
+        fig.savefig(out, dpi=dpi)
     fig.clear()
     return out
 
@@ -102,14 +104,14 @@ def plot_omega(t: np.ndarray, omega: np.ndarray, path: str | Path, *, omega_nomi
     """
     tt, om = _series(t, omega, 'omega')
     sel = _crop(tt, t_range)
-    fig, (ax,) = _figure()
+    fig, (ax,) = new_figure()
     ax.plot(tt[sel], om[sel], linewidth=0.8, label='bit ω(t)')
     _nominal(ax, omega_nominal)
     _limits(ax, tt, t_range)
     ax.set(xlabel=_LABEL_T, ylabel=_LABEL_OMEGA, title=title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc='upper right')
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_compare(runs: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str | Path, *,
@@ -137,7 +139,7 @@ def plot_compare(runs: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str |
     """
     if len(runs) == 0:
         raise AnalysisError('runs', 'is empty; pass at least one (label, t, omega)')
-    fig, (ax,) = _figure()
+    fig, (ax,) = new_figure()
     lo, hi = np.inf, -np.inf
     for i, run in enumerate(runs):
         if len(run) != 3:
@@ -152,7 +154,7 @@ def plot_compare(runs: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str |
     ax.set(xlabel=_LABEL_T, ylabel=_LABEL_OMEGA, title=title)
     ax.grid(True, alpha=0.3)
     ax.legend(loc='upper right')
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_spectrum(spectrum_or_list: Spectrum | Sequence[Spectrum], path: str | Path, *,
@@ -186,7 +188,7 @@ def plot_spectrum(spectrum_or_list: Spectrum | Sequence[Spectrum], path: str | P
     if labels is not None and len(labels) != len(specs):
         raise AnalysisError('labels', f'has {len(labels)} entries for {len(specs)} spectra')
     f_max = check.scalar('f_max', f_max, low=0.0, low_open=True)
-    fig, (ax,) = _figure()
+    fig, (ax,) = new_figure()
     same_window = len({s.window for s in specs}) == 1
     for i, spec in enumerate(specs):
         keep = spec.freq <= f_max * 1.001 + spec.resolution
@@ -205,7 +207,7 @@ def plot_spectrum(spectrum_or_list: Spectrum | Sequence[Spectrum], path: str | P
     ax.grid(True, alpha=0.3)
     if labels is not None:
         ax.legend(loc='center right')
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_forces(t: np.ndarray, W: np.ndarray, T: np.ndarray, path: str | Path, title: str, *,
@@ -235,7 +237,7 @@ def plot_forces(t: np.ndarray, W: np.ndarray, T: np.ndarray, path: str | Path, t
     tt, weight = _series(t, W, 'W')
     torque = check.signal('T', T, tt.size, tt)
     sel = _crop(tt, t_range)
-    fig, (top, bottom) = _figure(2, (8.0, 6.0))
+    fig, (top, bottom) = new_figure(2, (8.0, 6.0))
     top.plot(tt[sel], weight[sel] * 1e-3, linewidth=0.8, color='tab:blue')
     bottom.plot(tt[sel], torque[sel] * 1e-3, linewidth=0.8, color='tab:red')
     top.set(ylabel='W [kN]', title=title)
@@ -243,7 +245,7 @@ def plot_forces(t: np.ndarray, W: np.ndarray, T: np.ndarray, path: str | Path, t
     for ax in (top, bottom):
         ax.grid(True, alpha=0.3)
     _limits(bottom, tt, t_range)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_panels(panels: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str | Path, *,
@@ -268,7 +270,7 @@ def plot_panels(panels: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str 
     """
     if not panels:
         raise AnalysisError('panels', 'is empty; give at least one (label, t, omega)')
-    fig, axes = _figure(len(panels), size=(_SIZE[0], 2.25 * len(panels)))
+    fig, axes = new_figure(len(panels), size=(_SIZE[0], 2.25 * len(panels)))
     for letter, ax, (label, t, omega) in zip('abcdefghijklmnopqrstuvwxyz', axes, panels):
         tt, om = _series(t, omega, 'omega')
         ax.plot(tt, om, linewidth=0.6, color='tab:blue', antialiased=False)  # dense: small PNG
@@ -282,7 +284,7 @@ def plot_panels(panels: Sequence[tuple[str, np.ndarray, np.ndarray]], path: str 
     axes[-1].set_xlabel(_LABEL_T)
     axes[-1].set_xlim(0.0, max(float(np.max(p[1])) for p in panels))
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_space_time(t: np.ndarray, x: np.ndarray, omega: np.ndarray, path: str | Path, *,
@@ -332,10 +334,10 @@ def plot_space_time(t: np.ndarray, x: np.ndarray, omega: np.ndarray, path: str |
         low, high = float(om.min()), float(om.max())
         high = high if high > low else low + 1.0
     half_t, half_x = 0.5 * (tt[-1] - tt[0]) / (tt.size - 1), 0.5 * (xx[-1] - xx[0]) / (xx.size - 1)
-    fig, (ax,) = _figure(1, (8.0, 5.0))
+    fig, (ax,) = new_figure(1, (8.0, 5.0))
     image = ax.imshow(om.T, aspect='auto', origin='upper', interpolation='nearest',
                       cmap='coolwarm', vmin=low, vmax=high,
                       extent=(tt[0] - half_t, tt[-1] + half_t, xx[-1] + half_x, xx[0] - half_x))
     fig.colorbar(image, ax=ax, label=_LABEL_OMEGA)
     ax.set(xlabel=_LABEL_T, ylabel='depth x [m]', title=title)
-    return _save(fig, path)
+    return save_figure(fig, path)
