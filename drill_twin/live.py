@@ -337,12 +337,8 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
                     and all(monitor.node.count_subscribers(topic) >= n
                             for topic, n in subscribers.items()))
 
-        # the last state: the last tick (half a period early), or with a drive loop the last
-        # of the states published every few control periods
-        end = duration - (1.0 / rate if closed_loop else 0.5 / rate)
-
-        def done() -> bool:
-            return bool(rows) and rows[-1][1][0] >= end
+        def done() -> bool:   # the last tick, up to half a period early (a drive loop's too)
+            return bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate
 
         next_report = [time.monotonic()]
 
@@ -419,12 +415,17 @@ def _summary(monitor, joint, depth, setpoint, params, rate, t_resume, exit_codes
     if n >= 2:
         t = rows[:, 0]
         grid = t[0] + np.arange(int(round((t[-1] - t[0]) * rate)) + 1) / rate
-        lost = len(grid) - n
-        signals = {k: np.interp(grid, t, rows[:, i]) if lost else rows[:, i]
+        # grid times no sample arrived for (a drive loop's last state, at the duration, may lie
+        # between two grid times: it is not on the grid, and the samples are put on it)
+        k = (t - t[0]) * rate
+        on_grid = np.unique(np.round(k[np.abs(k - np.round(k)) < 1e-3]))
+        lost = len(grid) - len(on_grid)
+        regrid = len(grid) != n
+        signals = {k: np.interp(grid, t, rows[:, i]) if regrid else rows[:, i]
                    for i, k in enumerate(_JOINT_ROW)}
-        signals['d'] = np.interp(grid, t, depths) if lost else depths
+        signals['d'] = np.interp(grid, t, depths) if regrid else depths
         if len(weights) >= n:   # the set-point in force, joined by order like the depth of cut
-            signals['W0'] = np.interp(grid, t, weights[:n]) if lost else weights[:n]
+            signals['W0'] = np.interp(grid, t, weights[:n]) if regrid else weights[:n]
         try:
             metrics = summarize_run(signals['t'], signals, params)
         except AnalysisError as exc:
