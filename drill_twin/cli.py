@@ -74,7 +74,7 @@ def _new_bag(path: str | Path | None, overwrite: bool = False) -> None:
 
 
 def _print_json(obj) -> None:
-    from drill_twin.batch import json_ready
+    from drill_twin.pipeline.batch import json_ready
     print(json.dumps(json_ready(obj), indent=2))
 
 
@@ -93,14 +93,14 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     p = _params(args)
     freqs = natural_frequencies(p, args.count)
     if args.count is not None and len(freqs) < args.count:
-        from drill_twin.batch import describe
+        from drill_twin.pipeline.batch import describe
         print(f'drill-twin modes: note: {describe(p)} has {len(freqs)} modes, not '
               f'{args.count} (raise N1 for more)', file=sys.stderr)
     if args.json:
         _print_json({'model': p.model, 'alpha': p.alpha, 'N1': p.N1,
                      'frequencies_hz': freqs.tolist()})
         return 0
-    from drill_twin.batch import describe
+    from drill_twin.pipeline.batch import describe
     print(f'Natural frequencies of {describe(p)}, top drive held, bit free:')
     for i, f in enumerate(freqs, 1):
         print(f'  mode {i:2d}: {f:9.4f} Hz')
@@ -108,7 +108,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from drill_twin.batch import PlotWorker, describe, run_batch, write_outputs
+    from drill_twin.pipeline.batch import PlotWorker, describe, run_batch, write_outputs
 
     p = _params(args)
     _output_dir(args.out)            # everything checked before anything runs or is written
@@ -129,7 +129,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if plotter is not None:
             plotter.close()
     if args.bag:
-        from drill_twin.recording import write_trajectory_bag
+        from drill_twin.pipeline.recording import write_trajectory_bag
         paths['bag'] = write_trajectory_bag(result.trajectory, args.bag, overwrite=args.overwrite,
                                             profiles=result.profiles)
     if args.json:
@@ -146,7 +146,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from drill_twin.bench import as_dict, bench_all, bench_model, format_bench, interpreted_speed
+    from drill_twin.bench.simulate import (as_dict, bench_all, bench_model, format_bench,
+                                           interpreted_speed)
 
     p = _params(args)
     models = [args.model] if args.model else ['M1', 'M2']
@@ -165,7 +166,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_convergence(args: argparse.Namespace) -> int:
-    from drill_twin.bench import convergence, format_convergence
+    from drill_twin.bench.simulate import convergence, format_convergence
 
     p = _params(args)
     rows = convergence(p, args.duration, args.runs)
@@ -182,7 +183,7 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
 def _cmd_live(args: argparse.Namespace) -> int:
     import yaml
 
-    from drill_twin.live import check_run, run_live
+    from drill_twin.apps.live import check_run, run_live
 
     from drill_twin.control import load_schedule
 
@@ -192,7 +193,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
     if args.schedule:
         load_schedule(args.schedule).check_limits(params)
     if args.drive:
-        from drill_twin.live import check_drive
+        from drill_twin.apps.live import check_drive
         if args.schedule:
             from drill_twin.errors import ConfigError
             raise ConfigError('--schedule', args.schedule, "nothing with --drive (the drive "
@@ -256,7 +257,7 @@ def _recorded_states(bag: str | Path) -> int | None:
 
 
 def _cmd_bench_live(args: argparse.Namespace) -> int:
-    from drill_twin.bench_live import run_benchmark
+    from drill_twin.bench.live import run_benchmark
 
     result = run_benchmark(args.duration, real_time_factor=args.rtf, publish_rate=args.rate,
                            model=args.model, config=args.config,
@@ -265,7 +266,7 @@ def _cmd_bench_live(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench_drive(args: argparse.Namespace) -> int:
-    from drill_twin.bench_drive import run_drive_benchmark
+    from drill_twin.bench.drive import run_drive_benchmark
     from drill_twin.errors import ConfigError
 
     if args.set:   # both nodes read one parameter file; --set would reach the simulator only
@@ -279,8 +280,8 @@ def _cmd_bench_drive(args: argparse.Namespace) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from drill_twin.model.params import parse_overrides
-    from drill_twin.runs import load_run
-    from drill_twin.report import make_report
+    from drill_twin.pipeline.runs import load_run
+    from drill_twin.apps.report import make_report
 
     if args.config:
         params = _params(args)
@@ -293,7 +294,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 def _cmd_paper(args: argparse.Namespace) -> int:
-    from drill_twin.paper import reproduce
+    from drill_twin.apps.paper import reproduce
 
     result = reproduce(args.out, args.duration, progress=_Progress('paper', not args.json),
                        scenario=args.scenario, overwrite=args.overwrite)
@@ -358,7 +359,7 @@ def _parser() -> argparse.ArgumentParser:
                         'config/paper.yaml and --set)')
     sp.set_defaults(func=_cmd_params)
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')
-    from drill_twin.sweep import add_arguments as sweep_arguments
+    from drill_twin.apps.sweep import add_arguments as sweep_arguments
     sweep_arguments(sub.add_parser(
         'sweep', help='operating maps: parameter sweeps and ensembles on a local pool or Dask',
         description='operating maps: parameter sweeps and ensembles on a local pool or Dask'))
@@ -477,7 +478,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.modules.setdefault('coverage', None)   # `import coverage` fails: numba skips it
         gc.set_threshold(50_000)
     if argv[:1] == ['controllers']:   # its own parser, with its own --help
-        from drill_twin.controllers import main as controllers_main
+        from drill_twin.apps.controllers import main as controllers_main
         return controllers_main(argv[1:])
     args = _parser().parse_args(argv)
     try:

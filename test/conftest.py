@@ -92,7 +92,7 @@ def record_sim_run(ros_context, child_process, duration, params=None, topics=Non
     from std_srvs.srv import SetBool
 
     from drill_twin.interface import messages as msgs, qos as Q, topics as T
-    from drill_twin.live import Monitor, node_command
+    from drill_twin.apps.live import Monitor, node_command
     child = child_process(node_command('drill_twin.nodes.sim', params={
         'start_paused': True, 'duration': duration, **(params or {})}))
     watched = {T.JOINT_STATES: JointState, **(topics or {})}

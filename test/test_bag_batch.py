@@ -24,12 +24,12 @@ from drill_twin.interface import messages as msgs, topics as T
 from drill_twin.model.params import Params
 from drill_twin.model.signals import COLUMNS, BitState
 from drill_twin.nodes.publishers import StatePublisher
-from drill_twin.recording import run_profiled, write_trajectory_bag
+from drill_twin.pipeline.recording import run_profiled, write_trajectory_bag
 
 
 @pytest.fixture(scope='module')
 def trajectory():
-    from drill_twin.batch import run_batch
+    from drill_twin.pipeline.batch import run_batch
     from drill_twin.model.params import load_params
     return run_batch(load_params(None, {'model': 'M1'}), 0.5, 'paper', 1e-2).trajectory
 

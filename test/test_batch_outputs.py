@@ -10,7 +10,7 @@ import filecmp
 import numpy as np
 import pytest
 
-from drill_twin.batch import PlotWorker, _draw, _envelope, write_csv
+from drill_twin.pipeline.batch import PlotWorker, _draw, _envelope, write_csv
 from drill_twin.model.signals import COLUMNS, csv_header
 
 N = len(COLUMNS)

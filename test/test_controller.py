@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
 
 from drill_twin.control import RPM
-from drill_twin.live import Monitor, node_command
+from drill_twin.apps.live import Monitor, node_command
 from drill_twin.interface import messages as msgs, qos as Q
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'

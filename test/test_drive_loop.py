@@ -18,7 +18,7 @@ from std_srvs.srv import Trigger
 from drill_twin.errors import ConfigError
 from drill_twin.interface import messages as msgs, qos as Q
 from drill_twin.interface.topics import DIAGNOSTICS, DRIVE_MEASUREMENT
-from drill_twin.live import Monitor, node_command
+from drill_twin.apps.live import Monitor, node_command
 from drill_twin.model.params import load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.model.top_drive import ControlledRun

@@ -2,12 +2,16 @@
 
 Layers, bottom to top (a module may import its own layer and the ones below):
 
-    errors -> model -> analysis, control -> interface -> bag, nodes -> apps -> cli
+    errors -> model -> analysis, control -> interface -> bag, nodes -> pipeline -> apps -> bench
+    -> cli
 
 `bag` is storage only: reusable without the twin, it imports nothing of the twin but `errors`.
-`nodes` may use `bag` (the recorder, replay); apps are the top-level modules (batch, live, ...)
-and the `sweep` package. The imports are read from the source (every `import` statement,
-also those inside functions), so a lazy import cannot hide an upward dependency.
+`nodes` may use `bag` (the recorder, replay); `pipeline` holds the libraries the commands share
+(batch, recording, runs, session), `apps` the commands (live, report, paper, controllers, sweep),
+`bench` the benchmarks, `cli` the one command over them all. Every module of the package lives
+in one of these units: a new top-level module fails `test_every_module_has_a_layer`. The imports
+are read from the source (every `import` statement, also those inside functions), so a lazy
+import cannot hide an upward dependency.
 """
 import ast
 from pathlib import Path
@@ -16,7 +20,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'drill_twin'
 RANK = {'errors': 0, 'model': 1, 'analysis': 2, 'control': 2, 'interface': 3, 'bag': 4,
-        'nodes': 4, 'apps': 5, 'cli': 6}
+        'nodes': 4, 'pipeline': 5, 'apps': 6, 'bench': 7, 'cli': 8}
 ALLOWED_SAME_RANK = {('nodes', 'bag')}   # nodes may use storage, never the reverse
 BAG_MAY_IMPORT = {'bag', 'errors'}
 
@@ -24,10 +28,8 @@ BAG_MAY_IMPORT = {'bag', 'errors'}
 def _layer(module: str) -> str:
     parts = module.split('.')
     if len(parts) == 1 or parts[1] in ('__init__', '__main__'):
-        return 'apps'
-    if parts[1] in RANK and parts[1] != 'apps':
-        return parts[1]
-    return 'cli' if parts[1] == 'cli' else 'apps'
+        return 'cli'
+    return parts[1] if parts[1] in RANK else 'unplaced'
 
 
 def _modules() -> dict[str, Path]:
@@ -85,6 +87,11 @@ def test_no_module_imports_a_higher_layer(graph):
                     and (here, there) not in ALLOWED_SAME_RANK:
                 bad.append(f'{name} ({here}) -> {dep} ({there}): a sibling layer')
     assert not bad, 'upward imports:\n' + '\n'.join(sorted(bad))
+
+
+def test_every_module_has_a_layer(graph):
+    unplaced = sorted(name for name in graph if _layer(name) == 'unplaced')
+    assert not unplaced, f'modules outside the layers {sorted(RANK)}: {unplaced}'
 
 
 def test_no_import_cycles(graph):

@@ -4,7 +4,7 @@ import math
 import pytest
 
 from drill_twin.errors import ConfigError
-from drill_twin.live import run_live
+from drill_twin.apps.live import run_live
 
 
 def test_live_run_summarises_and_stops_cleanly(ros_domain, tmp_path):

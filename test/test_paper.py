@@ -6,8 +6,8 @@ import pytest
 import yaml
 
 from drill_twin.errors import BagError, ConfigError
-from drill_twin.paper import FIGURES, load_scenario, reproduce
-from drill_twin.report import RUN_FILE, load_run
+from drill_twin.apps.paper import FIGURES, load_scenario, reproduce
+from drill_twin.apps.report import RUN_FILE, load_run
 
 DURATION = 4.0   # [s] per run: end to end in a few seconds (four runs)
 

@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 from drill_twin.bag import BagReader, deserialize
-from drill_twin.batch import run_batch
+from drill_twin.pipeline.batch import run_batch
 from drill_twin.interface.messages import joint_values
 from drill_twin.model.params import load_params
 from drill_twin.model.signals import COLUMNS
-from drill_twin.recording import write_trajectory_bag
+from drill_twin.pipeline.recording import write_trajectory_bag
 
 DATA = Path(__file__).parent / 'data'
 PINNED = COLUMNS[:11]

@@ -1,4 +1,4 @@
-"""`drill-twin report`: a bag (live or batch) to figures and a metrics table (drill_twin.report)."""
+"""`drill-twin report` (drill_twin.apps.report): a bag, live or batch, to figures and metrics."""
 import json
 import math
 from pathlib import Path
@@ -8,9 +8,9 @@ import pytest
 import yaml
 
 from drill_twin.analysis.metrics import summarize
-from drill_twin.batch import json_ready, metrics_of, run_batch
+from drill_twin.pipeline.batch import json_ready, metrics_of, run_batch
 from drill_twin.errors import BagError
-from drill_twin.report import RUN_FILE, load_run, make_report
+from drill_twin.apps.report import RUN_FILE, load_run, make_report
 
 REFERENCE = Path(__file__).resolve().parents[1] / 'bags' / 'paper_M2_alpha1.00'
 FIGURES = ('omega', 'omega_zoom', 'spectrum', 'spectrum_low', 'forces')
@@ -25,7 +25,7 @@ def report(tmp_path_factory):
 
 
 def _direct(run):
-    """The metrics computed directly from the bag's signals, without drill_twin.report."""
+    """The metrics computed directly from the bag's signals, without drill_twin.apps.report."""
     p = run.params
     return summarize(run.t, run.signals, omega_nominal=p.Omega0, W0=p.W0, a=p.a,
                      omega_stick=p.omega_stick, bounce_W=p.bounce_W, settle_time=p.settle_time,
@@ -136,9 +136,9 @@ def test_float64_topics_align_by_log_time_and_params_are_assumed(tmp_path):
 def test_params_come_from_the_bags_params_topic_first(tmp_path):
     """A bag with a params topic (every batch bag, and live recordings) names its parameters
     there, before its drill_twin_run.yaml; the caller's Params still win."""
-    from drill_twin.recording import write_trajectory_bag
+    from drill_twin.pipeline.recording import write_trajectory_bag
     from drill_twin.model.params import load_params
-    from drill_twin.report import write_run_info
+    from drill_twin.apps.report import write_run_info
 
     params = load_params(None, {'model': 'M1', 'W0': 150e3})
     traj = run_batch(params, 0.2, sample_period=0.01).trajectory
@@ -237,8 +237,8 @@ def test_space_time_picture_from_the_profile_topic(tmp_path):
     """A bag with the string gets omega(x, t); one without (the reference) does not."""
     from drill_twin.model.params import load_params
     from drill_twin.model.simulator import Simulator
-    from drill_twin.recording import run_profiled, write_trajectory_bag
-    from drill_twin.runs import load_profiles
+    from drill_twin.pipeline.recording import run_profiled, write_trajectory_bag
+    from drill_twin.pipeline.runs import load_profiles
     p = load_params()
     traj, profiles = run_profiled(Simulator(p), 3.0, 1e-2, 20.0)
     bag = write_trajectory_bag(traj, tmp_path / 'string', profiles=profiles)

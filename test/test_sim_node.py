@@ -24,7 +24,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from drill_twin.analysis.metrics import sliding_severity
 from drill_twin.analysis.regimes import regime_flags
-from drill_twin.live import Monitor, node_command
+from drill_twin.apps.live import Monitor, node_command
 from drill_twin.model.params import Params, load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.interface import messages as msgs, qos as Q, topics as T

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from drill_twin.batch import run_batch
+from drill_twin.pipeline.batch import run_batch
 from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model.characteristics import WaveRun
 from drill_twin.model.modal import natural_frequencies

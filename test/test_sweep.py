@@ -17,9 +17,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from drill_twin.sweep import main
-from drill_twin.sweep.spec import SpecError, axis_values, load_spec, parse_spec, perturbation_of
-from drill_twin.sweep.table import COST_COLUMNS, Journal
+from drill_twin.apps.sweep import main
+from drill_twin.apps.sweep.spec import (SpecError, axis_values, load_spec, parse_spec,
+                                        perturbation_of)
+from drill_twin.apps.sweep.table import COST_COLUMNS, Journal
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,7 +50,7 @@ def results_only(df):
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, '-m', 'drill_twin.sweep', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'drill_twin.apps.sweep', *map(str, args)],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
 
 
@@ -108,7 +109,7 @@ def test_engines_give_identical_tables(small_reference, tmp_path, engine, capsys
 def test_resume_after_sigkill_recomputes_nothing_finished(tmp_path):
     spec = write_spec(tmp_path, RESUMABLE)
     out = tmp_path / 'killed'
-    cmd = [sys.executable, '-m', 'drill_twin.sweep', str(spec), '--out', str(out),
+    cmd = [sys.executable, '-m', 'drill_twin.apps.sweep', str(spec), '--out', str(out),
            '--workers', '1', '--batch', '1', '--quiet']
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     journal = out / 'runs.csv'
@@ -142,7 +143,7 @@ def test_resume_after_sigkill_recomputes_nothing_finished(tmp_path):
 def test_ctrl_c_stops_quickly_keeps_runs_and_says_how_to_resume(tmp_path):
     spec = write_spec(tmp_path, {**RESUMABLE, 'runs': 6})
     out = tmp_path / 'interrupted'
-    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.sweep', str(spec), '--out',
+    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.apps.sweep', str(spec), '--out',
                              str(out), '--workers', '2', '--batch', '1'], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True,   # SIGINT as a terminal has it (CI may not)
@@ -258,17 +259,17 @@ def test_spec_forms_expand_and_seed_the_runs(tmp_path):
 
 
 def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch, capsys):
-    import drill_twin.batch
+    import drill_twin.pipeline.batch
     from drill_twin.errors import ModelError
 
-    real = drill_twin.batch.run_batch
+    real = drill_twin.pipeline.batch.run_batch
 
     def flaky(params, *args, **kwargs):
         if params.W0 == 190e3 and params.Omega0 == 36.0:
             raise ModelError(1.25, 'omega', 'is no longer finite')
         return real(params, *args, **kwargs)
 
-    monkeypatch.setattr(drill_twin.batch, 'run_batch', flaky)
+    monkeypatch.setattr(drill_twin.pipeline.batch, 'run_batch', flaky)
     spec = write_spec(tmp_path, SMALL)
     out = tmp_path / 'out'
     assert main([str(spec), '--out', str(out), '--serial', '--no-maps', '--quiet']) == 0
@@ -284,7 +285,7 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch, cap
     assert main([str(spec), '--out', str(out), '--serial', '--no-maps', '--quiet',
                  '--json']) == 0
     assert json.loads(capsys.readouterr().out)['computed'] == 0
-    monkeypatch.setattr(drill_twin.batch, 'run_batch', real)
+    monkeypatch.setattr(drill_twin.pipeline.batch, 'run_batch', real)
     assert main([str(spec), '--out', str(out), '--serial', '--no-maps', '--quiet', '--json',
                  '--retry-failed']) == 0
     assert json.loads(capsys.readouterr().out)['computed'] == 2
@@ -292,7 +293,7 @@ def test_failed_run_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch, cap
 
 
 def test_a_lost_task_is_not_journalled_and_a_rerun_retries_it(tmp_path, monkeypatch, capsys):
-    import drill_twin.sweep.run as core
+    import drill_twin.apps.sweep.run as core
 
     real = core.run_tasks
 
@@ -317,7 +318,7 @@ def test_a_lost_task_is_not_journalled_and_a_rerun_retries_it(tmp_path, monkeypa
 
 
 def test_batches_hold_about_a_second_of_work_and_shrink_at_the_end():
-    from drill_twin.sweep.engines import BatchSizer
+    from drill_twin.apps.sweep.engines import BatchSizer
 
     spec = parse_spec({'runs': 400, 'duration': 10.0})
     front = spec.runs[0].task

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from drill_twin.batch import metrics_of
+from drill_twin.pipeline.batch import metrics_of
 from drill_twin.control import (DriveConfig, ImpedanceMatching, MotorLimits, SoftTorque,
                                 SoftTorqueTuning, StiffPI, SurfaceCommand, ZTorque,
                                 pipe_impedance, reflection_coefficient, string_first_mode)

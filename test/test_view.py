@@ -38,7 +38,7 @@ from drill_twin.interface import qos as Q, topics as T
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 from drill_twin.model.params import SPECS
 from drill_twin.model.signals import JOINT_NAMES
-from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
+from drill_twin.nodes.launch import ChildNode, Monitor, node_command, ros_env
 from drill_twin.nodes.view import SUBPROTOCOL, served_port
 
 ROOT = Path(__file__).resolve().parents[1]

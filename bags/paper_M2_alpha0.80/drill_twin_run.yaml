@@ -1,7 +1,7 @@
 run: M2_alpha0.80
 start: paper
 sample_period: 0.01
-source: drill_twin.paper.reproduce (scenario_paper.yaml)
+source: drill_twin.apps.paper.reproduce (scenario_paper.yaml)
 params:
   model: M2
   alpha: 0.8

@@ -49,7 +49,7 @@ order for smooth motion. The motion has kinks (stick/slip, wearflat contact, wav
 which BDF2 carries the old slope, so the statistics converge at first order; at dt = 1 ms the
 stick fraction is 1.5 % low with BDF2 and 3.0 % low with backward Euler (order 1, the element
 kernel's scheme, d at the start of the step), against the finest grid (the convergence study of
-`drill_twin.waves_bench`, README).
+`drill_twin.bench.waves`, README).
 
 The implicit solve is `bit_solve.bit_solve` (model/bit_solve.py), shared with the element
 kernel: Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1) coordinates where
@@ -108,7 +108,7 @@ __all__ = ['TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'DEFAULT_DT', 'DEFAULT_SUBS
 
 #: default target wave step [s]: the grid takes the largest dt = dx / c <= DEFAULT_DT with dx
 #: dividing L1 and L2 (at alpha = 1: dx = 200 m / 64 = 3.125 m, dt = 0.9947 ms). Chosen by the
-#: convergence study of `drill_twin.waves_bench` (README).
+#: convergence study of `drill_twin.bench.waves` (README).
 DEFAULT_DT = 1.0e-3
 #: default bit sub-steps per wave step (see `waves_bench`).
 DEFAULT_SUBSTEPS = 1

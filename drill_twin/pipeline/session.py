@@ -1,7 +1,7 @@
 """A live session: the twin's nodes as child processes, watched from here, started and stopped once.
 
 `LiveSession` is the one start - wait - resume - watch - stop sequence the launcher
-(`drill_twin.live`), the real-time benchmark (`drill_twin.bench_live`) and the tests share::
+(`drill_twin.apps.live`), the real-time benchmark (`drill_twin.bench.live`) and the tests share::
 
     with LiveSession(specs, topics, namespace='/drill') as s:
         s.wait_ready(lambda: s.monitor.matched('/drill/joint_states'), timeout=30.0)
@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Optional, Sequence
 
 from drill_twin.errors import DrillTwinError
-from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
+from drill_twin.nodes.launch import ChildNode, Monitor, node_command, ros_env
 
 __all__ = ['LiveError', 'LiveSession']
 

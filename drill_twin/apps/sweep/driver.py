@@ -13,11 +13,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from drill_twin.sweep import run as core
-from drill_twin.sweep.engines import BatchSizer, Engine
-from drill_twin.sweep.spec import Spec, SpecError
-from drill_twin.sweep.summary import Progress, write_summary
-from drill_twin.sweep.table import JOURNAL, Journal, build_table, write_table
+from drill_twin.apps.sweep import run as core
+from drill_twin.apps.sweep.engines import BatchSizer, Engine
+from drill_twin.apps.sweep.spec import Spec, SpecError
+from drill_twin.apps.sweep.summary import Progress, write_summary
+from drill_twin.apps.sweep.table import JOURNAL, Journal, build_table, write_table
 
 __all__ = ['Interrupted', 'check_out_dir', 'run_sweep', 'TABLE_EVERY']
 
@@ -169,6 +169,6 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
 
 
 def _draw(spec: Spec, df, out: Path) -> list[Path]:
-    from drill_twin.sweep.maps import draw_maps
+    from drill_twin.apps.sweep.maps import draw_maps
 
     return draw_maps(spec, df, out)

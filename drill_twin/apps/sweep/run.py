@@ -3,7 +3,7 @@
 The sweep uses only `load_params`, `Params.replace`, `Params.as_dict`, `run_batch` (its
 `.metrics.as_dict()` and `.wall_time`) and `stability.axial_chatter_root`; a rename in the core is a
 fix in this file alone. `run_tasks` is what a worker executes (a local process, a Dask worker): it
-must stay importable by name (``drill_twin.sweep.run.run_tasks``) and return plain data.
+must stay importable by name (``drill_twin.apps.sweep.run.run_tasks``) and return plain data.
 """
 from __future__ import annotations
 
@@ -112,7 +112,7 @@ def run_tasks(tasks: list[RunTask]) -> list[dict[str, Any]]:
     'cpu_time_s' (run and metrics), 'kernel_time_s' (stepping only), 'worker', and on success
     every metric of `metric_names`.
     """
-    from drill_twin.batch import run_batch
+    from drill_twin.pipeline.batch import run_batch
 
     out = []
     worker = worker_name()
@@ -158,7 +158,7 @@ def estimated_cost(params, duration: float) -> float:
 
 def warm_up() -> str:
     """Load the compiled kernel in this process (from numba's cache) with a tiny run."""
-    from drill_twin.batch import run_batch
+    from drill_twin.pipeline.batch import run_batch
     from drill_twin.model.params import load_params
 
     p = load_params()

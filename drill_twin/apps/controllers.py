@@ -29,7 +29,7 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 
 from drill_twin.analysis.metrics import spectrum
-from drill_twin.batch import describe, json_ready, metrics_of
+from drill_twin.pipeline.batch import describe, json_ready, metrics_of
 from drill_twin.control import (MotorLimits, drive_law_from_dict, pipe_impedance,
                                 reflection_coefficient)
 from drill_twin.errors import ConfigError, ModelError, run_command
@@ -389,7 +389,10 @@ def format_table(records: Sequence[dict]) -> str:
 
 # -- command line ---------------------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the arguments of ``drill-twin controllers`` (``python -m drill_twin.controllers``)."""
+    """Add the arguments of ``drill-twin controllers``.
+
+    Also ``python -m drill_twin.apps.controllers``.
+    """
     parser.add_argument('scenario', nargs='?', default=None,
                         help='study file (default config/controllers.yaml)')
     parser.add_argument('--out', default='out/controllers',
@@ -434,7 +437,7 @@ def run_args(args: argparse.Namespace) -> int:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m drill_twin.controllers [SCENARIO] [--out DIR] [--quick] [--json]``."""
+    """``python -m drill_twin.apps.controllers [SCENARIO] [--out DIR] [--quick] [--json]``."""
     parser = add_arguments(argparse.ArgumentParser(
         prog='drill-twin controllers',
         description='surface control laws against stick-slip on the twin, in batch'))

@@ -17,13 +17,13 @@ from typing import Any, Callable
 import numpy as np
 
 from drill_twin.analysis.metrics import RunMetrics, spectrum
-from drill_twin.batch import describe, json_ready, run_batch
+from drill_twin.pipeline.batch import describe, json_ready, run_batch
 from drill_twin.errors import BagError, ConfigError
 from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, default_config_path, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Trajectory
 from drill_twin.model.stability import axial_chatter_root
-from drill_twin.runs import write_run_info
+from drill_twin.pipeline.runs import write_run_info
 
 __all__ = ['RunSpec', 'Scenario', 'RunResult', 'PaperResult', 'default_scenario_path',
            'load_scenario', 'reproduce', 'FIGURES']
@@ -349,7 +349,7 @@ def reproduce(out_dir: str | Path, duration: float | None = None,
     BagError
         A bag exists and `overwrite` is false, or a bag cannot be written.
     """
-    from drill_twin.recording import write_trajectory_bag
+    from drill_twin.pipeline.recording import write_trajectory_bag
 
     sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     duration = sc.duration if duration is None else _number('duration', duration)
@@ -379,7 +379,7 @@ def reproduce(out_dir: str | Path, duration: float | None = None,
                                    overwrite=overwrite)
         write_run_info(bag, spec.params, run=spec.name, start=sc.start,
                        sample_period=sc.decimation * sc.sample_period,
-                       source=f'drill_twin.paper.reproduce ({sc.path.name})')
+                       source=f'drill_twin.apps.paper.reproduce ({sc.path.name})')
         natural = natural_frequencies(spec.params)
         f = batch.metrics.dominant_frequency_hz
         results.append(RunResult(spec, batch.metrics, natural, _nearest_mode(natural, f), bag,

@@ -22,8 +22,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from drill_twin.sweep import run as core
-from drill_twin.sweep.spec import Spec, SpecError
+from drill_twin.apps.sweep import run as core
+from drill_twin.apps.sweep.spec import Spec, SpecError
 
 __all__ = ['Journal', 'build_table', 'write_table', 'JOURNAL', 'TABLE', 'REGIMES',
            'STAT_SUFFIXES', 'regime_of']

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from drill_twin.sweep import run as core
+from drill_twin.apps.sweep import run as core
 
 __all__ = ['PANELS', 'draw_maps', 'is_geometric']
 

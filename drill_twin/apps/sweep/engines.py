@@ -25,8 +25,8 @@ import threading
 import time
 from typing import Iterator
 
-from drill_twin.sweep import run as core
-from drill_twin.sweep.spec import SpecError, SweepError
+from drill_twin.apps.sweep import run as core
+from drill_twin.apps.sweep.spec import SpecError, SweepError
 
 __all__ = ['Engine', 'SerialEngine', 'PoolEngine', 'DaskEngine', 'BatchSizer', 'make_engine',
            'default_workers']
@@ -196,7 +196,7 @@ class PoolEngine(Engine):
 
         try:
             ctx = multiprocessing.get_context('forkserver')
-            ctx.set_forkserver_preload(['drill_twin.sweep.run', 'drill_twin.batch'])
+            ctx.set_forkserver_preload(['drill_twin.apps.sweep.run', 'drill_twin.pipeline.batch'])
         except ValueError:  # no forkserver on this platform
             ctx = multiprocessing.get_context('spawn')
         return ProcessPoolExecutor(max_workers=self.slots, mp_context=ctx,

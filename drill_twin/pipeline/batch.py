@@ -72,7 +72,7 @@ def run_batch(params: Params, duration: float, start: str = 'paper', sample_peri
     t0 = time.perf_counter()
     profiles = None
     if profile_rate > 0:
-        from drill_twin.recording import run_profiled
+        from drill_twin.pipeline.recording import run_profiled
         traj, profiles = run_profiled(sim, duration, sample_period, profile_rate, progress)
     else:
         traj = sim.run(duration, sample_period, progress)

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drill_twin.batch import run_batch
+from drill_twin.pipeline.batch import run_batch
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator
@@ -127,7 +127,7 @@ def convergence(p: Params, duration: float = 100.0, runs: int = 3,
     """Statistics of the paper scenario against the step, N2 and the cutting scheme.
 
     The step is dt (`dts`) for M1 and M2 by elements, wave_dt (`wave_dts`) for M2 by
-    characteristics (`drill_twin.waves_bench` has the fuller study, with standard errors).
+    characteristics (`drill_twin.bench.waves` has the fuller study, with standard errors).
     """
     if runs < 2:
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
@@ -159,7 +159,7 @@ def format_convergence(model: str, rows: list[ConvergenceRow]) -> str:
 def interpreted_speed(model: str, duration: float = 0.2) -> float:
     """Measure simulated s per wall s of the same kernel uncompiled (NUMBA_DISABLE_JIT=1)."""
     code = ('from drill_twin.model.params import load_params;'
-            'from drill_twin.batch import run_batch;'
+            'from drill_twin.pipeline.batch import run_batch;'
             f'r = run_batch(load_params(overrides={{"model": "{model}"}}), {duration});'
             'print(r.speed_factor)')
     env = {**os.environ, 'NUMBA_DISABLE_JIT': '1'}

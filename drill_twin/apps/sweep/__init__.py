@@ -1,7 +1,7 @@
 """Parameter sweeps and ensembles: operating maps of the drill-string over any parameter keys.
 
 ``drill-twin sweep SPEC.yaml [--out DIR] [--workers N | --scheduler ADDRESS | --serial] [--json]``
-(also ``python -m drill_twin.sweep SPEC.yaml ...``). The spec (`spec.py`) is validated in full
+(also ``python -m drill_twin.apps.sweep SPEC.yaml ...``). The spec (`spec.py`) is validated in full
 before any run; runs go to a local process pool (default, all cores), a Dask cluster
 (``--scheduler tcp://HOST:PORT``) or a LocalCluster here (``--scheduler local:N``) (`engines.py`);
 every finished run is journalled at once (`table.py`), so the same command on the same DIR
@@ -83,17 +83,17 @@ def run_from_args(args: argparse.Namespace) -> int:
 
     DrillTwinError (a bad spec, an unreachable scheduler) propagates: the caller prints one line.
     """
-    from drill_twin.sweep.driver import Interrupted, run_sweep
-    from drill_twin.sweep.engines import make_engine
-    from drill_twin.sweep.spec import load_spec
+    from drill_twin.apps.sweep.driver import Interrupted, run_sweep
+    from drill_twin.apps.sweep.engines import make_engine
+    from drill_twin.apps.sweep.spec import load_spec
 
     spec = load_spec(args.spec)
     if args.batch is not None and args.batch < 1:
-        from drill_twin.sweep.spec import SpecError
+        from drill_twin.apps.sweep.spec import SpecError
         raise SpecError(f'--batch {args.batch}: at least 1')
     out = Path(args.out) if args.out else default_out(args.spec)
     if not args.connect_timeout > 0:
-        from drill_twin.sweep.spec import SpecError
+        from drill_twin.apps.sweep.spec import SpecError
         raise SpecError(f'--connect-timeout {args.connect_timeout}: a time > 0 s')
     engine = make_engine(args.serial, args.workers, args.scheduler, args.connect_timeout)
     main_thread = threading.current_thread() is threading.main_thread()
@@ -106,7 +106,7 @@ def run_from_args(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 130
     except OSError as exc:   # the output directory cannot be written (permissions, disk full)
-        from drill_twin.sweep.spec import SweepError
+        from drill_twin.apps.sweep.spec import SweepError
         where = exc.filename or out
         kept = (f'; the finished runs are in {out / "runs.csv"}'
                 if (out / 'runs.csv').is_file() else '')
@@ -144,7 +144,7 @@ def _format(s: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m drill_twin.sweep SPEC ...`: parse, run, one line per error (exit 2)."""
+    """`python -m drill_twin.apps.sweep SPEC ...`: parse, run, one line per error (exit 2)."""
     from drill_twin.errors import run_command
 
     parser = add_arguments(argparse.ArgumentParser(

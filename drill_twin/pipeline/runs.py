@@ -6,9 +6,9 @@ JointState except the depth of cut, which comes from its Float64 topic aligned t
 
 Which parameters produced a bag: the caller's `Params` when given; else the bag's ``<ns>/params``
 topic (the simulator publishes its `Params.as_dict()` as YAML there, latched, and batch bags carry
-it too; the last message wins); else the file `drill_twin_run.yaml` that `drill_twin.paper` writes
-next to its ``metadata.yaml`` (`write_run_info`); else `config/paper.yaml` is assumed (and the
-titles say so).
+it too; the last message wins); else the file `drill_twin_run.yaml` that `drill_twin.apps.paper`
+writes next to its ``metadata.yaml`` (`write_run_info`); else `config/paper.yaml` is assumed
+(and the titles say so).
 
 `load_profiles` reads the state along the string (``<ns>/profile``, sensor_msgs/JointState: depth,
 omega, torque per grid point) when the bag has it.
@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from drill_twin.bag import BagReader, deserialize
-from drill_twin.batch import describe
+from drill_twin.pipeline.batch import describe
 from drill_twin.errors import BagError, ConfigError
 from drill_twin.model.params import Params, load_params
 from drill_twin.model.signals import JOINTS, SCALAR_TOPICS

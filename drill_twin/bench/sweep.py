@@ -1,4 +1,4 @@
-"""Benchmark of the sweep engines: ``python -m drill_twin.sweep.bench [--points 100] [--json]``.
+"""Benchmark of the sweep engines: ``python -m drill_twin.bench.sweep [--points 100] [--json]``.
 
 A sweep of `points` points (W0 x Omega0, one run each) of `duration` s of M2 (alpha = 1) from the
 paper state, on a local pool of 1 worker, of 2 workers and on a 2-worker Dask LocalCluster
@@ -19,11 +19,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from drill_twin.sweep.driver import run_sweep
-from drill_twin.sweep.engines import DaskEngine, PoolEngine
-from drill_twin.sweep.spec import parse_spec
-from drill_twin.sweep.summary import json_ready
-from drill_twin.sweep.table import TABLE
+from drill_twin.apps.sweep.driver import run_sweep
+from drill_twin.apps.sweep.engines import DaskEngine, PoolEngine
+from drill_twin.apps.sweep.spec import parse_spec
+from drill_twin.apps.sweep.summary import json_ready
+from drill_twin.apps.sweep.table import TABLE
 
 __all__ = ['bench_spec', 'bench_engine', 'task_overhead', 'main']
 
@@ -116,7 +116,7 @@ def _format(rows: list[dict], spec_raw: dict, load: tuple) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; print a Markdown table (or JSON)."""
-    parser = argparse.ArgumentParser(prog='python -m drill_twin.sweep.bench',
+    parser = argparse.ArgumentParser(prog='python -m drill_twin.bench.sweep',
                                      description=__doc__.splitlines()[0])
     parser.add_argument('--points', type=int, default=100, help='points (one run each)')
     parser.add_argument('--duration', type=float, default=100.0, help='simulated s per run')

@@ -13,7 +13,7 @@
 Outputs are compared at about the same sampling period (1 ms: every round(1 ms / dt) wave steps),
 since omega max and the stick fraction are read off the samples.
 
-``python -m drill_twin.waves_bench [--runs 8] [--quick] [--json PATH]`` prints both.
+``python -m drill_twin.bench.waves [--runs 8] [--quick] [--json PATH]`` prints both.
 """
 from __future__ import annotations
 
@@ -159,7 +159,7 @@ def ensemble(setting: Setting, runs: int = 8, duration: float = 100.0) -> Row:
             data = run.run(duration, _out_every(setting.grid))
             values.append(_statistics(data[:, 0], data, setting.params))
         else:
-            from drill_twin.batch import run_batch
+            from drill_twin.pipeline.batch import run_batch
             result = run_batch(setting.params, duration, 'paper', SAMPLE_PERIOD,
                                perturbation=1e-6 * i)
             traj = result.trajectory
@@ -213,7 +213,7 @@ def format_rows(rows: list[Row], header: bool = True, reference: Row | None = No
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the step cost and the convergence study (python -m drill_twin.waves_bench)."""
+    """Print the step cost and the convergence study (python -m drill_twin.bench.waves)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--runs', type=int, default=8)
     ap.add_argument('--duration', type=float, default=100.0)

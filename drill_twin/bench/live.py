@@ -134,7 +134,7 @@ def run_benchmark(duration: float = 60.0, real_time_factor: float = 1.0,
     from drill_twin.errors import ConfigError
     from drill_twin.interface.qos import MONITOR_QOS
     from drill_twin.model.params import load_params
-    from drill_twin.session import LiveError, LiveSession
+    from drill_twin.pipeline.session import LiveError, LiveSession
     if not (math.isfinite(real_time_factor) and real_time_factor > 0):
         raise ConfigError('real_time_factor', real_time_factor, '> 0 for a real-time benchmark')
     params = {'start_paused': True, 'duration': float(duration),

@@ -87,9 +87,9 @@ def run_drive_benchmark(duration: float = 20.0, lockstep: bool = False,
     from drill_twin.errors import ConfigError
     from drill_twin.interface.qos import MONITOR_QOS
     from drill_twin.interface.sim_params import SIM_NODE_SPECS
-    from drill_twin.live import check_drive
+    from drill_twin.apps.live import check_drive
     from drill_twin.model.params import load_params
-    from drill_twin.session import LiveError, LiveSession
+    from drill_twin.pipeline.session import LiveError, LiveSession
     if not (math.isfinite(duration) and duration > 0):
         raise ConfigError('duration', duration, 'a simulated time > 0 s')
     if not (math.isfinite(real_time_factor) and real_time_factor >= 0):

@@ -1,9 +1,9 @@
 """The views of one run from its bag (``drill-twin report PATH``): figures and a metrics table.
 
-`make_report` reads the bag with `drill_twin.runs.load_run`, draws the paper's views of it
+`make_report` reads the bag with `drill_twin.pipeline.runs.load_run`, draws the paper's views of it
 (Figs. 5-9: omega(t) against the nominal speed, a 0-10 s zoom, spectra 0-20 Hz and 0-2 Hz, W and T),
 the space-time picture of omega(x, t) along the string when the bag has the ``profile`` topic
-(`drill_twin.runs.load_profiles`), and writes the metrics of
+(`drill_twin.pipeline.runs.load_profiles`), and writes the metrics of
 `drill_twin.analysis.metrics.summarize_run` as Markdown and JSON.
 """
 from __future__ import annotations
@@ -15,8 +15,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 from drill_twin.analysis.metrics import RunMetrics, spectrum, summarize_run
-from drill_twin.runs import RUN_FILE, REQUIRED, RunSignals, load_profiles, load_run, write_run_info
-from drill_twin.batch import json_ready
+from drill_twin.pipeline.runs import (RUN_FILE, REQUIRED, RunSignals, load_profiles, load_run,
+                                      write_run_info)
+from drill_twin.pipeline.batch import json_ready
 from drill_twin.model.params import Params
 
 __all__ = ['RUN_FILE', 'REQUIRED', 'RunSignals', 'Report', 'load_run', 'make_report',

@@ -5,8 +5,8 @@
 ROS_DOMAIN_ID with discovery on this host; waits until every node sees the others; resumes the
 simulator for `duration` seconds of simulated drilling, reporting progress; stops the children
 with SIGINT (then SIGTERM, SIGKILL); and summarises the bit's behaviour from what it received
-(`drill_twin.analysis.metrics.summarize_run`). The sequence is `drill_twin.session.LiveSession`,
-which the benchmark and the tests use too.
+(`drill_twin.analysis.metrics.summarize_run`). The sequence is
+`drill_twin.pipeline.session.LiveSession`, which the benchmark and the tests use too.
 """
 from __future__ import annotations
 
@@ -26,8 +26,8 @@ import numpy as np
 from drill_twin.interface.messages import joint_values
 from drill_twin.interface.topics import NAMESPACE
 from drill_twin.model.signals import JOINTS
-from drill_twin.nodes._graph import ChildNode, Monitor, node_command, ros_env
-from drill_twin.session import LiveError, LiveSession
+from drill_twin.nodes.launch import ChildNode, Monitor, node_command, ros_env
+from drill_twin.pipeline.session import LiveError, LiveSession
 
 __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
            'check_drive', 'check_run', 'node_command', 'ros_env', 'DEFAULT_NAMESPACE']

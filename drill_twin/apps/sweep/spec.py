@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from drill_twin.errors import DrillTwinError
-from drill_twin.sweep import run as core
+from drill_twin.apps.sweep import run as core
 
 __all__ = ['SweepError', 'SpecError', 'Point', 'Run', 'Spec', 'load_spec', 'parse_spec',
            'axis_values', 'perturbation_of', 'run_key', 'KEYS']

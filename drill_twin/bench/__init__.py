@@ -1,0 +1,1 @@
+"""The benchmarks: simulate (`drill-twin bench`), drive, live, waves (convergence), sweep."""

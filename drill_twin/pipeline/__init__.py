@@ -1,0 +1,1 @@
+"""Libraries the commands share: batch runs, recording, runs read back, live sessions."""
