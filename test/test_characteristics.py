@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import fsolve
 
 from drill_twin.errors import ConfigError
-from drill_twin.model import characteristics as ch
+from drill_twin.model.schemes import characteristics as ch
 from drill_twin.model.bit_rock import EPS1, SIGMA1, SIGMA2, contact, law_vector
 from drill_twin.model.bit_solve import bit_bracketed, bit_solve
 from drill_twin.model.modal import continuous_frequencies
@@ -84,7 +84,7 @@ def test_the_joint_scatters_a_pulse_by_the_impedance_ratio_and_keeps_its_energy(
         return np.sum(z * (om ** 2 + (tq / z) ** 2))
 
     e0 = energy()
-    run.advance(int(round(200.0 / g.dx)))       # the pulse has passed the joint, not the ends
+    run.step(int(round(200.0 / g.dx)))       # the pulse has passed the joint, not the ends
     _, om, tq = run.profile()
     r_omega = (zp - zc) / (zp + zc)                # reflected speed / incident speed
     t_omega = 2 * zp / (zp + zc)                   # transmitted speed / incident speed

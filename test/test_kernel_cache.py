@@ -19,7 +19,7 @@ PROBE = """
 import json, sys
 from drill_twin.model.params import load_params
 from drill_twin.model.simulator import Simulator
-from drill_twin.model import characteristics
+from drill_twin.model.schemes import characteristics
 traj = Simulator(load_params(sys.argv[1])).run(0.2, 0.01)
 stats = characteristics.advance_waves.stats
 print(json.dumps({'v': traj['v'][-1], 'W': traj['W'][-1], 'T': traj['T'][-1],

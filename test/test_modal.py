@@ -80,7 +80,7 @@ def test_characteristics_modes_are_the_continuous_ones_with_the_bit_inertia(pape
     p = paper.replace(torsion_scheme='characteristics', alpha=0.8)
     np.testing.assert_array_equal(natural_frequencies(p, 6),
                                   continuous_frequencies(p, 6, I2=p.derived.I2))
-    from drill_twin.model.characteristics import build_grid
+    from drill_twin.model.schemes.characteristics import build_grid
 
     g = build_grid(p, p.wave_dt)
     f = natural_frequencies(p)

@@ -8,7 +8,7 @@ import pytest
 
 from drill_twin.pipeline.batch import run_batch
 from drill_twin.errors import ConfigError, ModelError
-from drill_twin.model.characteristics import WaveRun
+from drill_twin.model.schemes.characteristics import WaveRun
 from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import load_params
 from drill_twin.model.signals import COLUMNS, column
@@ -162,13 +162,13 @@ def test_step_is_the_same_physics_as_run(model):
 def test_characteristics_step_reports_the_time_asked_from_the_grid_around_it():
     sim = Simulator(params('M2'))
     dt = sim.max_step
-    assert sim.waves and dt == pytest.approx(200.0 / 64 / math.sqrt(PAPER.G / PAPER.rho))
+    assert sim.fixed_step and dt == pytest.approx(200.0 / 64 / math.sqrt(PAPER.G / PAPER.rho))
     grid = WaveRun(params('M2')).run(10.1, out_every=1)   # every grid state, past 10 s
     grid_t, grid_col = grid[:, 0], {name: grid[:, column(name)] for name in COLUMNS}
     states = [sim.step(0.01) for _ in range(1000)]
     t = np.array([s.t for s in states])
     np.testing.assert_allclose(t, 0.01 * np.arange(1, 1001), rtol=0, atol=1e-12)   # uniform
-    assert 0.0 <= sim._ax[0] - t[-1] < dt                   # the grid is at most a step ahead
+    assert 0.0 <= sim.model_time - t[-1] < dt                   # the grid is at most a step ahead
     # the outputs are the grid states interpolated linearly to the time asked
     for name in ('omega', 'v', 'T', 'phi'):
         np.testing.assert_allclose([getattr(s, name) for s in states],
@@ -216,10 +216,10 @@ def test_a_state_that_stops_being_finite_ends_the_run_saying_when(model):
     sim = Simulator(params(model))
     sim.step(0.1)
     # no public input can do this: the commands and parameters are checked
-    if sim.waves:
-        sim._wave.down_c[:] = math.nan
+    if sim.fixed_step:
+        sim.scheme.state.down_c[:] = math.nan
     else:
-        sim._om[5] = math.nan
+        sim.scheme.om[5] = math.nan
     with pytest.raises(ModelError, match=r'stopped at t = 0\.1\d+ s: omega is no longer finite'):
         sim.run(1.0)
 

@@ -15,7 +15,7 @@ from drill_twin.control import (DriveConfig, ImpedanceMatching, MotorLimits, Sof
                                 SoftTorqueTuning, StiffPI, SurfaceCommand, ZTorque,
                                 pipe_impedance, reflection_coefficient, string_first_mode)
 from drill_twin.errors import ConfigError
-from drill_twin.model import characteristics as ch
+from drill_twin.model.schemes import characteristics as ch
 from drill_twin.model.params import load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.model.top_drive import ControlledRun, grid_period
@@ -87,7 +87,7 @@ def test_a_held_torque_accelerates_the_drive_as_its_inertia_says(case):
     sim.set_motor_torque(p.derived.T0 + 2900.0)   # 1 rad/s^2 more than the string takes
     s = sim.step(0.01)
     # over 10 ms the string torque changes little: omega_TD rises by ~1 rad/s^2 x 10 ms
-    assert s.theta_dot - p.Omega0 == pytest.approx(0.01 * 2900.0 / (p.J_TD + sim._J_top - p.J_TD),
+    assert s.theta_dot - p.Omega0 == pytest.approx(0.01 * 2900.0 / sim.scheme.top_inertia,
                                                    rel=0.05)
     assert s.motor_torque == p.derived.T0 + 2900.0
 

@@ -20,6 +20,7 @@ import numpy as np
 from drill_twin.pipeline.batch import run_batch
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
+from drill_twin.model.schemes import scheme_class
 from drill_twin.model.simulator import Simulator
 from drill_twin.model.top_drive import control_period
 
@@ -51,14 +52,13 @@ class ModelBench:
 
 def model_label(p: Params) -> str:
     """'M1', 'M2 characteristics' or 'M2 elements'."""
-    return p.model if p.model == 'M1' else f'M2 {p.torsion_scheme}'
+    return p.model if p.model == 'M1' else f'M2 {scheme_class(p).name}'
 
 
 def _refined(p: Params, refine: int) -> Params:
-    """`p` with its step `refine` times smaller (wave_dt for the characteristics, else dt)."""
-    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
-        return p.replace(wave_dt=p.wave_dt / refine)
-    return p.replace(dt=p.dt / refine)
+    """`p` with its step `refine` times smaller (the scheme's `step_key`: wave_dt or dt)."""
+    key = scheme_class(p).step_key
+    return p.replace(**{key: getattr(p, key) / refine})
 
 
 def _ensemble(p: Params, duration: float, runs: int) -> tuple:
@@ -131,10 +131,10 @@ def convergence(p: Params, duration: float = 100.0, runs: int = 3,
     """
     if runs < 2:
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
-    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
-        settings = [(f'wave_dt = {dt:g} s', p.replace(wave_dt=dt)) for dt in wave_dts]
-    else:
-        settings = [(f'dt = {dt:g} s', p.replace(dt=dt)) for dt in dts]
+    scheme = scheme_class(p)
+    key = scheme.step_key
+    settings = [(f'{key} = {dt:g} s', p.replace(**{key: dt}))
+                for dt in (wave_dts if scheme.fixed_step else dts)]
     settings += [(f'N2 = {n2}', p.replace(N2=n2)) for n2 in n2s]
     settings += [(f'N2 = {n2}, upwind', p.replace(N2=n2, cutting_scheme='upwind'))
                  for n2 in (64, 256)]

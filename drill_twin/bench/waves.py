@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from drill_twin.analysis.metrics import summarize_run
-from drill_twin.model import characteristics as ch
+from drill_twin.model.schemes import characteristics as ch
 from drill_twin.model.params import Params, load_params
 from drill_twin.model.signals import COLUMNS
 

@@ -241,7 +241,7 @@ def sampled_profile(sim) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     the drive twists the string).
     """
     x, omega, tau = sim.profile()
-    t = float(sim._ax[0])   # the model's time (the grid's, for characteristics)
+    t = sim.model_time   # the model's time (the grid's, with a fixed step)
     return t, x, omega, tau
 
 

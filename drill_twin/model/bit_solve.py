@@ -8,8 +8,8 @@ Over a step dt [s] the bit's speed omega_b [rad/s] and the axial speed v [m/s] s
 with m [kg m^2] the bit's (effective) inertia, M [kg] the axial mass, W0 [N] the weight on bit,
 d [m] the depth of cut and W, T the rock's reactions (`bit_rock.contact`). The characteristics
 scheme (`characteristics.advance_waves`) calls `bit_solve` once per bit sub-step with its BDF2 or
-backward-Euler omega_star, v_star; the element kernel (`kernel.advance`) once per step for the
-bit node's backward Euler step m (omega_b - omega_0) = dt (F_el - T), F_el [N m] the elastic
+backward-Euler omega_star, v_star; the element kernel (`schemes.elements.advance`) once per step
+for the bit node's backward Euler step m (omega_b - omega_0) = dt (F_el - T), F_el [N m] the elastic
 torque of the element above the bit: the same equation with omega_star = omega_0 + dt F_el / m.
 
 `bit_solve` is Newton in (omega, v) that switches to asinh(omega / c3), asinh(v / c1)

@@ -18,6 +18,7 @@ from scipy.optimize import brentq
 
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
+from drill_twin.model.schemes import scheme_class
 from drill_twin.model.torsion import build_chain
 
 __all__ = ['natural_frequencies', 'continuous_frequencies']
@@ -34,10 +35,9 @@ def natural_frequencies(p: Params, count: int | None = None) -> np.ndarray:
     """
     if count is not None and count < 1:
         raise ConfigError('count', count, 'an integer >= 1')
-    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
-        from drill_twin.model.characteristics import build_grid
-        g = build_grid(p, p.wave_dt, p.bit_substeps)
-        cells = g.n_pipe + g.n_bha
+    scheme = scheme_class(p)
+    if scheme.modes == 'continuous':
+        cells = scheme.grid_points(p)
         return continuous_frequencies(p, cells if count is None else min(count, cells),
                                       I2=p.derived.I2)
     chain = build_chain(p)

@@ -1,20 +1,19 @@
 """One stepping API over M1 and M2: state, commands, `step`, `run`, outputs.
 
-The same `Simulator` serves batch runs (`run`) and the real-time node (`step`); both call one
-compiled driver: M1 and M2 with `torsion_scheme: elements` the element kernel (`kernel.advance`),
-M2 with `torsion_scheme: characteristics` (the default) the exact delay lines of
-`characteristics.advance_waves`. Time is float seconds of simulated time; everything is SI.
+The same `Simulator` serves batch runs (`run`) and the real-time node (`step`); both advance one
+torsion scheme (`schemes.TorsionScheme`, picked by `schemes.scheme_class`: M2's
+``torsion_scheme``, characteristics by default, elements for M1) and ask it only through that
+interface. Time is float seconds of simulated time; everything is SI.
 
-With characteristics the step is the wave grid's dt = dx / c (fixed; `max_step`), and the model's
-states exist only at grid times. `step(duration)` keeps the time asked for so far, advances the
+A scheme with a fixed step (`TorsionScheme.fixed_step`: the characteristics' wave grid, dt = dx /
+c) has states only at grid times. `step(duration)` keeps the time asked for so far, advances the
 grid to the first grid time at or after it, and returns the outputs interpolated linearly in time
 between the two grid states around it, stamped with the time asked; `run` samples the same way at
 multiples of `sample_period`. So outputs come at exactly the times asked (repeated `step(0.01)`
 calls 0.01 s apart, as the live node publishes them; `run(100, 1e-3)` 100 000 rows), from a model
-that stays on its grid (at most one step, < 1 ms, ahead of the outputs). At the default grid
-(dt = 0.995 ms) a 1 ms sample lies within 0.005 ms of a grid time, so the samples are the grid
-states almost everywhere; the convergence study (`waves_bench`) samples the grid states
-themselves.
+that stays on its grid (at most one step, < 1 ms, ahead of the outputs). At the default grid (dt =
+0.995 ms) a 1 ms sample lies within 0.005 ms of a grid time, so the samples are the grid states
+almost everywhere; the convergence study (`bench.waves`) samples the grid states themselves.
 
 The top drive (`top_drive`): 'ideal' imposes the commanded speed (the paper's Theta = Omega0 t);
 'inertia' makes the top a rotating inertia J_TD driven by a motor torque that `set_motor_torque`
@@ -34,22 +33,17 @@ from typing import Callable
 import numpy as np
 
 from drill_twin.errors import ConfigError, ModelError
-from drill_twin.model import characteristics as waves
-from drill_twin.model import kernel
 from drill_twin.model.bit_rock import contact, law_vector
-from drill_twin.model.kernel import TOP_DAMPER, TOP_INERTIA, TOP_SPEED
-from drill_twin.model.cutting import (SCHEMES, depth_of_cut, initial_surface, surface_ahead,
-                                      surface_slope)
+from drill_twin.model.cutting import SCHEMES, depth_of_cut, surface_ahead, surface_slope
 from drill_twin.model.params import Command, Params, check_command
+from drill_twin.model.schemes import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_SPEED,
+                                      TorsionScheme, scheme_class)
+from drill_twin.model.schemes.characteristics import interpolate_rows
 from drill_twin.model.signals import COLUMNS, BitState, column
-from drill_twin.model.torsion import build_chain
 
-__all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS',
-           'uses_characteristics']
+__all__ = ['Simulator', 'Trajectory', 'BitState', 'Command', 'STARTS', 'MAX_STEPS']
 
-STARTS = ('paper', 'nominal')
 MAX_STEPS = 10 ** 10      # a run of more physics steps is refused before it starts
-_STABILITY_MARGIN = 0.9   # keep the step this far below the explicit stability limit
 _CHUNK_STEPS = 100_000    # physics steps per kernel call at most: Ctrl-C and checks between calls
 _PROGRESS_EVERY = 1.0     # [s] of simulated time between progress calls in `run`
 _PLAUSIBLE = {'omega': 1e4, 'v': 100.0, 'U': 1e5}   # |value| beyond these is no drilling [SI]
@@ -57,12 +51,7 @@ _PLAUSIBLE = {'omega': 1e4, 'v': 100.0, 'U': 1e5}   # |value| beyond these is no
 #: 8-19 mm) means the bit is pushed into the rock without cutting it, where the law has no meaning
 MAX_INDENTATION = 0.05
 _WAVE_CHUNK = 10.0        # [s] of simulated time per interpolation block of `run` (no progress)
-_GRID_TOL = 1e-9          # characteristics: a time within this many steps of a grid time is it
-
-
-def uses_characteristics(p: Params) -> bool:
-    """Whether `p` is stepped by the characteristics (M2 with torsion_scheme characteristics)."""
-    return p.model == 'M2' and p.torsion_scheme == 'characteristics'
+_GRID_TOL = 1e-9          # fixed step: a time within this many steps of a grid time is it
 
 
 @dataclass(frozen=True)
@@ -116,37 +105,14 @@ class Simulator:
             raise ConfigError('perturbation', perturbation, 'a finite number')
         p, d = self.params, self.params.derived
         self._law = law_vector(p)
-        self._scheme = SCHEMES[p.cutting_scheme]
-        self.waves = uses_characteristics(p)
+        self._cutting = SCHEMES[p.cutting_scheme]
+        self.scheme: TorsionScheme = scheme_class(p)(p, self.start, perturbation)
+        self.fixed_step = self.scheme.fixed_step
+        self.max_step = self.scheme.max_step
         self._top_mode = TOP_INERTIA if p.top_drive == 'inertia' else TOP_SPEED
         # the held motor torque: the string torque of the start (T0 nominal, 0 untwisted)
         self._tau_m = d.T0 if self.start == 'nominal' else 0.0
         self._reference, self._damping = p.Omega0, 0.0
-        if self.waves:
-            self.chain = None
-            self.grid = waves.build_grid(p, p.wave_dt, p.bit_substeps)
-            self._wave = waves.initial_state(p, self.grid, self.start, perturbation)
-            self._coef = self.grid.coefficients(p.J_TD)
-            self._J_top = p.J_TD
-            self._ax = self._wave.ax
-            self.max_step = self.grid.dt
-        else:
-            self.grid = None
-            self.chain = build_chain(p)
-            self.max_step = min(p.dt, _STABILITY_MARGIN * self.chain.stable_step())
-            n = self.chain.n
-            if self.start == 'nominal':
-                self._phi = self.chain.nominal_twist(d.T0)
-                self._om = np.full(n + 1, p.Omega0)
-            else:  # (18), (19): untwisted, speed rising linearly with depth to (1 + dOmega0) Omega0
-                self._phi = np.zeros(n + 1)
-                self._om = p.Omega0 * (1.0 + p.dOmega0 * self.chain.x / (p.L1 + p.L2))
-            self._om[n] *= 1.0 + perturbation
-            self._ax = np.array([0.0, 0.0, d.V0 * (1.0 + perturbation), d.d0, p.W0, d.T0])
-            self._surf, self._cut = initial_surface(self._scheme, p.N2, d.sector, self._phi[n],
-                                                    0.0, d.d0)
-            self._mass, self._kel = self.chain.mass, self.chain.stiffness
-            self._J_top = p.J_TD + self.chain.mass[0]   # the drive and half the first element
         self._command = Command(p.Omega0, p.W0)
         self._last_row = np.empty((1, len(COLUMNS)))
         self._no_rows = np.empty((0, len(COLUMNS)))
@@ -158,9 +124,14 @@ class Simulator:
     def t(self) -> float:
         """Simulated time [s] of the outputs (`state`).
 
-        With characteristics the model's own grid time may be up to one step ahead after `step`.
+        With a fixed step the model's own grid time may be up to one step ahead after `step`.
         """
-        return float(self._last.t) if self.waves else float(self._ax[0])
+        return float(self._last.t) if self.fixed_step else float(self.scheme.axial[0])
+
+    @property
+    def model_time(self) -> float:
+        """The model's own time [s]: the grid's with a fixed step (up to a step ahead of `t`)."""
+        return float(self.scheme.axial[0])
 
     @property
     def command(self) -> Command:
@@ -228,31 +199,19 @@ class Simulator:
             raise ConfigError('damping', damping, 'an impedance > 0 N m s/rad')
         self._reference = float(reference_speed)
         self._damping = float(damping)
-        if self.waves:
-            self._coef[waves.K_DAMP] = self._damping
+        self.scheme.set_damping(self._damping)
         self._top_mode = TOP_DAMPER
 
     def energy(self) -> dict[str, float]:
         """Return the mechanical energy now [J] by part.
 
         'top_drive' (1/2 J_TD omega_TD^2; 0 for an ideal drive), 'string' (kinetic + elastic of
-        pipe, BHA and the bit's inertia), 'axial' (1/2 M v^2).
-
-        Characteristics: the exact grid energy (`characteristics.string_energy`) plus
-        1/2 I2 omega_b^2. Elements: sum 1/2 m_i omega_i^2 over nodes 1..n plus sum 1/2 k_e
-        (Phi_e-1 - Phi_e)^2 (M1: the bit inertia and the spring).
+        pipe, BHA and the bit's inertia: `TorsionScheme.string_energy`), 'axial' (1/2 M v^2).
         """
-        if self.waves:
-            w = self._wave
-            om_top, om_b, v = w.bnd[waves.B_OMEGA_TOP], w.bnd[waves.B_OMEGA_BIT], w.ax[2]
-            string = waves.string_energy(w) + 0.5 * self.grid.I2 * om_b ** 2
-        else:
-            om_top, v = self._om[0], self._ax[2]
-            dphi = self._phi[:-1] - self._phi[1:]
-            string = float(0.5 * np.sum(self._mass[1:] * self._om[1:] ** 2)
-                           + 0.5 * np.sum(self._kel[1:] * dphi ** 2))
-        top = 0.0 if self.params.top_drive == 'ideal' else 0.5 * self._J_top * om_top ** 2
-        return {'top_drive': float(top), 'string': float(string),
+        scheme = self.scheme
+        om_top, v = scheme.top_speed(), scheme.axial[2]
+        top = 0.0 if self.params.top_drive == 'ideal' else 0.5 * scheme.top_inertia * om_top ** 2
+        return {'top_drive': float(top), 'string': float(scheme.string_energy()),
                 'axial': float(0.5 * self.params.M * v ** 2)}
 
     # -- stepping -------------------------------------------------------------------------------
@@ -262,19 +221,8 @@ class Simulator:
         mode = self._top_mode
         top = (self._command.top_drive_speed if mode == TOP_SPEED else
                self._tau_m if mode == TOP_INERTIA else self._reference)
-        if self.waves:
-            w = self._wave
-            done = waves.advance_waves(w.down_p, w.up_p, w.down_c, w.up_c, w.head, w.bnd, w.ax,
-                                       w.surf, w.cut, self._law, self._scheme,
-                                       self.params.derived.sector, self.params.M, self._coef,
-                                       mode, top, self._command.W0, n_steps, out_every, out,
-                                       self._last_row)
-        else:
-            done = kernel.advance(self._phi, self._om, self._mass, self._kel, self._ax,
-                                  self._surf, self._cut, self._law, self._scheme,
-                                  self.params.derived.sector, self.params.M,
-                                  top, self._command.W0, dt, n_steps, out_every, out,
-                                  self._last_row, mode, self._J_top, self._damping)
+        done = self.scheme.advance(n_steps, dt, mode, top, self._command.W0, out, out_every,
+                                   self._last_row)
         state = BitState(*self._last_row[0])
         if done < n_steps:
             bad = [name for name in ('omega', 'v', 'U', 'T', 'W')
@@ -291,8 +239,8 @@ class Simulator:
                                  f'{"rad/s" if name == "omega" else "m/s" if name == "v" else "m"}'
                                  f' is beyond any drilling (|{name}| <= {bound:g}); the run ends '
                                  'here (check the parameters)')
-        surf, cut = (self._wave.surf, self._wave.cut) if self.waves else (self._surf, self._cut)
-        depth = state.U - surface_ahead(self._scheme, surf, cut, self.params.derived.sector,
+        surf, cut = self.scheme.rock_surface()
+        depth = state.U - surface_ahead(self._cutting, surf, cut, self.params.derived.sector,
                                         state.phi)
         if depth > MAX_INDENTATION:
             raise ModelError(state.t, 'U', f'puts the bit {depth * 1e3:.0f} mm below the rock '
@@ -323,26 +271,25 @@ class Simulator:
     def step(self, duration: float) -> BitState:
         """Advance by `duration` [s] in equal steps of at most `max_step`; return the outputs.
 
-        With characteristics the step is fixed: the grid advances to the first grid time at or
-        after the time asked for so far, and the outputs are interpolated to that time (module
-        docstring).
+        With a fixed step the grid advances to the first grid time at or after the time asked
+        for so far, and the outputs are interpolated to that time (module docstring).
         """
         if not (math.isfinite(duration) and duration >= 0.0):
             raise ConfigError('duration', duration, 'a finite time >= 0 s')
-        if self.waves:
-            return self._step_waves(duration)
+        if self.fixed_step:
+            return self._step_grid_interpolated(duration)
         n = math.ceil(duration / self.max_step - 1e-9)
         _check_steps(n, duration, self.max_step)
         if n > 0:
             self._last = self._advance_chunked(n, duration / n)
-        self._t_target = float(self._ax[0])
+        self._t_target = float(self.scheme.axial[0])
         return self._last
 
-    def _step_waves(self, duration: float) -> BitState:
+    def _step_grid_interpolated(self, duration: float) -> BitState:
         dt = self.max_step
         self._t_target += duration
         target = self._t_target
-        n = max(0, math.ceil((target - float(self._ax[0])) / dt - _GRID_TOL))
+        n = max(0, math.ceil((target - float(self.scheme.axial[0])) / dt - _GRID_TOL))
         _check_steps(n, duration, dt)
         if n > 1:
             self._advance_chunked(n - 1, dt)
@@ -351,21 +298,21 @@ class Simulator:
             self._advance(1, dt)
         grid = np.concatenate((self._prev_row, self._last_row))
         row = np.empty((1, len(COLUMNS)))
-        waves.interpolate_rows(grid, np.array([target]), _GRID_TOL, row)
+        interpolate_rows(grid, np.array([target]), _GRID_TOL, row)
         self._last = BitState(*row[0])
         return self._last
 
     def step_grid(self, n_steps: int) -> BitState:
-        """Characteristics: advance exactly `n_steps` wave steps; return the grid state reached.
+        """Fixed step: advance exactly `n_steps` grid steps; return the grid state reached.
 
         No interpolation and no accumulated time: the outputs are the grid state at
         (steps taken) dt, and `step` continues from that time. A control loop sampling every
         n wave steps uses this (`top_drive.ControlledRun`): summing a period in floating point
         would drift off the grid after ~10^6 steps (`_GRID_TOL`) and shift the samples by a step.
         """
-        if not self.waves:
+        if not self.fixed_step:
             raise ConfigError('torsion_scheme', self.params.torsion_scheme,
-                              'characteristics (step_grid steps the wave grid)')
+                              'a scheme with a fixed step (step_grid steps its grid)')
         n = int(n_steps)
         if n < 0:
             raise ConfigError('n_steps', n_steps, 'an integer >= 0')
@@ -375,11 +322,11 @@ class Simulator:
         if n > 0:
             self._prev_row[:] = self._last_row
             self._advance(1, self.max_step)
-        self._t_target = float(self._ax[0])
+        self._t_target = float(self.scheme.axial[0])
         self._last = BitState(*self._last_row[0])
         return self._last
 
-    def _run_waves(self, rows: np.ndarray, sample_period: float) -> None:
+    def _run_grid(self, rows: np.ndarray, sample_period: float) -> None:
         """Fill `rows` with the outputs at the next len(rows) sample times.
 
         Those are the times `step` would reach with steps of `sample_period`; each row comes
@@ -392,14 +339,14 @@ class Simulator:
             t += sample_period
             targets[i] = t
         self._t_target = t
-        n = max(0, math.ceil((t - float(self._ax[0])) / dt - _GRID_TOL))
+        n = max(0, math.ceil((t - float(self.scheme.axial[0])) / dt - _GRID_TOL))
         grid = np.empty((n + 2, len(COLUMNS)))
         grid[0], grid[1] = self._prev_row[0], self._last_row[0]
         if n > 0:
             self._advance_chunked(n, dt, grid[2:], 1)
         # the first grid state at or after each target (as `step` advances to it), and the one
         # before it
-        waves.interpolate_rows(grid, targets, _GRID_TOL, rows)
+        interpolate_rows(grid, targets, _GRID_TOL, rows)
         self._prev_row[0], self._last_row[0] = grid[-2], grid[-1]
         self._last = BitState(*rows[-1])
 
@@ -412,12 +359,9 @@ class Simulator:
         for key, value in (('duration', duration), ('sample_period', sample_period)):
             if not (math.isfinite(value) and value > 0.0):
                 raise ConfigError(key, value, 'a finite time > 0 s')
-        if self.waves:   # the grid's step; outputs interpolated to the sample times
-            per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
-            dt = self.max_step
-        else:
-            per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
-            dt = sample_period / per_sample
+        per_sample = max(1, math.ceil(sample_period / self.max_step - 1e-9))
+        # fixed: the grid's step, outputs interpolated to the sample times; else samples on steps
+        dt = self.max_step if self.fixed_step else sample_period / per_sample
         samples = int(round(duration / sample_period))
         if samples < 1:
             raise ConfigError('sample_period', sample_period, f'<= duration = {duration:g} s')
@@ -428,85 +372,52 @@ class Simulator:
             raise ConfigError('duration', duration, f'fewer samples than {samples:.3g} (one every '
                               f'{sample_period:g} s do not fit in memory): shorten the run or '
                               'sample less often') from None
-        every = _PROGRESS_EVERY if progress is not None or not self.waves else _WAVE_CHUNK
+        every = _PROGRESS_EVERY if progress is not None or not self.fixed_step else _WAVE_CHUNK
         chunk = max(1, int(every / sample_period))
         for start in range(0, samples, chunk):
             rows = data[start:start + chunk]
-            if self.waves:
-                self._run_waves(rows, sample_period)
+            if self.fixed_step:
+                self._run_grid(rows, sample_period)
             else:
                 self._last = self._advance_chunked(len(rows) * per_sample, dt, rows, per_sample)
             if progress is not None:
                 progress((start + len(rows)) * sample_period, duration)
-        if not self.waves:
-            self._t_target = float(self._ax[0])
+        if not self.fixed_step:
+            self._t_target = float(self.scheme.axial[0])
         return Trajectory(data=data, params=self.params, start=self.start)
 
     # -- checks ---------------------------------------------------------------------------------
     @property
     def node_inertia(self) -> np.ndarray:
-        """Inertia lumped at the nodes 1..n that `rates` balances [kg m^2].
-
-        Elements: the chain's node masses. Characteristics: alpha rho J dx at the grid nodes (the
-        joint node half of each section), alpha rho J2 dx / 2 + I2 at the bit.
-        """
-        if not self.waves:
-            return self.chain.mass[1:]
-        p, g = self.params, self.grid
-        J = np.where(g.x[1:] < p.L1, p.derived.J1, p.derived.J2)
-        m = p.alpha * p.rho * J * g.dx
-        m[g.n_pipe - 1] = p.alpha * p.rho * (p.derived.J1 + p.derived.J2) * g.dx / 2
-        m[-1] = p.alpha * p.rho * p.derived.J2 * g.dx / 2 + g.I2
-        return m
+        """Inertia lumped at the scheme's nodes below the top that `rates` balances [kg m^2]."""
+        return self.scheme.node_inertia
 
     def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x [m], omega [rad/s], tau [N m]) along the string at its nodes now, x down, 0 at top.
 
         tau = G J dPhi/dx (negative while the string is twisted by the drive: -tau(0) is the
-        surface torque). Characteristics: the grid nodes, exact values. Elements: the chain's
-        nodes, tau the mean of the two elements' torques at a node (the end element's at the
-        ends).
+        surface torque); `TorsionScheme.profile`.
         """
-        if self.waves:
-            return waves.profile(self._wave)
-        element = self._kel[1:] * (self._phi[1:] - self._phi[:-1])
-        tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
-        return self.chain.x.copy(), self._om.copy(), tau
+        return self.scheme.profile()
 
     def rates(self) -> dict[str, np.ndarray | float]:
         """Time derivatives of the state now (the continuous model, not the step).
 
-        'omega_dot' (nodes 1..n) [rad/s^2], 'v_dot' [m/s^2], and 'd_dot' [m/s]: the rate of the
-        depth of cut, v minus the slope of the uncut surface the blade meets times omega.
-        Characteristics: 'omega_dot' is the torque balance of `node_inertia` at the grid nodes,
-        (tau_i+1 - tau_i-1) / 2 (central differences of the exact nodal torques) and
-        -T - (tau_N-1 + tau_N) / 2 at the bit.
+        'omega_dot' (nodes below the top) [rad/s^2]: `TorsionScheme.node_torques` over
+        `node_inertia`; 'v_dot' [m/s^2]; and 'd_dot' [m/s]: the rate of the depth of cut, v minus
+        the slope of the uncut surface the blade meets times omega.
         """
-        if self.waves:
-            w = self._wave
-            x, om, tau = waves.profile(w)
-            U, v, phi = w.ax[1], w.ax[2], w.bnd[waves.B_PHI]
-            surf, cut = w.surf, w.cut
-            torque = np.empty(x.size - 1)
-            torque[:-1] = 0.5 * (tau[2:] - tau[:-2])
-        else:
-            n, phi_n, om, kel = self.chain.n, self._phi, self._om, self._kel
-            U, v, phi = self._ax[1], self._ax[2], phi_n[n]
-            surf, cut = self._surf, self._cut
+        scheme = self.scheme
+        _, U, v = scheme.axial[:3]
+        phi, om_bit = scheme.bit_angle, scheme.profile()[1][-1]
+        surf, cut = scheme.rock_surface()
         sector = self.params.derived.sector
-        d = depth_of_cut(self._scheme, surf, cut, sector, phi, om[-1], U)
-        W, T = contact(d, om[-1], v, self._law)[:2]
-        if self.waves:
-            torque[-1] = -T - 0.5 * (tau[-2] + tau[-1])
-        else:
-            k = np.append(kel, 0.0)
-            torque_in = k[1:n + 1] * (phi_n[:n] - phi_n[1:])
-            torque_out = np.append(k[2:n + 1] * (phi_n[1:n] - phi_n[2:]), T)
-            torque = torque_in - torque_out
-        slope = surface_slope(self._scheme, surf, cut, sector, phi)
-        return {'omega_dot': torque / self.node_inertia,
+        d = depth_of_cut(self._cutting, surf, cut, sector, phi, om_bit, U)
+        W, T = contact(d, om_bit, v, self._law)[:2]
+        slope = surface_slope(self._cutting, surf, cut, sector, phi)
+        return {'omega_dot': scheme.node_torques(T) / scheme.node_inertia,
                 'v_dot': (self._command.W0 - W) / self.params.M,
-                'd_dot': v - slope * om[-1]}
+                'd_dot': v - slope * om_bit}
 
 
 def _check_steps(n_steps: int, duration: float, dt: float) -> None:

@@ -34,9 +34,9 @@ import numpy as np
 
 from drill_twin.errors import ConfigError
 from drill_twin.model.signals import COLUMNS, column
-from drill_twin.model import characteristics as waves
 from drill_twin.model.params import Params
-from drill_twin.model.simulator import Simulator, Trajectory, uses_characteristics
+from drill_twin.model.schemes import scheme_class
+from drill_twin.model.simulator import Simulator, Trajectory
 
 __all__ = ['ControlledRun', 'ControlledTrajectory', 'grid_period', 'control_period']
 
@@ -47,17 +47,17 @@ _PROGRESS_EVERY = 1.0   # [s] of simulated time between progress calls
 def grid_period(sim: Simulator, period: float, low: float = 1e-3) -> float:
     """Return the control period nearest `period` [s] that `sim` samples exactly, >= `low` [s].
 
-    Characteristics: a whole number n >= 1 of wave steps (n dt >= low); elements: `period`.
+    A scheme with a fixed step: a whole number n >= 1 of its steps (n dt >= low); else `period`.
     """
-    return _whole_steps(sim.max_step, period, low) if sim.waves else float(period)
+    return _whole_steps(sim.max_step, period, low) if sim.fixed_step else float(period)
 
 
 def control_period(params: Params, period: float, low: float = 1e-3) -> float:
     """`grid_period` of a simulator of `params`, without building one (no kernel is loaded)."""
-    if not uses_characteristics(params):
+    scheme = scheme_class(params)
+    if not scheme.fixed_step:
         return float(period)
-    return _whole_steps(waves.build_grid(params, params.wave_dt, params.bit_substeps).dt,
-                        period, low)
+    return _whole_steps(scheme.step_for(params), period, low)
 
 
 def _whole_steps(dt: float, period: float, low: float) -> float:
@@ -106,7 +106,7 @@ class ControlledRun:
         if not (math.isfinite(self.period) and self.period > 0.0):
             raise ConfigError('period', period, 'a control period > 0 s')
         self._grid_steps = 0
-        if sim.waves:
+        if sim.fixed_step:
             steps = self.period / sim.max_step
             if abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
                 raise ConfigError('period', self.period, 'a whole number of wave steps of '

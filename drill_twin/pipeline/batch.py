@@ -22,6 +22,7 @@ import numpy as np
 
 from drill_twin.analysis.metrics import RunMetrics, summarize_run
 from drill_twin.model.params import Params
+from drill_twin.model.schemes import scheme_class
 from drill_twin.model.signals import csv_header
 
 if TYPE_CHECKING:
@@ -94,10 +95,8 @@ def json_ready(obj):
 
 def describe(p: Params) -> str:
     """Name the model of `p` in a short title, e.g. 'M2 (alpha = 1.00, characteristics)'."""
-    if p.model == 'M2' and p.torsion_scheme == 'elements':
-        return f'M2 (alpha = {p.alpha:.2f}, elements, N1 = {p.N1})'
     if p.model == 'M2':
-        return f'M2 (alpha = {p.alpha:.2f}, characteristics)'
+        return f'M2 (alpha = {p.alpha:.2f}, {scheme_class(p).describe(p)})'
     return f'M1 (C = {p.derived.C:.2f} N m/rad, {p.M1_stiffness})'
 
 

@@ -60,7 +60,7 @@ At the default step it was 2.7x faster than the element kernel's former solver (
 and converged on all of them, where that solver left 19 of those 100 542 solves unconverged
 (stick steps where its Newton cycled inside its bracket until its 200 iterations ran out).
 
-Outputs (`kernel.store_row`, the columns of `signals.SIGNALS`) exist only at grid times t = k dt: a
+Outputs (`_write_row`, the columns of `signals.SIGNALS`) exist only at grid times t = k dt: a
 row every `out_every` wave steps (the 'last' row after every call). The surface torque is the
 torque the top drive applies to the string, -tau(0) = Z_p (omega_top - up_in) (anchors section 6;
 T0 at the nominal state), theta the integral of the top speed, phi the bit angle as above.
@@ -94,17 +94,18 @@ from drill_twin.model.bit_rock import law_vector
 from drill_twin.model.bit_solve import bit_solve
 from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_of_cut,
                                       initial_surface)
-# top boundary modes (`kernel`): imposed speed, top-drive inertia, matched damper
-from drill_twin.model.kernel import TOP_DAMPER, TOP_INERTIA, TOP_SPEED, store_row
 from drill_twin.model.params import Params, common_divisor
-from drill_twin.model.signals import COLUMNS
+from drill_twin.model.schemes.base import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_SPEED,
+                                           TorsionScheme)
+from drill_twin.model.signals import COLUMNS, column
 
 __all__ = ['TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS',
            'DEFAULT_ORDER',
            'WaveGrid', 'build_grid', 'grid_for_dx', 'common_divisor', 'WaveState',
            'nominal_state', 'paper_state', 'initial_state', 'profile', 'advance_waves', 'bit_solve',
            'interpolate_rows',
-           'top_speed', 'top_inertia', 'top_damper', 'joint', 'string_energy', 'WaveRun']
+           'top_speed', 'top_inertia', 'top_damper', 'joint', 'string_energy', 'Characteristics',
+           'WaveRun']
 
 #: default target wave step [s]: the grid takes the largest dt = dx / c <= DEFAULT_DT with dx
 #: dividing L1 and L2 (at alpha = 1: dx = 200 m / 64 = 3.125 m, dt = 0.9947 ms). Chosen by the
@@ -240,6 +241,31 @@ def joint(down_pipe, up_bha, Z_p, Z_c):
 
 
 # -- the driver ----------------------------------------------------------------------------------
+# output columns, by name from the signal table (module constants: numba compiles them in)
+_C_T, _C_OMEGA, _C_TORQUE, _C_D = column('t'), column('omega'), column('T'), column('d')
+_C_W, _C_V, _C_U, _C_PHI = column('W'), column('v'), column('U'), column('phi')
+_C_THETA, _C_THETA_DOT = column('theta'), column('theta_dot')
+_C_SURFACE, _C_W0, _C_MOTOR = column('surface_torque'), column('W0'), column('motor_torque')
+
+
+@njit
+def _write_row(out, row, t, om_b, T, d, W, v, U, phi, theta, om_top, up_top, Zp, W0, tau_m):
+    """Write the outputs of the state into out[row]: one line per signal of `signals.SIGNALS`."""
+    out[row, _C_T] = t
+    out[row, _C_OMEGA] = om_b
+    out[row, _C_TORQUE] = T
+    out[row, _C_D] = d
+    out[row, _C_W] = W
+    out[row, _C_V] = v
+    out[row, _C_U] = U
+    out[row, _C_PHI] = phi
+    out[row, _C_THETA] = theta
+    out[row, _C_THETA_DOT] = om_top
+    out[row, _C_SURFACE] = Zp * (om_top - up_top)   # -tau(0), the torque the drive applies
+    out[row, _C_W0] = W0
+    out[row, _C_MOTOR] = tau_m
+
+
 @njit
 def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, scheme, sector, M,
                   coef, top_mode, command, W0, n_steps, out_every, out, last):
@@ -310,7 +336,7 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
                 else:
                     # the upwind surface lives at the start of the sub-step: d there (first order)
                     d = depth_of_cut(scheme, surf, cut, sector, phi, om_b, U)
-            else:                     # backward Euler, d at the start (as kernel.advance)
+            else:                     # backward Euler, d at the start (as the element kernel)
                 k = h
                 v_star, U_bar, phi_bar, om_bar = v, U, phi, om_b
                 d = depth_of_cut(scheme, surf, cut, sector, phi, om_b, U)
@@ -338,11 +364,11 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
         down_bit_old = down_bit
         count += 1
         if out_every > 0 and (step + 1) % out_every == 0 and row < out.shape[0]:
-            store_row(out, row, count * dt, om_b, T, d, W, v, U, phi, theta, om_top,
-                      Zp * (om_top - up_top), W0, tau_m)
+            _write_row(out, row, count * dt, om_b, T, d, W, v, U, phi, theta, om_top, up_top,
+                       Zp, W0, tau_m)
             row += 1
-    store_row(last, 0, count * dt, om_b, T, d, W, v, U, phi, theta, om_top,
-              Zp * (om_top - up_top), W0, tau_m)
+    _write_row(last, 0, count * dt, om_b, T, d, W, v, U, phi, theta, om_top, up_top, Zp, W0,
+               tau_m)
     # the invariants that arrived stay readable (profile, surface torque)
     bnd[B_UP_TOP], bnd[B_DOWN_JOINT], bnd[B_UP_JOINT] = up_top, down_joint, up_joint
     bnd[B_DOWN_BIT], bnd[B_OMEGA_BIT], bnd[B_OMEGA_TOP] = down_bit_old, om_b, om_top
@@ -453,7 +479,7 @@ def initial_state(p: Params, grid: WaveGrid, start: str = 'paper', perturbation:
         tau = np.zeros(x.size)
         phi0 = 0.0
     else:
-        raise ConfigError('start', start, 'paper | nominal')
+        raise ConfigError('start', start, ' | '.join(STARTS))
     scheme = SCHEMES[p.cutting_scheme]
     surf, cut = initial_surface(scheme, p.N2, d.sector, phi0, 0.0, d.d0)
     axial = np.array([0.0, 0.0, d.V0 * (1.0 + perturbation), d.d0, p.W0, d.T0])
@@ -516,44 +542,140 @@ def string_energy(state: WaveState) -> float:
                           + g.Z_bha * (np.sum(state.down_c ** 2) + np.sum(state.up_c ** 2)))
 
 
-# -- a run --------------------------------------------------------------------------------------
-class WaveRun:
-    """M2 by characteristics from a start: the state, one `advance`, and `run` for batch use.
+# -- the scheme ----------------------------------------------------------------------------------
+class Characteristics(TorsionScheme):
+    """M2 by characteristics (module docstring): the wave state on its grid, `advance_waves`.
 
-    A thin driver of `advance_waves` for batch runs, tests and the benchmark (the `Simulator`
-    dispatches to the same function). Outputs come at grid times only: every `out_every` wave
-    steps of `grid.dt`.
+    `grid` and `law` override the grid of the parameters (wave_dt, bit_substeps) and their
+    bit-rock law vector (studies and tests).
+    """
+
+    name = 'characteristics'
+    models = ('M2',)
+    fixed_step = True
+    step_key = 'wave_dt'
+    modes = 'continuous'
+
+    def __init__(self, params: Params, start: str = 'paper', perturbation: float = 0.0,
+                 grid: WaveGrid | None = None, law: np.ndarray | None = None) -> None:
+        super().__init__(params, start, perturbation)
+        self.grid = self.grid_of(params) if grid is None else grid
+        self.state = initial_state(params, self.grid, start, perturbation)
+        self.law = law_vector(params) if law is None else law
+        self.cutting = SCHEMES[params.cutting_scheme]
+        self.coef = self.grid.coefficients(params.J_TD)
+
+    @staticmethod
+    def grid_of(params: Params) -> WaveGrid:
+        """The grid the parameters ask for (wave_dt, bit_substeps)."""
+        return build_grid(params, params.wave_dt, params.bit_substeps)
+
+    @classmethod
+    def step_for(cls, params: Params) -> float:
+        """The wave step dx / c of the parameters' grid [s]."""
+        return cls.grid_of(params).dt
+
+    @classmethod
+    def grid_points(cls, params: Params) -> int:
+        """Grid nodes below the top (pipe and BHA cells)."""
+        g = cls.grid_of(params)
+        return g.n_pipe + g.n_bha
+
+    @property
+    def max_step(self) -> float:
+        """The wave step [s] (fixed)."""
+        return self.grid.dt
+
+    @property
+    def top_inertia(self) -> float:
+        """J_TD [kg m^2]: the string's top cell is in the string's energy."""
+        return self.params.J_TD
+
+    @property
+    def axial(self) -> np.ndarray:
+        """[t, U, v, d, W, T] (SI)."""
+        return self.state.ax
+
+    @property
+    def bit_angle(self) -> float:
+        """The bit's angle [rad]."""
+        return float(self.state.bnd[B_PHI])
+
+    def advance(self, n_steps: int, dt: float, top_mode: int, command: float, W0: float,
+                out: np.ndarray, out_every: int, last: np.ndarray) -> int:
+        """`advance_waves` over `n_steps` wave steps (`dt` is the grid's)."""
+        s, p = self.state, self.params
+        return advance_waves(s.down_p, s.up_p, s.down_c, s.up_c, s.head, s.bnd, s.ax, s.surf,
+                             s.cut, self.law, self.cutting, p.derived.sector, p.M, self.coef,
+                             top_mode, float(command), float(W0), int(n_steps), int(out_every),
+                             out, last)
+
+    def set_damping(self, damping: float) -> None:
+        """The damper's impedance [N m s/rad] (coef[K_DAMP])."""
+        self.coef[K_DAMP] = damping
+
+    def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
+        """(surf, cut) of the rock surface."""
+        return self.state.surf, self.state.cut
+
+    def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, omega, tau) at the grid nodes, exact (`profile`)."""
+        return profile(self.state)
+
+    def string_energy(self) -> float:
+        """The exact grid energy (`string_energy`) plus 1/2 I2 omega_b^2 [J]."""
+        om_b = self.state.bnd[B_OMEGA_BIT]
+        return string_energy(self.state) + 0.5 * self.grid.I2 * om_b ** 2
+
+    def top_speed(self) -> float:
+        """The top's speed [rad/s]."""
+        return float(self.state.bnd[B_OMEGA_TOP])
+
+    @property
+    def node_inertia(self) -> np.ndarray:
+        """alpha rho J dx at the grid nodes, half each side at the joint, + I2 at the bit."""
+        p, g = self.params, self.grid
+        J = np.where(g.x[1:] < p.L1, p.derived.J1, p.derived.J2)
+        m = p.alpha * p.rho * J * g.dx
+        m[g.n_pipe - 1] = p.alpha * p.rho * (p.derived.J1 + p.derived.J2) * g.dx / 2
+        m[-1] = p.alpha * p.rho * p.derived.J2 * g.dx / 2 + g.I2
+        return m
+
+    def node_torques(self, T: float) -> np.ndarray:
+        """(tau_i+1 - tau_i-1) / 2 at the nodes, -T - (tau_N-1 + tau_N) / 2 at the bit [N m]."""
+        tau = self.profile()[2]
+        torque = np.empty(tau.size - 1)
+        torque[:-1] = 0.5 * (tau[2:] - tau[:-2])
+        torque[-1] = -T - 0.5 * (tau[-2] + tau[-1])
+        return torque
+
+
+class WaveRun(Characteristics):
+    """`Characteristics` with the paper's ideal drive and `run` for batch use, tests and studies.
+
+    Outputs come at grid times only: every `out_every` wave steps of `grid.dt`.
     """
 
     def __init__(self, p: Params, grid: WaveGrid | None = None, start: str = 'paper',
                  perturbation: float = 0.0, law: np.ndarray | None = None) -> None:
-        self.params = p
-        self.grid = build_grid(p) if grid is None else grid
-        self.start = start
-        self.state = initial_state(p, self.grid, start, perturbation)
-        self.law = law_vector(p) if law is None else law
-        self.scheme = SCHEMES[p.cutting_scheme]
+        super().__init__(p, start, perturbation, build_grid(p) if grid is None else grid, law)
         self.coef = self.grid.coefficients()
         self.top_mode = TOP_SPEED
         self.command = p.Omega0
         self.W0 = p.W0
         self._none = np.empty((0, len(COLUMNS)))
         self.last = np.empty((1, len(COLUMNS)))
-        self.advance(0)
+        self.step(0)
 
     @property
     def t(self) -> float:
         """Simulated time [s] (a multiple of grid.dt)."""
         return float(self.state.ax[0])
 
-    def advance(self, n_steps: int, out: np.ndarray | None = None, out_every: int = 0) -> int:
+    def step(self, n_steps: int, out: np.ndarray | None = None, out_every: int = 0) -> int:
         """Advance `n_steps` wave steps, writing rows to `out` every `out_every`; steps done."""
-        s = self.state
-        return advance_waves(s.down_p, s.up_p, s.down_c, s.up_c, s.head, s.bnd, s.ax, s.surf,
-                             s.cut, self.law, self.scheme, self.params.derived.sector,
-                             self.params.M, self.coef, self.top_mode, float(self.command),
-                             float(self.W0), int(n_steps), int(out_every),
-                             self._none if out is None else out, self.last)
+        return self.advance(n_steps, self.grid.dt, self.top_mode, self.command, self.W0,
+                            self._none if out is None else out, out_every, self.last)
 
     def run(self, duration: float, out_every: int | None = None,
             sample_period: float = 1e-3) -> np.ndarray:
@@ -567,12 +689,8 @@ class WaveRun:
         n_steps = int(round(duration / self.grid.dt))
         rows = n_steps // out_every
         out = np.empty((rows, len(COLUMNS)))
-        done = self.advance(rows * out_every, out, out_every)
+        done = self.step(rows * out_every, out, out_every)
         if done < rows * out_every:
             raise ModelError(self.t, 'omega', 'is no longer finite or turned a blade sector in '
                              'one step; the run ends here')
         return out
-
-    def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(x, omega(x), tau(x)) at the grid nodes now (`profile`)."""
-        return profile(self.state)

@@ -1,0 +1,36 @@
+"""The torsion schemes behind one interface (`base.TorsionScheme`), and their registry.
+
+A new scheme is a module here with a `TorsionScheme` subclass, plus one line in `SCHEMES`; the
+``torsion_scheme`` parameter then accepts its name, and the simulator, the drive loop, the modes,
+the benchmarks and the nodes use it through the interface.
+"""
+from __future__ import annotations
+
+from drill_twin.errors import ConfigError
+from drill_twin.model.params import Params
+from drill_twin.model.schemes.base import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_SPEED,
+                                           TorsionScheme)
+from drill_twin.model.schemes.characteristics import Characteristics
+from drill_twin.model.schemes.elements import Elements
+
+__all__ = ['SCHEMES', 'TorsionScheme', 'scheme_class', 'STARTS', 'TOP_SPEED', 'TOP_INERTIA',
+           'TOP_DAMPER']
+
+#: torsion_scheme name -> scheme class
+SCHEMES: dict[str, type[TorsionScheme]] = {
+    Characteristics.name: Characteristics,
+    Elements.name: Elements,
+}
+
+
+def scheme_class(params: Params) -> type[TorsionScheme]:
+    """The scheme that steps `params`: its ``torsion_scheme`` if it steps the model, else M1's."""
+    scheme = SCHEMES.get(params.torsion_scheme)
+    if scheme is None:
+        raise ConfigError('torsion_scheme', params.torsion_scheme, ' | '.join(SCHEMES))
+    if params.model not in scheme.models:
+        fallback = [s for s in SCHEMES.values() if params.model in s.models]
+        if not fallback:
+            raise ConfigError('model', params.model, 'a model some torsion scheme steps')
+        return fallback[0]
+    return scheme
