@@ -20,7 +20,8 @@ from drill_twin.analysis.metrics import RunMetrics, spectrum
 from drill_twin.pipeline.batch import describe, json_ready, run_batch
 from drill_twin.errors import BagError, ConfigError
 from drill_twin.model.modal import natural_frequencies
-from drill_twin.model.params import Params, default_config_path, load_params, read_yaml
+from drill_twin.model.params import (Params, check_number, default_config_path, load_params,
+                                     read_yaml)
 from drill_twin.model.simulator import STARTS, Trajectory
 from drill_twin.model.stability import axial_chatter_root
 from drill_twin.pipeline.runs import write_run_info
@@ -144,11 +145,8 @@ def default_scenario_path() -> Path:
     return default_config_path().parent / 'scenario_paper.yaml'
 
 
-def _number(key: str, value: Any, low: float = 0.0) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or \
-            not math.isfinite(value) or value <= low:
-        raise ConfigError(key, value, f'a finite number > {low:g}')
-    return float(value)
+def _number(key: str, value: Any) -> float:
+    return check_number(key, value, low=0.0, low_open=True)
 
 
 def _names(key: str, value: Any, count: int, known: set[str]) -> tuple[str, ...]:

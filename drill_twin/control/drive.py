@@ -27,7 +27,7 @@ import numpy as np
 
 from drill_twin.control.base import SurfaceCommand
 from drill_twin.errors import ConfigError
-from drill_twin.model.params import yaml_number
+from drill_twin.model.params import check_as, check_number, yaml_number
 
 __all__ = ['OMEGA', 'MOTOR_TORQUE', 'STRING_TORQUE', 'MEASURED', 'DriveCommand', 'MotorLimits',
            'SensorChannel', 'SensorConfig', 'Sensors', 'LowPass', 'HighPass', 'filter_tau',
@@ -45,20 +45,6 @@ J_TD_DEFAULT = 2900.0
 #: How a filter "time" T is read: 'corner_period' (NORCE, e^(-2 pi dt / T): the corner frequency
 #: is 1/T Hz, the time constant T / 2 pi) or 'time_constant' (e^(-dt / T), corner 1/(2 pi T) Hz).
 FILTER_CONVENTIONS = ('corner_period', 'time_constant')
-
-
-def number(key: str, value: Any, unit: str, low: float = -math.inf, high: float = math.inf,
-           low_open: bool = False) -> float:
-    """Return `value` as a finite float in [low, high] (or (low, high]); ConfigError otherwise."""
-    value = yaml_number(value)
-    lo = '(' if low_open else '['
-    allowed = f'a finite number in {lo}{low:g}, {high:g}] {unit}'.rstrip()
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(key, value, allowed)
-    value = float(value)
-    if value < low or value > high or (low_open and value == low):
-        raise ConfigError(key, value, allowed)
-    return value
 
 
 def check_keys(where: str, raw: Any, allowed: tuple[str, ...]) -> Mapping[str, Any]:
@@ -135,14 +121,14 @@ class MotorLimits:
     speed_max: float = 60.0
 
     def __post_init__(self) -> None:
-        lo = number('limits.tau_min', self.tau_min, 'N m', -1e7, 1e7)
-        hi = number('limits.tau_max', self.tau_max, 'N m', -1e7, 1e7)
+        lo = check_as('tau_min', 'limits.tau_min', self.tau_min)
+        hi = check_as('tau_max', 'limits.tau_max', self.tau_max)
         if hi <= lo:
             raise ConfigError('limits.tau_max', hi, f'> tau_min = {lo:g} N m')
         object.__setattr__(self, 'tau_min', lo)
         object.__setattr__(self, 'tau_max', hi)
-        object.__setattr__(self, 'speed_max', number('limits.speed_max', self.speed_max,
-                                                     'rad/s', 0.0, 1e3, low_open=True))
+        object.__setattr__(self, 'speed_max', check_as('top_drive_speed_max', 'limits.speed_max',
+                                                       self.speed_max))
 
     @property
     def brakes(self) -> bool:
@@ -171,8 +157,8 @@ class SensorChannel:
     quantum: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'noise', number('noise', self.noise, '', 0.0, 1e9))
-        object.__setattr__(self, 'quantum', number('quantum', self.quantum, '', 0.0, 1e9))
+        object.__setattr__(self, 'noise', check_number('noise', self.noise, '', 0.0, 1e9))
+        object.__setattr__(self, 'quantum', check_number('quantum', self.quantum, '', 0.0, 1e9))
 
 
 @dataclass(frozen=True)

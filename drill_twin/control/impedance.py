@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from drill_twin.errors import ConfigError
+from drill_twin.model.params import check_number
 
 __all__ = ['pipe_impedance', 'two_inertia_first_mode', 'held_top_first_mode',
            'string_first_mode', 'drive_impedance', 'reflection_coefficient']
@@ -32,9 +32,7 @@ def pipe_impedance(params) -> float:
 
 
 def _positive(key: str, value: float) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ConfigError(key, value, 'a finite number > 0')
-    return float(value)
+    return check_number(key, value, low=0.0, low_open=True)
 
 
 def two_inertia_first_mode(J_TD: float, k_series: float, I: float) -> float:  # noqa: E741

@@ -41,10 +41,11 @@ from drill_twin.control.base import ControlLaw
 from drill_twin.control.drive import (FILTER_CONVENTIONS, J_TD_DEFAULT, MOTOR_TORQUE, OMEGA,
                                       STRING_TORQUE, DriveCommand, HighPass, LowPass,
                                       MotorLimits, SensorConfig, Sensors, check_keys,
-                                      from_mapping, number)
+                                      from_mapping)
 from drill_twin.control.impedance import pipe_impedance, two_inertia_first_mode
 from drill_twin.control.schedule import Schedule
 from drill_twin.errors import ConfigError
+from drill_twin.model.params import check_as, check_number
 
 __all__ = ['DriveConfig', 'StiffPITuning', 'SoftTorqueTuning', 'ZTorqueTuning',
            'ImpedanceMatchingTuning', 'StiffPI', 'SoftTorque', 'ZTorque', 'ImpedanceMatching',
@@ -85,11 +86,10 @@ class DriveConfig:
     filter_convention: str = 'corner_period'
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'J_TD', number('J_TD', self.J_TD, 'kg m^2', 0.0, 1e6,
-                                                low_open=True))
-        object.__setattr__(self, 'Z_p', number('Z_p', self.Z_p, 'N m s/rad', 0.0, 1e8,
-                                               low_open=True))
-        object.__setattr__(self, 'period', number('period', self.period, 's', 1e-3, 1e-2))
+        object.__setattr__(self, 'J_TD', check_as('J_TD', 'J_TD', self.J_TD))
+        object.__setattr__(self, 'Z_p', check_number('Z_p', self.Z_p, 'N m s/rad', 0.0, 1e8,
+                                                     low_open=True))
+        object.__setattr__(self, 'period', check_number('period', self.period, 's', 1e-3, 1e-2))
         if self.anti_windup not in ANTI_WINDUP:
             raise ConfigError('anti_windup', self.anti_windup, ' | '.join(ANTI_WINDUP))
         if self.filter_convention not in FILTER_CONVENTIONS:
@@ -113,7 +113,7 @@ class DriveConfig:
 
 # -- tunings --------------------------------------------------------------------------------
 def _factor(key: str, value: Any, low: float = 0.0, high: float = 1e6, open_: bool = True):
-    return number(key, value, '', low, high, low_open=open_)
+    return check_number(key, value, '', low, high, low_open=open_)
 
 
 @dataclass(frozen=True)
@@ -148,9 +148,9 @@ class SoftTorqueTuning:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'Kp_factor', _factor('tuning.Kp_factor', self.Kp_factor))
-        object.__setattr__(self, 'f_t', number('tuning.f_t', self.f_t, 'Hz', 0.0, 100.0,
-                                               low_open=True))
-        object.__setattr__(self, 'k_J', number('tuning.k_J', self.k_J, '', 0.0, 1.0))
+        object.__setattr__(self, 'f_t', check_number('tuning.f_t', self.f_t, 'Hz', 0.0, 100.0,
+                                                     low_open=True))
+        object.__setattr__(self, 'k_J', check_number('tuning.k_J', self.k_J, '', 0.0, 1.0))
         if self.k_J >= 1.0:
             raise ConfigError('tuning.k_J', self.k_J, 'a number in [0, 1) (J_c < J_TD)')
 
@@ -202,11 +202,11 @@ class ZTorqueTuning:
         object.__setattr__(self, 'Kp_factor', _factor('tuning.Kp_factor', self.Kp_factor))
         object.__setattr__(self, 'Ki_factor', _factor('tuning.Ki_factor', self.Ki_factor,
                                                       open_=False))
-        object.__setattr__(self, 'k', number('tuning.k', self.k, '', 0.0, 1.0))
+        object.__setattr__(self, 'k', check_number('tuning.k', self.k, '', 0.0, 1.0))
         for name in ('encoder', 'vfd', 'acceleration', 'low_pass', 'high_pass'):
-            object.__setattr__(self, name, number(f'tuning.{name}', getattr(self, name), 's',
-                                                  0.0, 1e4))
-        object.__setattr__(self, 'inertia_correction', number(
+            object.__setattr__(self, name, check_number(f'tuning.{name}', getattr(self, name),
+                                                        's', 0.0, 1e4))
+        object.__setattr__(self, 'inertia_correction', check_number(
             'tuning.inertia_correction', self.inertia_correction, '', 0.0, 2.0))
         if not isinstance(self.use_string_torque, bool):
             raise ConfigError('tuning.use_string_torque', self.use_string_torque, 'true | false')
@@ -229,9 +229,10 @@ class ImpedanceMatchingTuning:
     high_pass: float = 20.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'k', number('tuning.k', self.k, '', 0.0, 10.0, low_open=True))
-        object.__setattr__(self, 'high_pass', number('tuning.high_pass', self.high_pass, 's',
-                                                     0.0, 1e4))
+        object.__setattr__(self, 'k', check_number('tuning.k', self.k, '', 0.0, 10.0,
+                                                   low_open=True))
+        object.__setattr__(self, 'high_pass', check_number('tuning.high_pass', self.high_pass,
+                                                           's', 0.0, 1e4))
 
 
 # -- the laws -------------------------------------------------------------------------------
@@ -597,7 +598,7 @@ def drive_law_from_dict(raw: Any, params=None, setpoint: Optional[Setpoint] = No
     if 'setpoint' in raw:
         sp = raw['setpoint']
         setpoint = (Schedule.from_dict(sp, 'setpoint') if isinstance(sp, Mapping)
-                    else number('setpoint', sp, 'rad/s'))
+                    else check_number('setpoint', sp, 'rad/s'))
     elif setpoint is None:
         if params is None:
             raise ConfigError('setpoint', None, 'a speed [rad/s] or a schedule (no params)')

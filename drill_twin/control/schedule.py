@@ -26,7 +26,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from drill_twin.control.base import Measurement, SurfaceCommand
 from drill_twin.errors import ConfigError
-from drill_twin.model.params import check_command, read_yaml, yaml_number
+from drill_twin.model.params import check_command, check_number, read_yaml
 
 __all__ = ['Segment', 'Channel', 'Schedule', 'load_schedule', 'RPM']
 
@@ -111,7 +111,7 @@ class Schedule:
     @classmethod
     def constant(cls, Omega0: float, W0: Optional[float] = None) -> 'Schedule':
         """Build the paper's Theta(t) = Omega0 t: constant speed `Omega0` [rad/s] (and `W0` [N])."""
-        speed = _number('Omega0', Omega0, 'rad/s')
+        speed = check_number('Omega0', Omega0, 'rad/s')
         weight = None if W0 is None else Channel(_weight('W0', W0))
         return cls(Channel(speed), weight, f'constant {speed:g} rad/s')
 
@@ -229,7 +229,7 @@ def _segment(name: str, where: str, entry: Any, t_prev: float, last: bool) -> Se
                               + ', '.join(sorted(allowed)))
     start = t_prev
     if 'at' in opts:
-        start = _number(f'{where}.at', opts['at'], 's')
+        start = check_number(f'{where}.at', opts['at'], 's')
         if start < t_prev:
             raise ConfigError(f'{where}.at', start, f'>= {t_prev:g} s (the end of the previous '
                               'segment; segments must not overlap)')
@@ -240,7 +240,7 @@ def _segment(name: str, where: str, entry: Any, t_prev: float, last: bool) -> Se
             raise ConfigError(f'{where}.to', None, f'a target value [{_UNITS[name]}] (required)')
     duration = 0.0
     if kind == 'ramp':
-        duration = _number(f'{where}.duration', opts.get('duration'), 's')
+        duration = check_number(f'{where}.duration', opts.get('duration'), 's')
         if duration <= 0.0:
             raise ConfigError(f'{where}.duration', duration, 'a time > 0 s')
     elif kind == 'hold':
@@ -250,7 +250,7 @@ def _segment(name: str, where: str, entry: Any, t_prev: float, last: bool) -> Se
                                   'may omit it and hold for ever)')
             duration = math.inf
         else:
-            duration = _number(f'{where}.duration', opts['duration'], 's')
+            duration = check_number(f'{where}.duration', opts['duration'], 's')
             if duration < 0.0:
                 raise ConfigError(f'{where}.duration', duration, 'a time >= 0 s')
     return Segment(kind, start, duration, target)
@@ -271,18 +271,11 @@ def _pick(name: str, prefix: str, raw: Mapping[str, Any], key: str) -> Optional[
 def _value(channel: str, key: str, value: Any, unit: Optional[str] = None) -> float:
     if channel == 'W0':
         return _weight(key, value)
-    return _number(key, value, unit or _UNITS[channel])
+    return check_number(key, value, unit or _UNITS[channel])
 
 
 def _weight(key: str, value: Any) -> float:
-    w = _number(key, value, 'N')
+    w = check_number(key, value, 'N')
     if w < 0.0:
         raise ConfigError(key, w, 'a weight >= 0 N')
     return w
-
-
-def _number(key: str, value: Any, unit: str) -> float:
-    value = yaml_number(value)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(key, value, f'a finite number [{unit}]')
-    return float(value)

@@ -25,7 +25,8 @@ from drill_twin.errors import ConfigError
 
 __all__ = ['Spec', 'Params', 'Derived', 'Command', 'SPECS', 'LIVE_KEYS', 'STRUCTURAL_KEYS',
            'check_command', 'describe_keys', 'load_params', 'default_config_path',
-           'parse_overrides', 'read_yaml', 'yaml_number', 'common_divisor']
+           'parse_overrides', 'read_yaml', 'yaml_number', 'common_divisor', 'check_number',
+           'check_as']
 
 
 @dataclass(frozen=True)
@@ -70,8 +71,16 @@ class Spec:
         if self.kind == 'text':
             return 'a text'
         what = 'an integer' if self.kind == 'int' else 'a number'
-        unit = '' if self.unit == '-' else ' ' + self.unit
-        return (f'{what} in {"(" if self.low_open else "["}{self.low:g}, {self.high:g}'
+        unit = '' if self.unit in ('-', '') else ' ' + self.unit
+        low = -math.inf if self.low is None else self.low
+        high = math.inf if self.high is None else self.high
+        if math.isinf(low) and math.isinf(high):
+            return f'a finite {what[2:] if what.startswith("a ") else what[3:]}{unit}'
+        if math.isinf(high):
+            return f'{what} {">" if self.low_open else ">="} {low:g}{unit}'
+        if math.isinf(low):
+            return f'{what} {"<" if self.high_open else "<="} {high:g}{unit}'
+        return (f'{what} in {"(" if self.low_open else "["}{low:g}, {high:g}'
                 f'{")" if self.high_open else "]"}{unit}')
 
     def check(self, key: str, value: Any) -> Any:
@@ -91,11 +100,33 @@ class Spec:
             value = int(value)
         else:
             value = float(value)
-        below = value < self.low or (self.low_open and value == self.low)
-        above = value > self.high or (self.high_open and value == self.high)
+        low = -math.inf if self.low is None else self.low
+        high = math.inf if self.high is None else self.high
+        below = value < low or (self.low_open and value == low)
+        above = value > high or (self.high_open and value == high)
         if below or above:
             raise ConfigError(key, value, self.allowed())
         return value
+
+
+def check_number(key: str, value: Any, unit: str = '-', low: float = -math.inf,
+                 high: float = math.inf, *, low_open: bool = False, high_open: bool = False,
+                 integer: bool = False) -> float | int:
+    """The one rule for a number outside the parameter schema (drive, study, schedule files).
+
+    `value` (a YAML number) as a finite float (or int with `integer`) in the range, by the
+    schema's own `Spec.check`; ConfigError naming `key`, the value and the range otherwise.
+    """
+    spec = Spec('int' if integer else 'float', unit, '', low, high, low_open, high_open)
+    return spec.check(key, value)
+
+
+def check_as(name: str, key: str, value: Any) -> Any:
+    """`value` checked by the schema's rule for parameter `name` (reported as `key`).
+
+    For the same quantity in another file: a drive file's J_TD and motor limits, say.
+    """
+    return SPECS[name].check(key, value)
 
 
 def _num(unit: str, description: str, low: float, high: float, *, low_open: bool = False,
