@@ -423,8 +423,9 @@ def _parser() -> argparse.ArgumentParser:
                     help='real-time factor (default 1; 0 = as fast as possible)')
     sp.add_argument('--lockstep', action='store_true',
                     help='the simulator waits for each period\'s command (default: free-running)')
-    sp.add_argument('--law', default='stiff_pi', choices=['stiff_pi', 'soft_torque', 'z_torque'],
-                    help='drive law (published tuning; default stiff_pi)')
+    from drill_twin.control.laws import TORQUE_LAWS
+    sp.add_argument('--law', default=TORQUE_LAWS[0], choices=TORQUE_LAWS,
+                    help=f'drive law (published tuning; default {TORQUE_LAWS[0]})')
     sp.add_argument('--period', type=float,
                     help="control period [s] (default: the simulator's, 2 ms = 2 wave steps, "
                     '1.989 ms)')

@@ -13,7 +13,7 @@ import pytest
 from scipy.linalg import expm
 
 from drill_twin.control import (MOTOR_TORQUE, OMEGA, STRING_TORQUE, ControlLaw, DriveCommand,
-                                DriveConfig, DriveLoop, ImpedanceMatching,
+                                DriveConfig, ZeroOrderHold, ImpedanceMatching,
                                 ImpedanceMatchingTuning, MotorLimits, Schedule, SensorConfig,
                                 Sensors, SoftTorque, SoftTorqueTuning, StiffPI, ZTorque,
                                 ZTorqueTuning, drive_impedance, drive_law_from_dict,
@@ -392,7 +392,7 @@ def test_drive_loop_holds_the_command_between_samples():
             calls.append(t)
             return super().update(t, measurement)
 
-    loop = DriveLoop(Spy(None, DriveConfig(period=2e-3)))
+    loop = ZeroOrderHold(Spy(None, DriveConfig(period=2e-3)))
     cmds = [loop.command(i * 1e-4, {OMEGA: W, MOTOR_TORQUE: T0}) for i in range(100)]
     assert len(calls) == 5 and calls == pytest.approx([0.0, 2e-3, 4e-3, 6e-3, 8e-3])
     assert all(c is cmds[0] for c in cmds[:20])

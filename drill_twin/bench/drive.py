@@ -77,7 +77,7 @@ def run_drive_benchmark(duration: float = 20.0, lockstep: bool = False,
                         startup_timeout: float = 30.0) -> DriveBenchResult:
     """Run the simulator and a drive controller for `duration` [s] simulated; measure the loop.
 
-    `law` is a drive law name (stiff_pi, soft_torque, z_torque) with its published tuning;
+    `law` is a name of `control.laws.TORQUE_LAWS` with its published tuning;
     `real_time_factor` 0 runs as fast as the loop goes (lockstep only makes sense there);
     `control_period` [s] defaults to the simulator's. Everything is checked before a node starts.
     """

@@ -8,12 +8,12 @@ mode).
 """
 from drill_twin.control.base import ControlLaw, Measurement, SurfaceCommand
 from drill_twin.control.drive import (MOTOR_TORQUE, OMEGA, STRING_TORQUE, DriveCommand,
-                                      DriveLoop, MotorLimits, SensorChannel, SensorConfig,
+                                      ZeroOrderHold, MotorLimits, SensorChannel, SensorConfig,
                                       Sensors)
 from drill_twin.control.impedance import (drive_impedance, held_top_first_mode, pipe_impedance,
                                           reflection_coefficient, string_first_mode,
                                           two_inertia_first_mode)
-from drill_twin.control.laws import (LAWS, DriveConfig, ImpedanceMatching,
+from drill_twin.control.laws import (LAWS, TORQUE_LAWS, DriveConfig, ImpedanceMatching,
                                      ImpedanceMatchingTuning, SoftTorque, SoftTorqueTuning,
                                      StiffPI, StiffPITuning, ZTorque, ZTorqueTuning,
                                      drive_law_from_dict)
@@ -21,10 +21,11 @@ from drill_twin.control.schedule import RPM, Channel, Schedule, Segment, load_sc
 
 __all__ = ['ControlLaw', 'Measurement', 'SurfaceCommand', 'Schedule', 'Channel', 'Segment',
            'load_schedule', 'RPM',
-           'DriveCommand', 'DriveLoop', 'MotorLimits', 'SensorChannel', 'SensorConfig', 'Sensors',
+           'DriveCommand', 'ZeroOrderHold', 'MotorLimits', 'SensorChannel', 'SensorConfig',
+           'Sensors',
            'OMEGA', 'MOTOR_TORQUE', 'STRING_TORQUE',
            'DriveConfig', 'StiffPI', 'SoftTorque', 'ZTorque', 'ImpedanceMatching',
            'StiffPITuning', 'SoftTorqueTuning', 'ZTorqueTuning', 'ImpedanceMatchingTuning',
-           'LAWS', 'drive_law_from_dict',
+           'LAWS', 'TORQUE_LAWS', 'drive_law_from_dict',
            'two_inertia_first_mode', 'held_top_first_mode', 'string_first_mode',
            'pipe_impedance', 'drive_impedance', 'reflection_coefficient']

@@ -2,7 +2,7 @@
 
 A drive law (`drill_twin.control.laws`) runs once per control period ``Ts`` (1-10 ms): the solver
 samples the surface at ``t_k = k Ts``, calls ``law.update(t_k, measurement)`` and holds the motor
-torque it returns over ``[t_k, t_k + Ts)`` (zero-order hold; `DriveLoop` does that bookkeeping).
+torque it returns over ``[t_k, t_k + Ts)`` (zero-order hold; `ZeroOrderHold` does that bookkeeping).
 The law sees only what a rig's drive sees, SI units, keyed by the names of the signal table:
 
     'theta_dot'       top-drive speed omega_TD [rad/s]                          (required)
@@ -31,7 +31,7 @@ from drill_twin.model.params import check_as, check_number, yaml_number
 
 __all__ = ['OMEGA', 'MOTOR_TORQUE', 'STRING_TORQUE', 'MEASURED', 'DriveCommand', 'MotorLimits',
            'SensorChannel', 'SensorConfig', 'Sensors', 'LowPass', 'HighPass', 'filter_tau',
-           'FILTER_CONVENTIONS', 'DriveLoop', 'J_TD_DEFAULT']
+           'FILTER_CONVENTIONS', 'ZeroOrderHold', 'J_TD_DEFAULT']
 
 OMEGA = 'theta_dot'              # top-drive speed [rad/s]
 MOTOR_TORQUE = 'motor_torque'    # motor torque applied over the last period [N m]
@@ -329,7 +329,7 @@ class HighPass:
 
 
 # -- zero-order hold ----------------------------------------------------------------------------
-class DriveLoop:
+class ZeroOrderHold:
     """Zero-order hold of a sampled law inside a solver that steps finer than the control period.
 
     ``command(t, measurement)`` calls ``law.update`` at the first solver time at or past each

@@ -49,7 +49,7 @@ from drill_twin.model.params import check_as, check_number
 
 __all__ = ['DriveConfig', 'StiffPITuning', 'SoftTorqueTuning', 'ZTorqueTuning',
            'ImpedanceMatchingTuning', 'StiffPI', 'SoftTorque', 'ZTorque', 'ImpedanceMatching',
-           'LAWS', 'ANTI_WINDUP', 'Z_P_PAPER', 'OMEGA0_PAPER', 'drive_law_from_dict']
+           'LAWS', 'TORQUE_LAWS', 'ANTI_WINDUP', 'Z_P_PAPER', 'OMEGA0_PAPER', 'drive_law_from_dict']
 
 #: Z_p of the paper's pipe at alpha = 1, J1 sqrt(G rho) [N m s/rad] (`pipe_impedance`).
 Z_P_PAPER = 298.5722555193111
@@ -551,6 +551,10 @@ class ImpedanceMatching(_DriveLaw):
 
 LAWS: dict[str, type] = {cls.name: cls for cls in (StiffPI, SoftTorque, ZTorque,
                                                    ImpedanceMatching)}
+#: the laws that send a motor torque (a separate controller can run them; impedance matching is
+#: an implicit boundary the solver applies at each of its steps)
+TORQUE_LAWS: tuple[str, ...] = tuple(name for name, cls in LAWS.items()
+                                     if not issubclass(cls, ImpedanceMatching))
 _DRIVE_KEYS = ('law', 'J_TD', 'Z_p', 'period', 'limits', 'sensors', 'anti_windup',
                'filter_convention', 'tuning', 'setpoint')
 

@@ -29,7 +29,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from drill_twin.control.laws import ImpedanceMatching, drive_law_from_dict
+from drill_twin.control.laws import TORQUE_LAWS, drive_law_from_dict
 from drill_twin.errors import ConfigError
 from drill_twin.interface import messages, qos, topics
 from drill_twin.interface.sim_params import SIM_NODE_SPECS
@@ -50,12 +50,12 @@ def build_law(drive: Optional[dict], params, period: float):
     (`control_period`). Impedance matching is refused: it is an implicit boundary a solver
     applies at each of its steps, not a torque a separate controller can send.
     """
-    raw = dict(drive or {'law': 'stiff_pi'})
+    raw = dict(drive or {'law': TORQUE_LAWS[0]})
     asked = SIM_NODE_SPECS['control_period'][1].check('period', raw.get('period', period))
     raw['period'] = control_period(params, asked)
     law = drive_law_from_dict(raw, params)
-    if isinstance(law, ImpedanceMatching):
-        raise ConfigError('law', 'impedance_matching', 'stiff_pi | soft_torque | z_torque '
+    if law.name not in TORQUE_LAWS:
+        raise ConfigError('law', law.name, ' | '.join(TORQUE_LAWS) + ' '
                           '(impedance matching is the solver\'s implicit boundary, an upper '
                           'bound, not a torque command; `drill-twin controllers` runs it)')
     return law
