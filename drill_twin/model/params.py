@@ -112,7 +112,7 @@ class Spec:
 def check_number(key: str, value: Any, unit: str = '-', low: float = -math.inf,
                  high: float = math.inf, *, low_open: bool = False, high_open: bool = False,
                  integer: bool = False) -> float | int:
-    """The one rule for a number outside the parameter schema (drive, study, schedule files).
+    """Check a number outside the parameter schema (drive, study, schedule files): one rule.
 
     `value` (a YAML number) as a finite float (or int with `integer`) in the range, by the
     schema's own `Spec.check`; ConfigError naming `key`, the value and the range otherwise.

@@ -303,7 +303,7 @@ class Simulator:
         return self._last
 
     def step_grid(self, n_steps: int) -> BitState:
-        """Fixed step: advance exactly `n_steps` grid steps; return the grid state reached.
+        """Advance exactly `n_steps` steps of a fixed-step scheme; return the grid state reached.
 
         No interpolation and no accumulated time: the outputs are the grid state at
         (steps taken) dt, and `step` continues from that time. A control loop sampling every

@@ -24,7 +24,10 @@ SCHEMES: dict[str, type[TorsionScheme]] = {
 
 
 def scheme_class(params: Params) -> type[TorsionScheme]:
-    """The scheme that steps `params`: its ``torsion_scheme`` if it steps the model, else M1's."""
+    """Return the scheme class for `params`: its ``torsion_scheme`` if that steps the model.
+
+    Else the scheme that steps the model (M1: elements).
+    """
     scheme = SCHEMES.get(params.torsion_scheme)
     if scheme is None:
         raise ConfigError('torsion_scheme', params.torsion_scheme, ' | '.join(SCHEMES))

@@ -63,7 +63,7 @@ class TorsionScheme(ABC):
     @classmethod
     @abstractmethod
     def step_for(cls, params: Params) -> float:
-        """The step the scheme would take for `params` [s] (`max_step`), without a state."""
+        """Return the step the scheme would take for `params` [s] (`max_step`), without a state."""
 
     @classmethod
     def grid_points(cls, params: Params) -> int:
@@ -72,7 +72,7 @@ class TorsionScheme(ABC):
 
     @classmethod
     def describe(cls, params: Params) -> str:
-        """A few words for titles: the scheme's name and its resolution."""
+        """Return a few words for titles: the scheme's name and its resolution."""
         return cls.name
 
     # -- the state --------------------------------------------------------------------------------
@@ -111,11 +111,11 @@ class TorsionScheme(ABC):
 
     @abstractmethod
     def set_damping(self, damping: float) -> None:
-        """The matched damper's impedance for TOP_DAMPER [N m s/rad]."""
+        """Set the matched damper's impedance for TOP_DAMPER [N m s/rad]."""
 
     @abstractmethod
     def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
-        """The rock surface state (surf, cut) of `cutting`."""
+        """Return the rock surface state (surf, cut) of `cutting`."""
 
     @abstractmethod
     def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,7 +130,7 @@ class TorsionScheme(ABC):
 
     @abstractmethod
     def top_speed(self) -> float:
-        """The top's angular speed now [rad/s]."""
+        """Return the top's angular speed now [rad/s]."""
 
     @property
     @abstractmethod

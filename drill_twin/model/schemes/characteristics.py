@@ -567,12 +567,12 @@ class Characteristics(TorsionScheme):
 
     @staticmethod
     def grid_of(params: Params) -> WaveGrid:
-        """The grid the parameters ask for (wave_dt, bit_substeps)."""
+        """Return the grid the parameters ask for (wave_dt, bit_substeps)."""
         return build_grid(params, params.wave_dt, params.bit_substeps)
 
     @classmethod
     def step_for(cls, params: Params) -> float:
-        """The wave step dx / c of the parameters' grid [s]."""
+        """Return the wave step dx / c of the parameters' grid [s]."""
         return cls.grid_of(params).dt
 
     @classmethod
@@ -611,7 +611,7 @@ class Characteristics(TorsionScheme):
                              out, last)
 
     def set_damping(self, damping: float) -> None:
-        """The damper's impedance [N m s/rad] (coef[K_DAMP])."""
+        """Set the damper's impedance [N m s/rad] (coef[K_DAMP])."""
         self.coef[K_DAMP] = damping
 
     def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
@@ -623,17 +623,17 @@ class Characteristics(TorsionScheme):
         return profile(self.state)
 
     def string_energy(self) -> float:
-        """The exact grid energy (`string_energy`) plus 1/2 I2 omega_b^2 [J]."""
+        """Return the exact grid energy (`string_energy`) plus 1/2 I2 omega_b^2 [J]."""
         om_b = self.state.bnd[B_OMEGA_BIT]
         return string_energy(self.state) + 0.5 * self.grid.I2 * om_b ** 2
 
     def top_speed(self) -> float:
-        """The top's speed [rad/s]."""
+        """Return the top's speed [rad/s]."""
         return float(self.state.bnd[B_OMEGA_TOP])
 
     @property
     def node_inertia(self) -> np.ndarray:
-        """alpha rho J dx at the grid nodes, half each side at the joint, + I2 at the bit."""
+        """Inertia alpha rho J dx at the grid nodes (half each side at the joint; + I2, bit)."""
         p, g = self.params, self.grid
         J = np.where(g.x[1:] < p.L1, p.derived.J1, p.derived.J2)
         m = p.alpha * p.rho * J * g.dx

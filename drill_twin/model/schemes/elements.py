@@ -204,7 +204,7 @@ class Elements(TorsionScheme):
 
     @classmethod
     def grid_points(cls, params: Params) -> int:
-        """The chain's nodes below the top (1 for M1, N1 for M2)."""
+        """Return the chain's nodes below the top (1 for M1, N1 for M2)."""
         return build_chain(params).n
 
     @classmethod
@@ -242,7 +242,7 @@ class Elements(TorsionScheme):
                        self.top_inertia, self.damping)
 
     def set_damping(self, damping: float) -> None:
-        """The damper's impedance [N m s/rad]."""
+        """Set the damper's impedance [N m s/rad]."""
         self.damping = damping
 
     def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
@@ -250,7 +250,7 @@ class Elements(TorsionScheme):
         return self.surf, self.cut
 
     def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The chain's nodes; tau the mean of the two elements' torques (the end one's at ends)."""
+        """Return the chain's nodes; tau the mean of its two elements' torques (ends: one)."""
         element = self.chain.stiffness[1:] * (self.phi[1:] - self.phi[:-1])
         tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
         return self.chain.x.copy(), self.om.copy(), tau
