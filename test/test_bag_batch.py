@@ -89,11 +89,16 @@ def test_batch_bag_carries_the_windowed_metrics(tmp_path, trajectory):
                        for r in reader.records([f'/drill/{topic}'])]
                for topic in T.METRICS_TOPICS}
     due = [int(round(t * 1e9)) for t in (0.3, 0.4, 0.5)]
-    for topic, rows in got.items():
-        assert [ns for ns, _ in rows] == due, topic
     idx = [int(np.argmin(np.abs(traj.t - ns * 1e-9))) for ns in due]
     ssi = sliding_severity(traj.t, traj['omega'], 0.2)
-    np.testing.assert_allclose([v for _, v in got['bit/severity']], ssi[idx], rtol=1e-10)
+    # the severity is undefined (not sent) while the window's mean speed is 0: the bit held still
+    # from t = 0.15 s on, so only the window at 0.3 s, which holds the slip, has one; the other
+    # metrics come at every due time (stick fraction 1 in the held windows)
+    defined = [ns for ns, value in zip(due, ssi[idx]) if np.isfinite(value)]
+    assert defined == due[:1]
+    for topic, rows in got.items():
+        assert [ns for ns, _ in rows] == (defined if topic == 'bit/severity' else due), topic
+    np.testing.assert_allclose([v for _, v in got['bit/severity']], ssi[idx][:1], rtol=1e-10)
     p = traj.params
     flags = dict(zip(('stick', 'backward', 'bounce'), regime_flags(
         traj['omega'], traj['W'], traj['W0'], omega_stick=p.omega_stick, bounce_W=p.bounce_W)))

@@ -13,6 +13,10 @@ up to t = 0.47 s, where the old solver stopped unconverged after its 200 iterati
 of 0.71 kg m^2 rad/s, omega_b = 4.02e-3 against the root 5.79e-4 rad/s; test_characteristics
 pins that step); from there the stick-slip trajectory takes the other path (omega up to 3.7e-3
 rad/s apart, T 5.9 kN m, d 1.0 mm at stick transitions; U 9e-9 m, surface torque 2e-3 N m).
+Regenerated again when the depth of cut became switched by the sign of the solved bit speed
+(`bit_solve.bit_solve_switched`, issue 18: the bit is held at omega = 0 where the string's torque
+lies inside the law's jump at 0, instead of chattering between a backward creep and a forward
+spike): identical up to the first stick, t = 0.15 s (M2) and 0.16 s (M1), then another path.
 """
 from pathlib import Path
 

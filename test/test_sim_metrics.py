@@ -55,7 +55,7 @@ def test_window_equals_the_analysis_functions(trajectory):
     assert msgs[0][1].data == got[-1].severity
 
 
-def test_reset_restarts_the_window_and_nan_is_never_published(trajectory):
+def test_reset_restarts_the_window_and_an_undefined_severity_is_not_published(trajectory):
     states = list(_states(trajectory))[:400]   # 0.01 .. 4.00 s
     window = MetricsWindow.of(trajectory.params.replace(severity_window=WINDOW), PERIOD)
     first = [m for m in map(window.push, states) if m is not None]
@@ -64,8 +64,13 @@ def test_reset_restarts_the_window_and_nan_is_never_published(trajectory):
     again = [m for m in map(window.push, states[:250]) if m is not None]
     assert [round(m.t, 6) for m in again] == [2.5]
     assert again[0] == first[0]
-    # a bit at rest or turning backward on average: SSI undefined, so nothing is published
+    # a bit at rest or turning backward on average: SSI undefined, so it is not published; the
+    # other metrics are (a bit stuck for a whole window is what the stick fraction is for)
     still = [replace(s, omega=-abs(s.omega) - 1.0) for s in states]
     window.clear()
-    assert all(window.push(s) is None for s in still)
+    held = [m for m in map(window.push, still) if m is not None]
+    assert len(held) == 4 and all(math.isnan(m.severity) for m in held)
+    assert all(m.backward_fraction == 1.0 and m.omega_mean < 0.0 for m in held)
+    assert [topic for topic, _ in metrics_messages(held[-1])] == [
+        topic for topic, (field, _) in METRICS_TOPICS.items() if field != 'severity']
     assert math.isnan(sliding_severity(trajectory.t[:400], [s.omega for s in still], WINDOW)[-1])

@@ -206,7 +206,10 @@ def test_motor_work_is_the_energy_change_plus_the_work_at_the_bit(case):
     assert np.all(np.isfinite(traj.data))
     assert traj['omega'].min() < p.omega_stick      # stick-slip: the bit's work is not trivial
     assert abs(motor - stored - bit) < 1e-3 * motor
-    assert abs(weight - axial - rock) < 1e-3 * weight
+    # the element kernel's backward Euler dissipates sum M (v_n+1 - v_n)^2 / 2 of the axial
+    # energy, 0.8e-3 to 1.5e-3 of the weight's work depending on the (chaotic) path; counted per
+    # step, the balance holds to 1e-14 (review of issue 18, exp12_be_dissipation.py)
+    assert abs(weight - axial - rock) < (2e-3 if case == 'M2e' else 1e-3) * weight
 
 
 # -- saturation ---------------------------------------------------------------------------------

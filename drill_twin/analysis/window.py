@@ -99,7 +99,9 @@ class MetricsWindow:
         """Add one `BitState`; return the window's metrics when they are due and defined.
 
         Returns None until the window is full (newest minus oldest state >= `window`), between
-        the multiples of `period`, and when a metric is not finite (a mean speed <= 0).
+        the multiples of `period`, and when a state is not finite. The severity is NaN (undefined)
+        while the window's mean speed is <= 0 (the bit held still all the window long); the
+        other metrics say so (stick fraction 1).
         """
         rows, t = self._rows, state.t
         if rows and t <= rows[-1][0]:
@@ -122,6 +124,7 @@ class MetricsWindow:
                             stick_fraction=stick, backward_fraction=backward,
                             bounce_fraction=bounce, omega_mean=float(omega.mean()),
                             rop_mean=float(table[:, 2].mean()))
-        if not all(math.isfinite(getattr(out, f.name)) for f in fields(out)):
+        if not all(math.isfinite(getattr(out, f.name)) for f in fields(out)
+                   if f.name != 'severity'):
             return None
         return out

@@ -122,9 +122,13 @@ def joint_values(msg) -> dict[str, float]:
 
 
 def metrics_messages(metrics) -> list[tuple[str, Float64]]:
-    """Build the messages of one `WindowMetrics`: (relative topic, Float64) per topic."""
+    """Build the messages of one `WindowMetrics`: (relative topic, Float64) per defined metric.
+
+    An undefined metric (NaN: the severity of a window whose mean speed is <= 0) is not sent.
+    """
     return [(topic, Float64(data=getattr(metrics, field)))
-            for topic, (field, _) in T.METRICS_TOPICS.items()]
+            for topic, (field, _) in T.METRICS_TOPICS.items()
+            if math.isfinite(getattr(metrics, field))]
 
 
 def params_message(params) -> String:

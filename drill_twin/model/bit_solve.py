@@ -7,7 +7,8 @@ Over a step dt [s] the bit's speed omega_b [rad/s] and the axial speed v [m/s] s
 
 with m [kg m^2] the bit's (effective) inertia, M [kg] the axial mass, W0 [N] the weight on bit,
 d [m] the depth of cut and W, T the rock's reactions (`bit_rock.contact`). The characteristics
-scheme (`characteristics.advance_waves`) calls `bit_solve` once per bit sub-step with its BDF2 or
+scheme (`characteristics.advance_waves`) calls it (through `bit_solve_switched`, which switches
+the depth of cut off while the bit turns backward) once per bit sub-step with its BDF2 or
 backward-Euler omega_star, v_star; the element kernel (`schemes.elements.advance`) once per step
 for the bit node's backward Euler step m (omega_b - omega_0) = dt (F_el - T), F_el [N m] the elastic
 torque of the element above the bit: the same equation with omega_star = omega_0 + dt F_el / m.
@@ -25,7 +26,7 @@ from drill_twin.model._jit import njit
 from drill_twin.model.bit_rock import (A, C1, C3, EPS1, GAMMA, L, MU, NB, SIGMA1, SIGMA2,
                                        contact)
 
-__all__ = ['bit_solve', 'bit_bracketed']
+__all__ = ['bit_solve', 'bit_bracketed', 'bit_solve_switched']
 
 _TOL = 1e-13           # relative convergence of the bit solve
 _V_SCALE = 1e-3        # [m/s] floor of the axial-speed tolerance scale
@@ -204,3 +205,40 @@ def bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v):
     if not (math.isfinite(om) and math.isfinite(v)):
         om, v = omega_star, v_star
     return bit_bracketed(m, omega_star, M, v_star, W0, d, dt, law, om, v)
+
+
+@njit
+def bit_solve_switched(m, omega_star, M, v_star, W0, d, dt, law, om, v):
+    """`bit_solve` with the depth of cut switched off by the sign of the solved bit speed.
+
+    Returns (omega_b, v, W, T, d_cut), d_cut [m] the depth of cut the step used. `d` [m] is the
+    geometric depth of the uncut rock ahead of the blades (`cutting.depth_ahead`). The paper's
+    inflow rule (8) makes the depth of cut zero while the bit turns backward (NOTES.md erratum 2),
+    so at omega = 0 the law's torque jumps from T(0-) = 0 to T(d, 0+) = a^2 nb eps1 d / 4 (the
+    friction term vanishes there; the cutting term is eps1 H(0; c3) = eps1 / 2). The switch is
+    taken at the end of the step, where the law is evaluated, not at its start:
+
+    * with the depth d: accepted if omega_b >= 0 (or not finite: the caller stops the run);
+    * else with d = 0: accepted if omega_b < 0 (turning backward, no cutting);
+    * else neither side has a root: the bit is held at omega_b = 0 exactly (Filippov: the
+      string's torque lies inside the jump), T = m omega_star / dt, the torque that keeps it
+      still, borne by the cutting face at omega = 0 as the depth d_cut = T / (a^2 nb eps1 / 4)
+      in [0, d]; v from the axial equation with that cutting force.
+
+    Switching on the sign at the start of the step (as before) cannot hold the bit there: at
+    alpha = 1 the bit speed is algebraic, and the step map alternates between a backward creep
+    (cutting on) and a forward jump (cutting off), a period-2 chatter at the grid's Nyquist
+    frequency that sends spurious waves up the string.
+    """
+    om1, v1, W1, T1 = bit_solve(m, omega_star, M, v_star, W0, d, dt, law, om, v)
+    if not om1 < 0.0 or d <= 0.0:
+        return om1, v1, W1, T1, d
+    om2, v2, W2, T2 = bit_solve(m, omega_star, M, v_star, W0, 0.0, dt, law, om, v)
+    if not om2 >= 0.0:
+        return om2, v2, W2, T2, 0.0
+    T_hold = m * omega_star / dt
+    per_d = 0.25 * law[A] * law[A] * law[NB] * law[EPS1]   # T(d, 0+) / d [N m / m]
+    d_cut = min(max(T_hold / per_d, 0.0), d)
+    v0 = _axial(M, v_star, W0, d_cut, 0.0, dt, law, v)
+    W, T, W_om, W_v, T_om, T_v = contact(d_cut, 0.0, v0, law)
+    return 0.0, v0, W, T, d_cut

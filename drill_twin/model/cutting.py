@@ -5,7 +5,9 @@ blade) obeys dL_s/dt + omega dL_s/deta = 0 with the inflow rules (8): turning fo
 entering behind the blade is max(U, L_s(2 pi / nb)) (the blade cuts down to the bit position U, or
 passes over rock it does not reach); turning backward, the surface is carried round unchanged. The
 depth of cut (NOTES.md erratum 2) is d = max(L_s(0) - L_s(2 pi / nb), 0): zero while turning
-backward. Positions are positive into the rock [m]; angles in [rad].
+backward. The kernels read the depth ahead of the blades (`depth_ahead`) and switch it off by the
+sign of the bit speed they solve for (`bit_solve.bit_solve_switched`), not of the speed at the
+start of the step. Positions are positive into the rock [m]; angles in [rad].
 
 Two schemes solve the same equation:
 
@@ -31,7 +33,7 @@ import numpy as np
 from drill_twin.model._jit import njit
 
 __all__ = ['CHARACTERISTIC', 'UPWIND', 'SCHEMES', 'initial_surface', 'depth_of_cut',
-           'advance_surface',
+           'advance_surface', 'depth_ahead',
            'surface_ahead', 'surface_slope']
 
 CHARACTERISTIC, UPWIND = 0, 1
@@ -97,6 +99,16 @@ def depth_of_cut(scheme, surf, cut, sector, phi, omega, u):
     """Depth of cut per blade d [m] for bit angle phi [rad], speed omega [rad/s], position u [m]."""
     if omega < 0.0:
         return 0.0
+    return depth_ahead(scheme, surf, cut, sector, phi, u)
+
+
+@njit
+def depth_ahead(scheme, surf, cut, sector, phi, u):
+    """Geometric depth of the uncut rock ahead of the blades, max(u - L_s(2 pi / nb), 0) [m].
+
+    The depth of cut of a bit turning forward; the kernels switch it off while the bit turns
+    backward at the end of their implicit step (`bit_solve.bit_solve_switched`).
+    """
     return max(u - surface_ahead(scheme, surf, cut, sector, phi), 0.0)
 
 

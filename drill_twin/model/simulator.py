@@ -12,8 +12,11 @@ between the two grid states around it, stamped with the time asked; `run` sample
 multiples of `sample_period`. So outputs come at exactly the times asked (repeated `step(0.01)`
 calls 0.01 s apart, as the live node publishes them; `run(100, 1e-3)` 100 000 rows), from a model
 that stays on its grid (at most one step, < 1 ms, ahead of the outputs). At the default grid (dt =
-0.995 ms) a 1 ms sample lies within 0.005 ms of a grid time, so the samples are the grid states
-almost everywhere; the convergence study (`bench.waves`) samples the grid states themselves.
+0.9947 ms) the offset of a 1 ms sample from the grid times before it cycles through the whole step
+every 185 samples (median 0.25 ms): most samples are interpolated between two grid states, which
+shortens one-step spikes and so moves regime fractions (the stick fraction reads ~1 % of the
+time lower than on the grid states); statistics are read on grid times (`control_period` gives
+a whole number of steps: `drill-twin bench`, the convergence study of `bench.waves`).
 
 The top drive (`top_drive`): 'ideal' imposes the commanded speed (the paper's Theta = Omega0 t);
 'inertia' makes the top a rotating inertia J_TD driven by a motor torque that `set_motor_torque`

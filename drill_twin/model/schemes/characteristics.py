@@ -40,10 +40,12 @@ so each sub-step is one implicit solve of the bit's two equations (`bit_solve.bi
     M (v - v*) = k (W0 - W),        v* = (4 v_0 - v_-1) / 3,
 
 (I2 = 0: m' = k Z_c, omega* = down_1), with the depth of cut from the rock surface at the bit angle
-and position extrapolated to the end of the sub-step (2 y_0 - y_-1; `cutting.depth_of_cut`; with
+and position extrapolated to the end of the sub-step (2 y_0 - y_-1; `cutting.depth_ahead`; with
 the `upwind` cutting scheme, whose surface cannot be read ahead of its time level, at the start
-of the sub-step, first order, as the element kernel does), then
-phi, U and the rock surface swept between the old and new bit angle (`cutting.advance_surface`).
+of the sub-step, first order, as the element kernel does), switched off if the solved bit speed
+is negative and the bit held at exactly 0 where neither side has a root
+(`bit_solve.bit_solve_switched`), then phi, U and the rock surface swept between the old and
+new bit angle (`cutting.advance_surface`).
 BDF2 is L-stable, as the stiff regularised law needs (c1 = 1e-5 m/s, c3 = 1e-3 rad/s), and second
 order for smooth motion. The motion has kinks (stick/slip, wearflat contact, wave fronts), across
 which BDF2 carries the old slope, so the statistics converge at first order; at dt = 1 ms the
@@ -91,8 +93,8 @@ import numpy as np
 from drill_twin.errors import ConfigError, ModelError
 from drill_twin.model._jit import njit
 from drill_twin.model.bit_rock import law_vector
-from drill_twin.model.bit_solve import bit_solve
-from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_of_cut,
+from drill_twin.model.bit_solve import bit_solve_switched
+from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_ahead,
                                       initial_surface)
 from drill_twin.model.params import Params, common_divisor
 from drill_twin.model.schemes.base import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_SPEED,
@@ -102,7 +104,7 @@ from drill_twin.model.signals import COLUMNS, column
 __all__ = ['TOP_SPEED', 'TOP_INERTIA', 'TOP_DAMPER', 'DEFAULT_DT', 'DEFAULT_SUBSTEPS',
            'DEFAULT_ORDER',
            'WaveGrid', 'build_grid', 'grid_for_dx', 'common_divisor', 'WaveState',
-           'nominal_state', 'paper_state', 'initial_state', 'profile', 'advance_waves', 'bit_solve',
+           'nominal_state', 'paper_state', 'initial_state', 'profile', 'advance_waves',
            'interpolate_rows',
            'top_speed', 'top_inertia', 'top_damper', 'joint', 'string_energy', 'Characteristics',
            'WaveRun']
@@ -331,21 +333,22 @@ def advance_waves(down_p, up_p, down_c, up_c, head, bnd, ax, surf, cut, law, sch
                 if scheme == CHARACTERISTIC:
                     # depth of cut at the end of the sub-step, from the bit angle and position
                     # extrapolated there (the rock-fixed surface ahead is not cut yet)
-                    d = depth_of_cut(scheme, surf, cut, sector, 2.0 * phi - phi_prev, om_b,
-                                     2.0 * U - U_prev)
+                    d = depth_ahead(scheme, surf, cut, sector, 2.0 * phi - phi_prev,
+                                    2.0 * U - U_prev)
                 else:
                     # the upwind surface lives at the start of the sub-step: d there (first order)
-                    d = depth_of_cut(scheme, surf, cut, sector, phi, om_b, U)
+                    d = depth_ahead(scheme, surf, cut, sector, phi, U)
             else:                     # backward Euler, d at the start (as the element kernel)
                 k = h
                 v_star, U_bar, phi_bar, om_bar = v, U, phi, om_b
-                d = depth_of_cut(scheme, surf, cut, sector, phi, om_b, U)
+                d = depth_ahead(scheme, surf, cut, sector, phi, U)
             if I2 > 0.0:   # I2 (om - om_bar) = k (Zc (down - om) - T)
                 m_eff = I2 + k * Zc
                 om_star = (I2 * om_bar + k * Zc * down_b) / m_eff
             else:          # algebraic: om = down - T / Zc
                 m_eff, om_star = k * Zc, down_b
-            om_new, v_new, W, T = bit_solve(m_eff, om_star, M, v_star, W0, d, k, law, om_b, v)
+            om_new, v_new, W, T, d = bit_solve_switched(m_eff, om_star, M, v_star, W0, d, k, law,
+                                                        om_b, v)
             phi_new = phi_bar + k * om_new
             U_new = U_bar + k * v_new
             if not (math.isfinite(om_new) and math.isfinite(v_new) and math.isfinite(U_new)

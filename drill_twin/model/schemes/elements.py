@@ -2,14 +2,16 @@
 
 Each step of length dt [s] (from t to t + dt):
 
-1. depth of cut d from the rock surface, the bit position U and the bit angle (explicit);
+1. the depth of the uncut rock ahead of the blades from the rock surface, the bit position U and
+   the bit angle (explicit); the implicit step switches it off if the bit turns backward
+   (`bit_solve.bit_solve_switched`);
 2. chain nodes 1..n-1: symplectic Euler, omega += dt F(Phi) / m, then Phi += dt omega;
 3. bit node n and axial speed v: implicit (backward Euler) in (omega_b, v) because the regularised
    law is stiff (c1 = 1e-5 m/s gives an axial time constant near 4 us, c2 and c3 a torsional one of
    microseconds at the bit):
        m_n (omega_b - omega_b0) = dt (k_n (Phi_n-1 - Phi_n) - T(d, omega_b, v))      [eq. 2 / 4]
        M (v - v0)              = dt (W0 - W(d, omega_b, v))                          [eq. 1]
-   by `bit_solve.bit_solve` (the solver of the characteristics scheme too) with
+   by `bit_solve.bit_solve_switched` (the solver of the characteristics scheme too) with
    omega_star = omega_b0 + dt k_n (Phi_n-1 - Phi_n) / m_n, from the guess (omega_b0, v0);
 4. the top drive turns at the commanded speed (or, with the drive in the loop, its inertia moves
    under the held motor torque, or the matched damper of impedance matching sets its speed: the
@@ -26,8 +28,8 @@ import numpy as np
 
 from drill_twin.model._jit import njit
 from drill_twin.model.bit_rock import law_vector
-from drill_twin.model.bit_solve import bit_solve
-from drill_twin.model.cutting import SCHEMES, advance_surface, depth_of_cut, initial_surface
+from drill_twin.model.bit_solve import bit_solve_switched
+from drill_twin.model.cutting import SCHEMES, advance_surface, depth_ahead, initial_surface
 from drill_twin.model.params import Params
 from drill_twin.model.schemes.base import TOP_DAMPER, TOP_INERTIA, TOP_SPEED, TorsionScheme
 from drill_twin.model.signals import column
@@ -118,14 +120,14 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, command, 
     tau_m = command if top_mode == TOP_INERTIA else kel[1] * (phi[0] - phi[1])
     om_old = om[0]
     for step in range(n_steps):
-        d = depth_of_cut(scheme, surf, cut, sector, phi[n], om[n], U)
+        d = depth_ahead(scheme, surf, cut, sector, phi[n], U)
         F_el = kel[n] * (phi[n - 1] - phi[n])
         for i in range(1, n):
             torque = kel[i] * (phi[i - 1] - phi[i]) - kel[i + 1] * (phi[i] - phi[i + 1])
             om[i] += dt / mass[i] * torque
         # m_n (om_b - om_n) = dt (F_el - T) as m_n (om_b - om_star) = -dt T
-        om_b, v_new, W, T = bit_solve(mass[n], om[n] + dt * F_el / mass[n], M, v, W0, d, dt, law,
-                                      om[n], v)
+        om_b, v_new, W, T, d = bit_solve_switched(mass[n], om[n] + dt * F_el / mass[n], M, v, W0,
+                                                  d, dt, law, om[n], v)
         om[n] = om_b
         if top_mode == TOP_SPEED:
             om[0] = command
