@@ -48,9 +48,10 @@ is negative and the bit held at exactly 0 where neither side has a root
 new bit angle (`cutting.advance_surface`).
 BDF2 is L-stable, as the stiff regularised law needs (c1 = 1e-5 m/s, c3 = 1e-3 rad/s), and second
 order for smooth motion. The motion has kinks (stick/slip, wearflat contact, wave fronts), across
-which BDF2 carries the old slope, so the statistics converge at first order; at dt = 1 ms the
-stick fraction is 1.5 % low with BDF2 and 3.0 % low with backward Euler (order 1, the element
-kernel's scheme, d at the start of the step), against the finest grid (the convergence study of
+which BDF2 carries the old slope; with the bit held exactly at rest in stick
+(`bit_solve.bit_solve_switched`) the statistics of the paper scenario no longer drift with the
+step: at dt = 1 ms the stick fraction is within 0.6 % of the finest grid's with BDF2 and with
+backward Euler (order 1, the element kernel's scheme) alike (the convergence study of
 `drill_twin.bench.waves`, README).
 
 The implicit solve is `bit_solve.bit_solve` (model/bit_solve.py), shared with the element
