@@ -4,9 +4,10 @@ numba's own cache checks only the source file of the cached function (numba issu
 kernel also compiles in the functions it calls from other modules and the module constants it
 reads (the signal table's column indices, the bit-rock law): edit `signals.py` or
 `bit_rock.contact` and a plain ``cache=True`` kernel runs the old code, silently. Here every
-kernel's cache entry is stamped with a digest of all the sources of `drill_twin/model/` as well
-(`source_digest`): an edit anywhere in the model package recompiles every kernel on the next run,
-and an unchanged package loads them from the cache (`__pycache__` beside each file, or numba's
+kernel's cache entry is stamped with a digest of all the sources of `drill_twin/model/` and of
+the kernel's own package (`source_digest`; e.g. `drill_twin/estimation/` for a kernel there):
+an edit anywhere in those recompiles the kernels on the next run, and unchanged sources load
+them from the cache (`__pycache__` beside each file, or numba's
 user-wide or ``NUMBA_CACHE_DIR`` location, as numba picks).
 
 `NUMBA_DISABLE_JIT=1` runs the same code uncompiled, which is how the benchmark measures what the
@@ -29,20 +30,23 @@ MODEL_SOURCES = Path(__file__).resolve().parent
 
 
 @functools.lru_cache(maxsize=None)
-def source_digest() -> str:
-    """Return a digest of every ``.py`` file under `MODEL_SOURCES` (paths and contents)."""
+def source_digest(root: Path = MODEL_SOURCES) -> str:
+    """Return a digest of every ``.py`` file under `root` (paths and contents)."""
     digest = hashlib.sha256()
-    for path in sorted(MODEL_SOURCES.rglob('*.py')):
-        digest.update(path.relative_to(MODEL_SOURCES).as_posix().encode() + b'\0')
+    for path in sorted(root.rglob('*.py')):
+        digest.update(path.relative_to(root).as_posix().encode() + b'\0')
         digest.update(path.read_bytes() + b'\0')
     return digest.hexdigest()[:20]
 
 
 class _KeyedOnModel:
-    """Locator mixin: numba's stamp of the function's own file, plus the model's digest."""
+    """Locator mixin: numba's stamp of the file, and the digests of the model and its package."""
 
     def get_source_stamp(self):
-        return super().get_source_stamp(), source_digest()
+        package = Path(self._py_file).resolve().parent
+        return (super().get_source_stamp(), source_digest(),
+                source_digest(package) if MODEL_SOURCES not in package.parents
+                and package != MODEL_SOURCES else '')
 
 
 class _ProvidedDirLocator(_KeyedOnModel, UserProvidedCacheLocator):
