@@ -20,7 +20,7 @@ from drill_twin.model.signals import JOINT_NAMES, JOINTS, SCALAR_TOPICS, UNITS, 
 
 __all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', 'CLOCK',
            'DIAGNOSTICS', 'DEPTH_OF_CUT', 'WEIGHT_SETPOINT', 'PROFILE', 'MARKERS', 'MARKER_FRAME',
-           'MARKER_WIDTH_SCALE', 'STAMPED_HOME', 'PROFILE_TOPICS',
+           'MARKER_WIDTH_SCALE', 'VIEW_FRAMES', 'STAMPED_HOME', 'PROFILE_TOPICS',
            'SPEED_COMMAND', 'WEIGHT_COMMAND', 'DRIVE_MEASUREMENT', 'TORQUE_COMMAND',
            'DRIVE_JOINTS', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
            'METRICS_TOPICS', 'STATE_TOPICS', 'TOPICS', 'COMMAND_TOPICS']
@@ -45,6 +45,9 @@ WEIGHT_SETPOINT = 'bit/weight_setpoint_stamped'   # geometry_msgs/WrenchStamped,
 PROFILE = 'profile'     # sensor_msgs/JointState, one entry per grid point along the string
 MARKERS = 'markers'     # visualization_msgs/MarkerArray, the 3-D schematic
 MARKER_FRAME = 'drill'  # the markers' frame: z up, the top drive at the origin
+#: the view's Foxglove channel (not a ROS topic): foxglove.FrameTransforms of frames top_drive and
+#: bit under MARKER_FRAME, so Foxglove's 3-D panel needs no tf
+VIEW_FRAMES = 'frames'
 #: the markers draw depth to scale (z = -x) and widths this many times their size (visible)
 MARKER_WIDTH_SCALE = 100.0
 REGIME_STICK, REGIME_BACKWARD, REGIME_BOUNCE = 1, 2, 4   # bits of bit/regime (std_msgs/UInt8)
