@@ -7,15 +7,20 @@ client speaks Foxglove's WebSocket protocol as the Foxglove app does: JSON ops `
 ``status``, ``advertiseServices``; binary frames 0x01 message data (subscription id, log time,
 payload), 0x02 time, client 0x02 service call request and server 0x03 service call response
 (ws-protocol ``docs/spec.md``). foxglove-sdk 0.30 accepts only the renamed subprotocol
-``foxglove.sdk.v1`` (the same protocol as ``foxglove.websocket.v1``). A `Monitor` subscription
-to the same topics gives what the ROS topics carry.
+``foxglove.sdk.v1`` (the same protocol as ``foxglove.websocket.v1``); the view's shim accepts both.
+A `Monitor` subscription to the same topics gives what the ROS topics carry. Where node and npm
+exist, Foxglove's own npm client (``test/foxglove_npm``: ``@foxglove/ws-protocol`` 0.8.0, which
+offers only ``foxglove.websocket.v1``) connects too, installed once into ``.cache/foxglove_npm``.
 """
 import json
 import math
+import os
 import random
 import re
+import shutil
 import signal
 import struct
+import subprocess
 import threading
 import time
 from collections import defaultdict
@@ -36,10 +41,10 @@ from drill_twin.bag.ros import message_class
 from drill_twin.bag.schema import message_definition
 from drill_twin.interface import qos as Q, topics as T
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
-from drill_twin.model.params import SPECS
+from drill_twin.model.params import SPECS, load_params
 from drill_twin.model.signals import JOINT_NAMES
 from drill_twin.nodes.launch import ChildNode, Monitor, node_command, ros_env
-from drill_twin.nodes.view import SUBPROTOCOL, served_port
+from drill_twin.nodes.view import SUBPROTOCOL, SUBPROTOCOLS, served_port
 
 ROOT = Path(__file__).resolve().parents[1]
 LAYOUT = ROOT / 'config' / 'foxglove' / 'drill_twin.json'
@@ -49,6 +54,9 @@ NS = T.NAMESPACE
 SIM_NAME = f'{NS}/sim'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy (+ numba) on a loaded 2-core machine
 MARKERS = f'{NS}/{T.MARKERS}'   # the 3-D panel's topic (visualization_msgs/MarkerArray)
+FRAMES = f'{NS}/{T.VIEW_FRAMES}'   # the view's foxglove.FrameTransforms channel
+NPM_DIR = ROOT / 'test' / 'foxglove_npm'
+NPM_CACHE = Path(os.environ.get('DRILL_TWIN_NPM_CACHE', ROOT / '.cache' / 'foxglove_npm'))
 
 
 def resolved(name):
@@ -64,9 +72,10 @@ def stamp_ns(msg):
 class FoxgloveClient:
     """A minimal Foxglove WebSocket client (enough of the protocol for these tests)."""
 
-    def __init__(self, port):
-        self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+    def __init__(self, port, subprotocol=SUBPROTOCOL):
+        self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=[subprotocol],
                           open_timeout=10, max_size=None, legacy=True)
+        self.pushes = []                     # parameters of parameterValues without an id
         self.info = None
         self.sessions = []                   # sessionId of every serverInfo
         self.channels = {}                   # topic -> advertised channel
@@ -96,6 +105,8 @@ class FoxgloveClient:
                 self.services.update({s['name']: s for s in msg['services']})
             elif op == 'parameterValues' and 'id' in msg:
                 self.replies[msg['id']] = msg['parameters']
+            elif op == 'parameterValues':
+                self.pushes.extend(msg['parameters'])
             elif op == 'status':
                 self.status.append(msg)
             elif op == 'serviceCallFailure':
@@ -310,10 +321,15 @@ def test_publish_rate_set_through_the_protocol_changes_the_simulator(twin, clien
     joints = f'{NS}/{T.JOINT_STATES}'
     name = f'{SIM_NAME}.publish_rate'
     client.subscribe([joints])
+    client.ws.send(json.dumps({'op': 'subscribeParameterUpdates', 'parameterNames': [name]}))
     try:   # 50, not 50.0: JSON has no float type, the view gives the double parameter a float
         reply = client.request('setParameters', 'rate50',
                                parameters=[{'name': name, 'value': 50}])
         assert reply[name]['value'] == 50.0 and reply[name]['type'] == 'float64'
+        client.pump(timeout=1.0)   # a parameter event would come within milliseconds
+        assert client.status == []   # a success is no warning (it was "refused by ...: ")
+        assert [p['value'] for p in client.pushes if p['name'] == name] == [50.0]   # once
+        client.pushes.clear()
         client.pump(timeout=0.3)   # messages already on their way at 100 Hz
         start = len(client.messages[joints])
         client.pump(timeout=1.0)
@@ -475,8 +491,8 @@ def test_the_layout_names_only_topics_and_fields_the_twin_publishes():
         if config.get('xAxisVal') == 'currentCustom':   # y against x of the latest message
             x_topic, _ = _check_path(config['xAxisPath']['value'])
             assert all(_check_path(s['value'])[0] == x_topic for s in config['paths'])
-        if kind == '3D':   # the simulator's markers, in the frame they name (no tf tree)
-            assert set(config['topics']) == {MARKERS}
+        if kind == '3D':   # the simulator's markers and the view's frames (no tf tree)
+            assert set(config['topics']) == {MARKERS, FRAMES}
             assert config['followTf'] == T.MARKER_FRAME
         if kind == 'CallService':
             services.add(config['serviceName'])
@@ -486,7 +502,11 @@ def test_the_layout_names_only_topics_and_fields_the_twin_publishes():
               'bit/stick_fraction', 'profile'}
     assert {resolved(t) for t in wanted} <= drawn, sorted(drawn)
     kinds = {panel.split('!')[0] for panel in configs}
-    assert {'Plot', 'StateTransitions', '3D', 'Parameters', 'CallService'} <= kinds
+    assert {'Plot', 'StateTransitions', '3D', 'Parameters', 'CallService', 'DiagnosticSummary',
+            'DiagnosticStatusPanel'} <= kinds
+    for panel, config in configs.items():   # the diagnostics panels read the simulator's
+        if panel.startswith('Diagnostic'):
+            assert config['topicToRender'] == T.DIAGNOSTICS, panel
 
 
 def _value(msg, path):
@@ -520,3 +540,81 @@ def test_every_layout_series_has_data_in_a_running_twin(twin, client):
     assert client.pump(lambda: client.messages[MARKERS], 10.0)
     (_, markers), = client.decoded(MARKERS)[-1:]
     assert {m.header.frame_id for m in markers.markers} == {T.MARKER_FRAME}
+
+
+# -- clients that offer foxglove.websocket.v1; frames -------------------------------------------
+def test_the_legacy_subprotocol_is_accepted_and_named_back(twin):
+    legacy = SUBPROTOCOLS[1]
+    old = FoxgloveClient(twin.port, subprotocol=legacy)
+    try:
+        assert old.ws.subprotocol == legacy   # a client refuses a name it did not offer
+        assert old.pump(lambda: old.info is not None and f'{NS}/{T.JOINT_STATES}' in
+                        old.channels, 10.0)
+        old.subscribe([f'{NS}/{T.JOINT_STATES}'])
+        assert old.pump(lambda: len(old.messages[f'{NS}/{T.JOINT_STATES}']) > 5, 5.0)
+    finally:
+        old.close()
+
+
+def test_frames_put_the_top_drive_and_the_bit_in_the_markers_tree(twin, client):
+    client.subscribe([FRAMES])
+    assert client.pump(lambda: len(client.messages[FRAMES]) > 5, 10.0)
+    channel = client.channels[FRAMES]
+    assert (channel['encoding'], channel['schemaName']) == ('protobuf', 'foxglove.FrameTransforms')
+    stamps = [t for t, _, _ in client.messages[FRAMES]]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)   # one per state
+    assert set(round((b - a) * 1e-6) for a, b in zip(stamps, stamps[1:])) == {10}   # 100 Hz
+
+
+def _npm_client():
+    """[node, client.js] with the npm packages installed once into NPM_CACHE, or skip."""
+    node, npm = shutil.which('node'), shutil.which('npm')
+    if not node or not npm:
+        pytest.skip('node and npm are not installed: the npm Foxglove client cannot run')
+    wanted = (NPM_DIR / 'package.json').read_text()
+    stamp = NPM_CACHE / 'package.json'
+    if not stamp.is_file() or stamp.read_text() != wanted or not (
+            NPM_CACHE / 'node_modules' / '@foxglove' / 'ws-protocol').is_dir():
+        NPM_CACHE.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(wanted)
+        try:
+            done = subprocess.run([npm, 'install', '--no-audit', '--no-fund', '--no-save'],
+                                  cwd=NPM_CACHE, capture_output=True, text=True, timeout=300)
+        except subprocess.TimeoutExpired:
+            stamp.unlink()
+            pytest.skip('npm install of the Foxglove client took over 300 s (no registry?)')
+        if done.returncode != 0:
+            stamp.unlink()
+            pytest.skip('npm install of the Foxglove client failed: '
+                        + (done.stderr.strip().splitlines() or ['?'])[-1])
+    shutil.copy(NPM_DIR / 'client.js', NPM_CACHE / 'client.js')
+    return [node, str(NPM_CACHE / 'client.js')]
+
+
+def test_foxglove_npm_client_decodes_every_channel_and_sets_a_parameter(twin):
+    command = _npm_client()
+    name = f'{SIM_NAME}.publish_rate'
+    expected = {resolved(n) for n in T.TOPICS} | {FRAMES, resolved(T.SPEED_COMMAND)}
+    done = subprocess.run(command + [str(twin.port), name, '50', '100', '60',
+                                     ','.join(sorted(expected))],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report['httpStatus'] is None and report['protocol'] == SUBPROTOCOLS[1], report
+    assert report['errors'] == [], report['errors']
+    channels = report['channels']
+    assert expected <= set(channels), sorted(expected - set(channels))
+    for topic, channel in channels.items():   # every advertised channel decodes
+        assert channel['decodeError'] is None, channel
+    # every one that carried messages: all but the controller's weight command (a constant
+    # speed law sends no W0, yet its publisher exists)
+    silent = {t for t, c in channels.items() if c['messages'] == 0}
+    assert silent <= {resolved(T.WEIGHT_COMMAND)}, silent
+    assert channels[f'{NS}/{T.JOINT_STATES}']['sample'] == list(JOINT_NAMES)
+    p = load_params()
+    assert channels[FRAMES]['sample'] == [[T.MARKER_FRAME, 'top_drive', 0],
+                                          [T.MARKER_FRAME, 'bit', -(p.L1 + p.L2)]]
+    assert report['replies']['set'] == [{'name': name, 'type': 'float64', 'value': 50.0}]
+    assert report['replies']['restore'] == [{'name': name, 'type': 'float64', 'value': 100.0}]
+    assert report['status'] == []            # no warning for a successful set
+    assert report['pushes'] == [50.0, 100.0]   # each new value pushed once
