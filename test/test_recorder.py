@@ -121,10 +121,14 @@ def test_round_trip_and_clean_finish(tmp_path, child_process, talker, sig):
 
     bag = tmp_path / 'live'
     assert sorted(p.name for p in bag.iterdir()) == ['live_0.mcap', 'metadata.yaml']
-    with BagReader(bag) as reader:
-        assert sorted(reader.topics) == sorted([JOINTS, ROP, WRENCH])
+    with BagReader(bag) as reader:   # /clock too, by default (record_clock)
+        assert sorted(reader.topics) == sorted(['/clock', JOINTS, ROP, WRENCH])
         assert reader.topics[WRENCH].qos[0]['reliability'] == 'reliable'
         records = list(reader)
+    ticks = [r for r in records if r.topic == '/clock']   # logged at its own value
+    assert ticks and all(r.log_time_ns == (lambda c: c.sec * 10**9 + c.nanosec)(
+        deserialize(r.data, r.type_name).clock) for r in ticks)
+    assert {r.log_time_ns for r in ticks} <= {T0 + i * DT for i in range(n)}
     by_topic = {topic: [r for r in records if r.topic == topic] for topic in (WRENCH, JOINTS, ROP)}
     assert [len(v) for v in by_topic.values()] == [n, n // 5, n // 5]
     # Written without re-encoding: the bytes equal the in-process (batch) serialisation.
@@ -158,7 +162,8 @@ def test_round_trip_and_clean_finish(tmp_path, child_process, talker, sig):
 
 def test_sigkill_then_recover(tmp_path, child_process, talker):
     rate = 100  # [Hz]
-    rec = _recorder(child_process, tmp_path, 'killed', '-p', 'topics:=[bit/wrench]')
+    rec = _recorder(child_process, tmp_path, 'killed', '-p', 'topics:=[bit/wrench]',
+                    '-p', 'record_clock:=false')
     talker.wait_matched([talker.wrench])
     n = int(2.5 * rate)
     for i in range(n):

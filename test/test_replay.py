@@ -134,3 +134,50 @@ def test_bad_bags_give_one_line(tmp_path, bag, child_process):
     (bag / 'ref_0.mcap').write_bytes(data[:len(data) // 2])
     assert 'ref_0.mcap: is truncated or unfinished' in _fails(child_process, str(bag))
     assert 'no bag given' in _fails(child_process, code=2)   # a bad argument (runtime policy)
+
+
+def test_a_live_bag_holds_clock_and_diagnostics_and_replays_with_its_clock(
+        ros_domain, tmp_path, child_process, listener):
+    """A live recording keeps /clock and /diagnostics (issue 22); played without the replay's own
+    clock (``clock:=false``, as ``ros2 bag play`` without ``--clock``), the recorded /clock drives
+    a use_sim_time node to the bag's end."""
+    from drill_twin.apps.live import run_live
+    from drill_twin.bag import BagReader
+    from drill_twin.bag.ros import deserialize
+
+    duration = 3.0   # [s] simulated, at factor 2: 1.5 s of wall time, a /diagnostics or more
+    summary = run_live(duration=duration, real_time_factor=2.0, publish_rate=100.0,
+                       record=tmp_path / 'live', log_dir=tmp_path / 'logs',
+                       domain_id=int(ros_domain), sim_params={'model': 'M1'})
+    assert summary.exit_codes['recorder'] == 0, summary.format()
+    with BagReader(tmp_path / 'live') as reader:
+        assert {'/clock', '/diagnostics', JOINTS} <= set(reader.topics)
+        clock = [(r.log_time_ns, deserialize(r.data, r.type_name).clock)
+                 for r in reader.records(['/clock'])]
+        diagnostics = [r.log_time_ns for r in reader.records(['/diagnostics'])]
+        joints = len(list(reader.records([JOINTS])))
+        span = (reader.start_ns, reader.end_ns)
+    values = [c.sec * 10**9 + c.nanosec for _, c in clock]
+    assert [t for t, _ in clock] == values   # a /clock message is logged at its own value
+    assert values == sorted(values) and values[-1] == int(duration * 1e9)
+    assert len(values) >= int(duration * 100)   # one per publish tick at 100 Hz
+    # /diagnostics at simulated receive time, inside the run (its wall stamps would put it
+    # 56 years after the rest)
+    assert diagnostics and all(span[0] <= t <= int(duration * 1e9) for t in diagnostics)
+    assert span[1] <= int(duration * 1e9)
+
+    listener.spin_until(lambda: False, 0.2)   # what it heard of the live run itself
+    listener.joints.clear()
+    listener.clock.clear()
+    rep = _replay(child_process, str(tmp_path / 'live'), '--ros-args', '-p', 'rate:=4.0',
+                  '-p', 'clock:=false', '-p', f'topics:=[{JOINTS},/clock]',
+                  '-p', 'wait_for_subscribers:=1')
+    done = listener.spin_until(lambda: len(listener.joints) == joints
+                               and rep.proc.poll() is not None)
+    assert done, (len(listener.joints), joints, rep.stop())
+    assert rep.proc.returncode == 0
+    got = listener.clock   # best effort: a few may drop, the order and the end hold
+    assert got == sorted(got) and set(got) <= set(values) and len(got) >= 0.9 * len(values)
+    assert got[-1] == values[-1]
+    listener.spin_until(lambda: listener.node.get_clock().now().nanoseconds == values[-1], 2.0)
+    assert listener.node.get_clock().now().nanoseconds == values[-1]

@@ -30,7 +30,10 @@ _CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 
 
 def stamped_by_header(name: str, type_name: str, cls: type) -> bool:
-    """Return True if a message's time is its header stamp (or the Clock's value), else receive time."""
+    """Return True if a message's time is its header stamp (or the Clock's value).
+
+    Else it is the receive time.
+    """
     return type_name == _CLOCK_TYPE or (has_header(cls) and name != topics.DIAGNOSTICS)
 
 

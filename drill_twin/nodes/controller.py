@@ -105,8 +105,8 @@ class ControllerNode(Node):
         if self._last is None:   # nothing sent yet (simulated time not running): send t = now
             t = max(self._now(), 0.0)
             self._publish(self._law.update(t), t)
-        else:
-            self._publish(*self._last)
+        else:   # the same command, stamped now (simulated time): plotted by header stamp
+            self._publish(self._last[0], max(self._now(), 0.0))
 
     def _publish(self, command: SurfaceCommand, t: float) -> None:
         if command.top_drive_speed is not None:

@@ -142,13 +142,15 @@ class Monitor:
         ROS_AUTOMATIC_DISCOVERY_RANGE of this node.
     name : str
         Node name.
+    namespace : str
+        Node namespace (the run's, e.g. ``/drill``; topic names given absolute stay so).
     context : rclpy.Context, optional
         An initialised context to use (then `close` leaves it up); default: a new one.
     """
 
     def __init__(self, topics: Mapping[str, tuple], domain_id: Optional[int] = None,
                  discovery: str = 'LOCALHOST', name: str = 'drill_twin_monitor',
-                 context=None) -> None:
+                 context=None, namespace: str = '') -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
@@ -161,7 +163,7 @@ class Monitor:
                 rclpy.init(context=context, domain_id=domain_id,
                            signal_handler_options=SignalHandlerOptions.NO)
         self.context = context
-        self.node = rclpy.create_node(name, context=self.context)
+        self.node = rclpy.create_node(name, context=self.context, namespace=namespace or None)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.records: dict[str, list] = {topic: [] for topic in topics}

@@ -5,10 +5,14 @@
 
 Raw subscriptions hand over the CDR bytes, which are written without re-encoding. By default
 every topic under the node's namespace that has a publisher is recorded (found again every
-``discovery_period``; never ``/clock``, ``/rosout``, ``/parameter_events``), or the topics of the
-``topics`` parameter. The log time of a message is its ``header.stamp`` (the simulation time) when
-its first field is a ``std_msgs/Header``, else its receive time on the node's clock (simulation
-time under ``use_sim_time:=true``, which header-less topics of the twin therefore need). SIGINT and
+``discovery_period``; never ``/rosout``, ``/parameter_events``), with ``/clock`` (so ``ros2 bag
+play`` and the replay node give ``use_sim_time`` nodes their clock; ``record_clock:=false`` drops
+it) and ``/diagnostics`` (what explains a run afterwards), or the topics of the ``topics``
+parameter. The log time of a message is its ``header.stamp`` (the simulation time) when its first
+field is a ``std_msgs/Header``, the clock value for ``/clock``, else its receive time on the
+node's clock (simulation time under ``use_sim_time:=true``, which header-less topics of the twin
+therefore need); ``/diagnostics`` also takes the receive time, whatever clock its publisher
+stamps with, so a bag's span stays the run's. SIGINT and
 SIGTERM stop taking new work, drain what is queued, finish the bag and exit 0; the bag is flushed
 at least once a second, so SIGKILL loses about a second at most (``drill-twin bag recover``).
 
@@ -51,6 +55,7 @@ from drill_twin.bag.qos import qos_to_yaml
 from drill_twin.bag.ros import has_header, header_stamp_ns, message_class, subscription_qos
 from drill_twin.bag.writer import BagWriteError, BagWriter, TopicHandle
 from drill_twin.errors import BagError, ConfigError
+from drill_twin.interface.topics import DIAGNOSTICS
 from drill_twin.nodes import runtime
 
 __all__ = ['RecorderNode', 'main', 'DISCOVERY_PERIOD_MIN', 'DISCOVERY_PERIOD_MAX']
@@ -100,7 +105,7 @@ class RecorderNode(Node):
                                'bag_dir and bag_name when set')
         self._overwrite = self._declare('overwrite', False,
                                         'replace an existing bag of that name')
-        self._record_clock = self._declare('record_clock', False, 'also record /clock (then '
+        self._record_clock = self._declare('record_clock', True, 'also record /clock (then '
                                            'ros2 bag play needs no --clock)')
         compression = self._declare('compression', DEFAULT_COMPRESSION,
                                     f'chunk compression, one of {COMPRESSIONS}')
@@ -175,6 +180,8 @@ class RecorderNode(Node):
             return bool(self._record_clock)
         if self._wanted is not None:
             return name in self._wanted
+        if name == DIAGNOSTICS:
+            return True
         if name in EXCLUDED_TOPICS or any(part.startswith('_') for part in name.split('/')):
             return False
         namespace = self.get_namespace().rstrip('/')
@@ -210,7 +217,8 @@ class RecorderNode(Node):
             return
         qos = subscription_qos(offered, _QUEUE_DEPTH)
         # Clock's first field has a Header stamp's layout: its value is the log time
-        stamped = has_header(cls) or type_name == 'rosgraph_msgs/msg/Clock'
+        stamped = (type_name == 'rosgraph_msgs/msg/Clock'
+                   or (has_header(cls) and name != DIAGNOSTICS))
         callback = functools.partial(self._message_callback, handle, stamped)
         self._recording[name] = self.create_subscription(cls, name, callback, qos, raw=True)
         self.get_logger().info(f'recording {name} [{type_name}]')

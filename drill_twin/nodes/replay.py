@@ -6,9 +6,12 @@ A pacing thread sleeps to absolute deadlines on ``time.monotonic()`` (message ``
 ``start + (t_i - t_0) / rate``) and publishes the recorded CDR bytes unchanged; the main thread
 spins the executor. With ``clock`` (default) it publishes ``rosgraph_msgs/Clock`` on ``/clock``
 from the bag's log times (``clock_rate`` ticks per wall second, plus one at every message), so
-nodes with ``use_sim_time:=true`` follow the bag. Without ``loop`` the node exits 0 at the end of
-the bag; SIGINT and SIGTERM stop it cleanly (exit 0). A bad bag gives a one-line error, exit 1; a
-bad parameter (a ``start_offset`` past the end of the bag, no bag) exit 2 (`runtime`).
+nodes with ``use_sim_time:=true`` follow the bag; a ``/clock`` recorded in the bag (a live
+bag has one) is then not played as well. With ``clock:=false`` a recorded ``/clock`` plays as any
+topic, as ``ros2 bag play`` without ``--clock`` does. Without ``loop`` the node exits 0 at the
+end of the bag; SIGINT and SIGTERM stop it cleanly (exit 0). A bad bag gives a one-line error,
+exit 1; a bad parameter (a ``start_offset`` past the end of the bag, no bag) exit 2
+(`runtime`).
 """
 
 if __name__ == '__main__':   # a signal during the imports below ends the process quietly
@@ -95,6 +98,8 @@ class ReplayNode(Node):
         self._players: Dict[str, object] = {}
         for name, info in topics.items():
             if self._topics is not None and name not in self._topics:
+                continue
+            if clock and name == CLOCK_TOPIC:   # ours follows the same log times
                 continue
             try:
                 cls = message_class(info.type_name)

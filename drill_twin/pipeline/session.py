@@ -62,7 +62,7 @@ class LiveSession:
     def __enter__(self) -> LiveSession:
         self._log_dir.mkdir(parents=True, exist_ok=True)
         self.monitor = Monitor(self._topics, domain_id=self._domain_id,
-                               discovery=self._discovery)
+                               discovery=self._discovery, namespace=self.namespace)
         env = ros_env(self._domain_id, self._discovery)
         for name, module, params in self._specs:
             self.children.append(ChildNode(name, node_command(module, self.namespace, params),
