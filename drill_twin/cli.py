@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -205,8 +207,11 @@ def _cmd_live(args: argparse.Namespace) -> int:
     stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
     record = None if args.no_record else (args.record or stem)
     _new_bag(record)
-    config = Path(f'{record or stem}_params.yaml')   # the run's parameters, kept beside its bag
-    _output_dir(config.parent, '--record')
+    # the run's parameters: kept inside its bag (drill_twin_run.yaml, after the run), so a run's
+    # files stay together; a temporary file while it runs (the recorder wants a new directory)
+    config = (Path(tempfile.mkdtemp(prefix='drill_twin_live_')) / 'params.yaml' if record
+              else Path(f'{stem}_params.yaml'))
+    _output_dir(Path(record).parent if record else config.parent, '--record')
     config.write_text(yaml.safe_dump(params.as_dict(), sort_keys=False))
 
     def progress(p) -> None:
@@ -224,6 +229,11 @@ def _cmd_live(args: argparse.Namespace) -> int:
                        lockstep=not args.free_running)
     if not args.json and sys.stderr.isatty():
         sys.stderr.write('\n')
+    if record:
+        from drill_twin.pipeline.runs import write_run_info
+        if Path(record).is_dir():
+            write_run_info(record, params, start='live')
+        shutil.rmtree(config.parent, ignore_errors=True)
     clean = all(code == 0 for code in summary.exit_codes.values())
     recorded = _recorded_states(record) if record else None
     if recorded is not None and recorded < summary.samples:

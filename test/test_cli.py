@@ -158,3 +158,18 @@ def test_controllers_has_its_own_options_and_one_line_errors():
     assert out.returncode == 2 and out.stderr.strip().splitlines()[-1] == (
         "drill-twin controllers: error: argument --runs: invalid int value: 'many'")
     assert 'Traceback' not in out.stderr
+
+
+def test_a_live_runs_files_stay_in_its_bag_so_report_takes_the_glob(ros_domain, tmp_path):
+    """``./run.sh report out/live_*`` failed on the params file beside the bag (issue 22)."""
+    import yaml
+    out = drill_twin('live', '--duration', '2', '--rtf', '4', '--set', 'model=M1', cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    runs = sorted((tmp_path / 'out').glob('live_*'))
+    assert len(runs) == 1 and runs[0].is_dir(), runs   # the bag directory alone
+    kept = yaml.safe_load((runs[0] / 'drill_twin_run.yaml').read_text())
+    assert kept['start'] == 'live' and kept['params']['model'] == 'M1'
+    report = drill_twin('report', *map(str, runs), '--out', str(tmp_path / 'rep'), '--json',
+                        cwd=tmp_path)
+    assert report.returncode == 0, report.stderr
+    assert json.loads(report.stdout)
