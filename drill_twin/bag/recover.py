@@ -40,8 +40,8 @@ from .constants import (MCAP_MAGIC, MCAP_SUFFIX, MESSAGE_ENCODING, METADATA_FILE
 from .reader import (RECORD_PREFIX, BagReader, McapDamage, chunk_records, find_mcap_files,
                      format_span, parse_record, read_record_at, read_summary)
 from .schema import split_type_name
-from .writer import (BagWriteError, BagWriter, TopicHandle, bag_file_name, metadata_dict,
-                     write_metadata_yaml)
+from .metadata import TopicHandle, bag_file_name, metadata_dict, write_metadata_yaml
+from .writer import BagWriteError, BagWriter
 
 __all__ = ['recover', 'recover_bag', 'Recovery', 'LostData', 'DAMAGED_SUFFIX']
 
