@@ -348,3 +348,32 @@ def test_cli_bag_help_and_info(tmp_path):
     recover(bag)
     done = subprocess.run(cli + ['info', str(bag)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 0 and 'Topic: /drill/bit/wrench' in done.stdout
+
+
+def test_a_cut_chunks_span_starts_where_the_kept_messages_end(tmp_path):
+    """A truncated last chunk that also holds a message logged late with an early time (a command
+    stamped 0, as the controller's heartbeat was): its loss is the span after the kept messages,
+    not from 0 (issue 17: "lost (0.000..6.760 s)" while the kept messages span 0..6.61 s)."""
+    bag = tmp_path / 'cut'
+    step = 10_000_000   # [ns] 100 Hz
+    with MessageWriter(bag, chunk_size=4096) as writer:   # chunks of some 60 messages
+        for i in range(1, 301):
+            writer.write_message('/drill/bit/angular_speed', Float64(data=float(i)), i * step)
+            if i % 50 == 0:   # the stale one, logged at 0 between the others
+                writer.write_message('/drill/top_drive/command_value', Float64(data=-1.0), 0)
+    mcap = bag / 'cut_0.mcap'
+    with open(mcap, 'rb') as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    last = chunks[-1]
+    assert last.message_start_time == 0   # the stale message sits in the last chunk
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:last.chunk_start_offset + last.chunk_length // 2])   # cut inside it
+    (bag / 'metadata.yaml').unlink()
+    result = recover_bag(bag)
+    with BagReader(bag) as reader:
+        kept_end = max(r.log_time_ns for r in reader)
+    assert kept_end == chunks[-2].message_end_time
+    (lost,) = result.lost
+    assert (lost.start_ns, lost.end_ns) == (kept_end, last.message_end_time)
+    assert f'({kept_end / 1e9:.3f}..3.000 s)' in lost.describe()
