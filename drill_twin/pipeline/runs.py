@@ -299,6 +299,27 @@ def load_run(path: str | Path, params: Params | None = None,
         The bag's recorded parameters (params topic or drill_twin_run.yaml) are invalid.
     """
     bag = Path(path)
+    ns, found, from_topic = _read_run_topics(bag, params, namespace)
+    joint = f'{ns}/joint_states'
+    if 'omega' not in found:
+        raise BagError(bag, f'has no bit speed: neither {joint} (joint "bit") nor '
+                            f'{ns}/bit/angular_speed')
+    source, t, dt, signals, sources = _sampled(bag, found)
+    missing = [name for name in REQUIRED if name not in signals]
+    if missing:
+        raise BagError(bag, f'lacks {", ".join(missing)} on the time base of {source} (needed: '
+                            f'{joint} with joints bit and bit_axial, {ns}/bit/depth_of_cut)')
+    info = _read_run_info(bag)
+    chosen, how = _run_params(bag, params, from_topic, f'{ns}/params', info, sources)
+    if 'W0' not in signals:   # a bag from before the set-point was recorded: the nominal one
+        signals['W0'], sources['W0'] = np.full(t.size, chosen.W0), 'params W0 (nominal)'
+    return RunSignals(path=bag, t=t, signals=signals, sample_period=dt, params=chosen,
+                      params_source=how, sources=sources, info=info)
+
+
+def _read_run_topics(bag: Path, params: Params | None, namespace: str | None
+                     ) -> tuple[str, dict[str, _Series], Params | None]:
+    """Read the signals' series and (unless `params`) the params topic: (ns, series, params)."""
     with BagReader(bag) as reader:
         topics = reader.topics
         ns = _pick_namespace(bag, topics, namespace)
@@ -315,9 +336,14 @@ def load_run(path: str | Path, params: Params | None = None,
         if (params is None and params_topic in topics
                 and topics[params_topic].type_name == _STRING_TYPE):
             from_topic = _read_params_topic(reader, bag, params_topic)
-    if 'omega' not in found:
-        raise BagError(bag, f'has no bit speed: neither {joint} (joint "bit") nor '
-                            f'{ns}/bit/angular_speed')
+    return ns, found, from_topic
+
+
+def _sampled(bag: Path, found: dict[str, _Series]) -> tuple:
+    """Put every series on the bit speed's time base: (its source, t, dt, signals, sources).
+
+    Keeps the ticks every signal covers (a recorder that joined mid-run misses some at the ends).
+    """
     source, base_ns, omega = found['omega']
     t, dt = _time_base(bag, source, base_ns)
     signals, sources = {}, {}
@@ -325,35 +351,31 @@ def load_run(path: str | Path, params: Params | None = None,
         aligned = _align(base_ns, dt * 1e9, ns_, values)
         if aligned is not None:
             signals[name], sources[name] = aligned, src
-    # Keep the ticks every signal covers (a recorder that joined mid-run misses some at the ends).
     covered = np.logical_and.reduce([np.isfinite(x) for x in signals.values()])
     if covered.any() and not covered.all():
         first, last = np.flatnonzero(covered)[[0, -1]]
         if covered[first:last + 1].all():
             t = t[first:last + 1]
             signals = {name: x[first:last + 1] for name, x in signals.items()}
-    missing = [name for name in REQUIRED if name not in signals]
-    if missing:
-        raise BagError(bag, f'lacks {", ".join(missing)} on the time base of {source} (needed: '
-                            f'{joint} with joints bit and bit_axial, {ns}/bit/depth_of_cut)')
-    info = _read_run_info(bag)
+    return source, t, dt, signals, sources
+
+
+def _run_params(bag: Path, params: Params | None, from_topic: Params | None, params_topic: str,
+                info: dict, sources: dict[str, str]) -> tuple[Params, str]:
+    """Choose the run's parameters (see `load_run`): (params, params_source); notes the source."""
     if params is not None:
-        chosen, how = params, 'caller'
-    elif from_topic is not None:
-        chosen, how = from_topic, 'bag'
+        return params, 'caller'
+    if from_topic is not None:
         sources['params'] = params_topic
-    elif info:
+        return from_topic, 'bag'
+    if info:
         try:
-            chosen, how = Params.from_dict(info['params']), 'bag'
+            chosen = Params.from_dict(info['params'])
         except ConfigError as exc:
             raise ConfigError(f'{bag / RUN_FILE}: {exc.key}', exc.value, exc.allowed) from None
         sources['params'] = str((bag if bag.is_dir() else bag.parent) / RUN_FILE)
-    else:
-        chosen, how = load_params(), 'assumed: config/paper.yaml'
-    if 'W0' not in signals:   # a bag from before the set-point was recorded: the nominal one
-        signals['W0'], sources['W0'] = np.full(t.size, chosen.W0), 'params W0 (nominal)'
-    return RunSignals(path=bag, t=t, signals=signals, sample_period=dt, params=chosen,
-                      params_source=how, sources=sources, info=info)
+        return chosen, 'bag'
+    return load_params(), 'assumed: config/paper.yaml'
 
 
 def load_profiles(path: str | Path, namespace: str | None = None,
