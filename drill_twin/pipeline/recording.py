@@ -3,10 +3,11 @@
 The messages come from the simulator node's own pure builders (`drill_twin.interface.messages`:
 `state_messages`, `metrics_messages`, `params_message`) and its `MetricsWindow`, so a batch bag
 holds the same topics, types, offered QoS, fields and CDR bytes as a live run recorded by the
-recorder node (``/clock`` is not written, as the recorder never records it). The ``params`` topic
-gets one message, at the first sample's time and before it; every trajectory sample becomes one
-message per state topic, its log time the sample's simulated time; the windowed stick-slip
-metrics follow the sample at which they fall due.
+recorder node, but for ``/clock`` and ``/diagnostics``, which the recorder adds (a batch run has
+no clock to follow and no stepping to diagnose; the log times are the simulated times). The
+``params`` topic gets one message, at the first sample's time and before it; every trajectory
+sample becomes one message per state topic, its log time the sample's simulated time; the
+windowed stick-slip metrics follow the sample at which they fall due.
 
 The state along the string (``profile``, ``markers``) is written when the caller gives the
 profiles: a list of (t, x, omega, tau) as `drill_twin.interface.messages.sampled_profile` takes
