@@ -618,3 +618,17 @@ def test_foxglove_npm_client_decodes_every_channel_and_sets_a_parameter(twin):
     assert report['replies']['restore'] == [{'name': name, 'type': 'float64', 'value': 100.0}]
     assert report['status'] == []            # no warning for a successful set
     assert report['pushes'] == [50.0, 100.0]   # each new value pushed once
+
+
+def test_the_speed_command_is_stamped_with_simulated_time(twin, client):
+    """The layout plots top_drive/command by header stamp: a repeated command carries the time it
+    was sent (it carried the first one's, 0, for ever)."""
+    command = resolved(T.SPEED_COMMAND)
+    client.subscribe([command, T.CLOCK])
+    assert client.pump(lambda: len(client.messages[command]) >= 3, 10.0)   # heartbeat: 0.2 s
+    client.pump(lambda: False, 0.3)
+    cls = message_class(T.COMMAND_TOPICS[T.SPEED_COMMAND].type_name)
+    stamps = [stamp_ns(deserialize_message(data, cls)) for _, data, _ in client.messages[command]]
+    clock = max(t for t, _ in client.decoded(T.CLOCK))
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps), stamps
+    assert stamps[-1] > 1e9 and clock - stamps[-1] < 1e9, (stamps, clock)   # within 0.2 s + load
