@@ -206,7 +206,11 @@ class ParameterBridge:
                                   for name, msg in requests)
             response = self.call(self._set, SetParameters.Request(parameters=msgs),
                                  'set parameters')
-            if response is not None:
+            if response is None:   # no answer: no change of the view's to wait for
+                with self._lock:
+                    for name, _ in requests:
+                        self._sent.pop(name, None)
+            else:
                 for (name, msg), result in zip(requests, response.results):
                     status_id = f'param:{self.qualified(name)}'
                     if result.successful:
