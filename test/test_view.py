@@ -609,6 +609,9 @@ def test_foxglove_npm_client_decodes_every_channel_and_sets_a_parameter(twin):
     # every one that carried messages: all but the controller's weight command (a constant
     # speed law sends no W0, yet its publisher exists)
     silent = {t for t, c in channels.items() if c['messages'] == 0}
+    print(f'\nnpm @foxglove/ws-protocol 0.8.0 over {report["protocol"]}: {len(channels)} '
+          f'channels advertised, {len(channels) - len(silent)} decoded '
+          f'({sum(c["messages"] for c in channels.values())} messages), silent: {sorted(silent)}')
     assert silent <= {resolved(T.WEIGHT_COMMAND)}, silent
     assert channels[f'{NS}/{T.JOINT_STATES}']['sample'] == list(JOINT_NAMES)
     p = load_params()
