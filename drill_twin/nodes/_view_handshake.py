@@ -137,6 +137,8 @@ class SubprotocolShim:
             client.sendall(answer)
             client.settimeout(None)
             upstream.settimeout(None)
+            for sock in (client, upstream):   # small frames go out at once (no Nagle delay)
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         except OSError:
             for sock in (client, upstream):
                 if sock is not None:
