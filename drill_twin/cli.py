@@ -7,6 +7,7 @@ machine-readable output instead.
 from __future__ import annotations
 
 import argparse
+import atexit
 import gc
 import json
 import shutil
@@ -211,6 +212,8 @@ def _cmd_live(args: argparse.Namespace) -> int:
     # files stay together; a temporary file while it runs (the recorder wants a new directory)
     config = (Path(tempfile.mkdtemp(prefix='drill_twin_live_')) / 'params.yaml' if record
               else Path(f'{stem}_params.yaml'))
+    if record:   # removed however the run ends
+        atexit.register(shutil.rmtree, config.parent, True)
     _output_dir(Path(record).parent if record else config.parent, '--record')
     config.write_text(yaml.safe_dump(params.as_dict(), sort_keys=False))
 
@@ -233,7 +236,6 @@ def _cmd_live(args: argparse.Namespace) -> int:
         from drill_twin.pipeline.runs import write_run_info
         if Path(record).is_dir():
             write_run_info(record, params, start='live')
-        shutil.rmtree(config.parent, ignore_errors=True)
     clean = all(code == 0 for code in summary.exit_codes.values())
     recorded = _recorded_states(record) if record else None
     if recorded is not None and recorded < summary.samples:
