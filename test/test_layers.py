@@ -2,13 +2,13 @@
 
 Layers, bottom to top (a module may import its own layer and the ones below):
 
-    errors -> model -> analysis, control -> interface -> bag, nodes -> pipeline -> apps -> bench
-    -> cli
+    errors -> model -> analysis, control -> interface -> bag, nodes, adapters -> pipeline -> apps
+    -> bench -> cli
 
 `bag` is storage only: reusable without the twin, it imports nothing of the twin but `errors`.
 `nodes` may use `bag` (the recorder, replay); `pipeline` holds the libraries the commands share
 (batch, recording, runs, session), `apps` the commands (live, report, paper, controllers, sweep),
-`bench` the benchmarks, `cli` the one command over them all. Every module of the package lives
+`adapters` the non-ROS edges (OPC UA, FMU) over the same tables, `bench` the benchmarks, `cli` the one command over them all. Every module of the package lives
 in one of these units: a new top-level module fails `test_every_module_has_a_layer`. The imports
 are read from the source (every `import` statement, also those inside functions), so a lazy
 import cannot hide an upward dependency.
@@ -20,7 +20,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'drill_twin'
 RANK = {'errors': 0, 'model': 1, 'analysis': 2, 'control': 2, 'interface': 3, 'bag': 4,
-        'nodes': 4, 'pipeline': 5, 'apps': 6, 'bench': 7, 'cli': 8}
+        'nodes': 4, 'adapters': 4, 'pipeline': 5, 'apps': 6, 'bench': 7, 'cli': 8}
 ALLOWED_SAME_RANK = {('nodes', 'bag')}   # nodes may use storage, never the reverse
 BAG_MAY_IMPORT = {'bag', 'errors'}
 
