@@ -336,6 +336,16 @@ def _cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_opcua(args: argparse.Namespace) -> int:
+    from drill_twin.apps.opcua import run
+    return run(_params(args), args)
+
+
+def _cmd_fmu(args: argparse.Namespace) -> int:
+    from drill_twin.apps.fmu import run
+    return run(_params(args), args)
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='drill-twin', description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest='command', required=True, metavar='COMMAND')
@@ -428,6 +438,10 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument('--period', type=float,
                     help="control period [s] (default: the simulator's, 2 ms = 2 wave steps, "
                     '1.989 ms)')
+    from drill_twin.apps import fmu, opcua
+    opcua.add_arguments(add('opcua', 'the live twin over OPC UA (asyncua): signals, set-points, '
+                            'parameters, Reset/Pause/Resume', _cmd_opcua))
+    fmu.add_arguments(add('fmu', 'export the twin as an FMI 2.0 co-simulation FMU', _cmd_fmu))
     sp = sub.add_parser('report', help='figures and a metrics table of any bag (live or batch)',
                         description='figures and a metrics table of any bag (live or batch)')
     sp.set_defaults(func=_cmd_report)

@@ -115,7 +115,7 @@ class DrillTwinSlave(Fmi2Slave):
 
     # -- the model description: units and ranges from the tables --------------------------------
     def to_xml(self, model_options: dict = dict()) -> Element:
-        """The pythonfmu model description, with unit, min and max on each variable."""
+        """Return pythonfmu's model description with unit, min and max on each variable."""
         root = super().to_xml(model_options)
         units = sorted({u for u in self._units.values() if u and u != '-'})
         defs = Element('UnitDefinitions')
@@ -179,7 +179,7 @@ class DrillTwinSlave(Fmi2Slave):
         self.log(f'drill_twin: error: {reason}', Fmi2Status.error)
 
 
-_SCRIPT = '''"""drill_twin as an FMU: written by `drill-twin fmu` (the model is drill_twin itself)."""
+_SCRIPT = '''"""drill_twin as an FMU, written by `drill-twin fmu` (the model is drill_twin itself)."""
 from drill_twin.adapters import fmu as _fmu
 from drill_twin.adapters.fmu import DrillTwinSlave
 

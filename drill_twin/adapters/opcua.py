@@ -30,6 +30,7 @@ import hashlib
 import hmac
 import ipaddress
 import logging
+import os
 from datetime import datetime, timedelta, timezone
 from typing import Any, Callable, Optional
 
@@ -37,7 +38,7 @@ from asyncua import Server, ua
 from asyncua.crypto.permission_rules import User, UserRole
 from asyncua.server.user_managers import UserManager
 
-from drill_twin.adapters.table import INPUTS, OUTPUTS, PARAMETERS, SPEED, TORQUE, WEIGHT
+from drill_twin.adapters.table import INPUTS, OUTPUTS, PARAMETERS, SPEED, WEIGHT
 from drill_twin.adapters.table import check_input, input_spec
 from drill_twin.adapters.tags import PARAMETER, TagMap
 from drill_twin.errors import ConfigError, DrillTwinError
@@ -61,7 +62,7 @@ _LOG = logging.getLogger('drill_twin.opcua')
 
 
 def unit_id(unit: str) -> int:
-    """The OPC UA UnitId of `unit`: its UNECE common code packed into an Int32 (-1: none)."""
+    """Return the OPC UA UnitId of `unit`: its UNECE common code packed in an Int32 (-1: none)."""
     code = _CODES.get(unit)
     if code is None:
         return -1
@@ -225,17 +226,17 @@ class TwinServer:
             await server.start()
         except OSError as exc:
             await server.iserver.stop()
-            raise ConfigError('--port', self.port, f'a free port ({exc.strerror or exc} on '
-                              f'{self.address})') from None
+            why = os.strerror(exc.errno) if exc.errno else str(exc)
+            raise ConfigError('--port', self.port, f'a free port on {self.address} ({why})') \
+                from None
         if self.port == 0:
             sockets = server.bserver._server.sockets
             self.port = sockets[0].getsockname()[1]
         await self.publish()
-        _LOG.info('serving %s', self.endpoint)
 
     async def _build(self, server: Server, idx: int) -> None:
-        obj = await server.nodes.objects.add_object(ua.NodeId('DrillTwin', idx),
-                                                  ua.QualifiedName(self.tags.object, idx))
+        obj = await server.nodes.objects.add_object(
+            ua.NodeId('DrillTwin', idx), ua.QualifiedName(self.tags.object, idx))
         p = self.params
         for s in OUTPUTS:
             self._nodes[s.name] = await self._analog(obj, s.name, s.description, 0.0,
@@ -246,7 +247,7 @@ class TwinServer:
             self._nodes[i.name] = node
             self._writers[node.nodeid] = self._input_writer(i.name)
         folder = await obj.add_object(ua.NodeId('DrillTwin.Parameters', idx),
-                                     ua.QualifiedName('Parameters', idx))
+                                      ua.QualifiedName('Parameters', idx))
         for key, spec in PARAMETERS.items():
             value = getattr(p, key)
             node = await self._analog(folder, PARAMETER + key, spec.description, value,
@@ -281,8 +282,8 @@ class TwinServer:
             if numeric else ua.ObjectIds.BaseDataVariableType)
         attrs = ua.VariableAttributes()
         attrs.DisplayName = ua.LocalizedText(tag.name)
-        attrs.Description = ua.LocalizedText(description + (f' [{tag.unit}]' if tag.unit and
-                                                             tag.unit != '-' else ''))
+        shown = f' [{tag.unit}]' if tag.unit and tag.unit != '-' else ''
+        attrs.Description = ua.LocalizedText(description + shown)
         attrs.Value = ua.Variant(self._site(name, value), vt)
         attrs.DataType = ua.NodeId({ua.VariantType.Double: ua.ObjectIds.Double,
                                     ua.VariantType.Int64: ua.ObjectIds.Int64}.get(

@@ -1,8 +1,8 @@
 """A site's tag mapping: browse names (and display units) for the twin's variables, from YAML.
 
 By default each variable is browsed under its own name (the signal names of `SIGNALS`, the
-inputs of `table.INPUTS`, the parameter keys, mapped as ``parameters.KEY``) in SI units. A mapping file renames some of them
-to a site's tags and may give a display unit per tag, so that a control system written for
+inputs of `table.INPUTS`, the parameter keys, mapped as ``parameters.KEY``) in SI units. A
+mapping file renames some of them to a site's tags and may give a display unit per tag, so that a control system written for
 those tags connects unchanged::
 
     object: Rig                        # browse name of the root object (default DrillTwin)
@@ -51,7 +51,7 @@ def known_names() -> tuple[str, ...]:
 
 
 def si_unit(name: str) -> str:
-    """The SI unit of variable `name` ('' for a word-valued parameter, '-' for none)."""
+    """Return the SI unit of variable `name` ('' for a word-valued parameter, '-' for none)."""
     if name.startswith(PARAMETER):
         return PARAMETERS[name[len(PARAMETER):]].unit
     return {**{i.name: i.unit for i in INPUTS}, **{s.name: s.unit for s in OUTPUTS}}[name]
