@@ -9,9 +9,10 @@ Layers, bottom to top (a module may import its own layer and the ones below):
 `nodes` may use `bag` (the recorder, replay); `pipeline` holds the libraries the commands share
 (batch, recording, runs, session), `apps` the commands (live, report, paper, controllers, sweep),
 `adapters` the non-ROS edges (OPC UA, FMU) over the same tables, `bench` the benchmarks, `cli`
-the one command over them all. Every module of the package lives in one of these units: a new top-level module fails `test_every_module_has_a_layer`. The imports
-are read from the source (every `import` statement, also those inside functions), so a lazy
-import cannot hide an upward dependency.
+the one command over them all. Every module of the package lives in one of these units: a new
+top-level module fails `test_every_module_has_a_layer`. The imports are read from the source
+(every `import` statement, also those inside functions), so a lazy import cannot hide an upward
+dependency.
 """
 import ast
 from pathlib import Path

@@ -179,7 +179,7 @@ class DrillTwinSlave(Fmi2Slave):
         self.log(f'drill_twin: error: {reason}', Fmi2Status.error)
 
 
-_SCRIPT = '''"""drill_twin as an FMU, written by `drill-twin fmu` (the model is drill_twin itself)."""
+_SCRIPT = '''"""drill_twin as an FMU, written by `drill-twin fmu` (the model: drill_twin itself)."""
 from drill_twin.adapters import fmu as _fmu
 from drill_twin.adapters.fmu import DrillTwinSlave
 

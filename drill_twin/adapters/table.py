@@ -58,7 +58,7 @@ _BY_NAME = {i.name: i for i in INPUTS}
 
 
 def input_spec(name: str, params: Params) -> Spec:
-    """The `Spec` of input `name` under `params` (its range in the schema's words)."""
+    """Return the `Spec` of input `name` under `params` (its range in the schema's words)."""
     low, high = _BY_NAME[name].bounds(params)
     return Spec('float', _BY_NAME[name].unit, _BY_NAME[name].description, low, high)
 

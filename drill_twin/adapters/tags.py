@@ -2,8 +2,8 @@
 
 By default each variable is browsed under its own name (the signal names of `SIGNALS`, the
 inputs of `table.INPUTS`, the parameter keys, mapped as ``parameters.KEY``) in SI units. A
-mapping file renames some of them to a site's tags and may give a display unit per tag, so that a control system written for
-those tags connects unchanged::
+mapping file renames some of them to a site's tags and may give a display unit per tag, so that
+a control system written for those tags connects unchanged::
 
     object: Rig                        # browse name of the root object (default DrillTwin)
     tags:
