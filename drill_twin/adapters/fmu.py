@@ -8,7 +8,10 @@ inertia drive, W0 both), every `SIGNALS` row an output, each with its unit. The 
 checked by `Params.from_dict` when initialisation ends; `do_step` holds the inputs over the step
 and advances the `Simulator` (characteristics: exactly n wave steps, so the communication step
 must be a whole number n >= 1 of wave steps; the elements: any step). A refusal is one line in
-the FMU's log and fmi2Error; nothing raises through the FMI boundary.
+the FMU's log (status fmi2Error) and the step is not taken: `do_step` returns False, which
+pythonfmu answers with fmi2Discard. Nothing raises through the FMI boundary (an exception there
+makes pythonfmu release its objects twice). A parameter out of range is logged when
+initialisation ends (pythonfmu has no failure status there) and refuses every step.
 
 The FMU holds Python source only: at run time it needs a Python 3 process with drill_twin and
 its requirements importable (an importer running in the twin's virtual environment, as FMPy
@@ -16,6 +19,7 @@ does).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import tempfile
 from pathlib import Path
@@ -33,18 +37,21 @@ from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface.sim_params import SIM_NODE_SPECS
 from drill_twin.model.params import Params
 
-__all__ = ['DrillTwinSlave', 'export_fmu', 'MODEL_NAME', 'wave_steps']
+__all__ = ['DrillTwinSlave', 'export_fmu', 'keep_globals', 'MODEL_NAME', 'wave_steps']
 
 MODEL_NAME = 'DrillTwin'
-#: References to the FMU script module's globals. pythonfmu's native loader (0.7.0, `findClass`)
-#: runs the script again in the module's globals at every fmi2Instantiate and then releases that
-#: borrowed dict once: without a reference to make up for it the dict is freed while the module
-#: lives (a second instance in one process fails or segfaults, the process aborts at exit:
-#: corrupted double-linked list). The generated script appends its globals here each time it
-#: runs, before that release.
-PINNED: list = []
+#: pythonfmu's native loader (0.7.0, `findClass`) runs the FMU script again in its module's
+#: globals at every fmi2Instantiate and then releases that borrowed dict once. Uncompensated, the
+#: dict is freed while the module lives: a second instance in one process fails or segfaults and
+#: the process aborts at exit (glibc: corrupted double-linked list). So the script takes one
+#: reference to its globals each time it runs (`keep_globals`) and never gives it back.
 _START = SIM_NODE_SPECS['start'][1]     # paper | nominal, as the sim node declares it
 _STEP_TOL = 1e-6                        # [wave steps] a step this close to whole is whole
+
+
+def keep_globals(namespace: dict) -> None:
+    """Take a reference to `namespace` that is never released (see the note above)."""
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(namespace))
 
 
 def wave_steps(step_size: float, wave_dt: float) -> int:
@@ -180,10 +187,9 @@ class DrillTwinSlave(Fmi2Slave):
 
 
 _SCRIPT = '''"""drill_twin as an FMU, written by `drill-twin fmu` (the model: drill_twin itself)."""
-from drill_twin.adapters import fmu as _fmu
-from drill_twin.adapters.fmu import DrillTwinSlave
+from drill_twin.adapters.fmu import DrillTwinSlave, keep_globals
 
-_fmu.PINNED.append(globals())   # makes up for pythonfmu's release of this dict (see PINNED)
+keep_globals(globals())   # pythonfmu releases this dict once per instance (adapters/fmu.py)
 
 
 class {name}(DrillTwinSlave):
