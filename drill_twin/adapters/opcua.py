@@ -381,8 +381,10 @@ class TwinServer:
                 if self.lockstep:
                     if self.paused or self.status.startswith('failed'):
                         raise ConfigError('paused', self.status, 'running (Resume, or Reset)')
-                    self._step_or_fail()
+                    ok = self._step_or_fail()
                     await self.publish()
+                    if not ok:
+                        raise ConfigError('paused', self.status, 'running (Reset)')
         return write
 
     def _parameter_writer(self, key: str) -> Callable:
