@@ -346,3 +346,29 @@ def test_the_command_serves_until_sigint_and_refuses_a_taken_port():
                               text=True, timeout=WALL)
     assert off_host.returncode == 2 and len(off_host.stderr.strip().splitlines()) == 1
     assert "--address='0.0.0.0' is invalid" in off_host.stderr
+
+
+def test_a_new_signal_appears_in_opc_ua(monkeypatch):
+    """By construction: the address space lists the table's rows, whatever they are."""
+    from drill_twin.model.signals import Signal
+    extra = SIGNALS + (Signal('bit_power', 'W', 'an output added to the table'),)
+    from drill_twin.adapters import tags
+    monkeypatch.setattr(opcua_adapter, 'OUTPUTS', extra)
+    monkeypatch.setattr(tags, 'OUTPUTS', extra)
+
+    async def no_state(self):   # the model has no such output to publish yet
+        return None
+    monkeypatch.setattr(TwinServer, 'publish', no_state)
+
+    async def body():
+        server = TwinServer(load_params(), port=0)
+        await server.start()
+        try:
+            async with Client(server.endpoint) as client:
+                idx, root, kids = await browse(client)
+                eu = await prop(kids['bit_power'], 'EngineeringUnits')
+                return eu.DisplayName.Text, (await kids['bit_power'].read_description()).Text
+        finally:
+            await server.stop()
+
+    assert asyncio.run(body()) == ('W', 'an output added to the table [W]')
