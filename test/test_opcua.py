@@ -372,3 +372,25 @@ def test_a_new_signal_appears_in_opc_ua(monkeypatch):
             await server.stop()
 
     assert asyncio.run(body()) == ('W', 'an output added to the table [W]')
+
+
+def test_reset_starts_again_with_the_parameters_written():
+    params = load_params()
+
+    async def body():
+        async with serving(params, real_time_factor=4.0) as server, \
+                Client(server.endpoint) as client:
+            idx, root, kids = await browse(client)
+            parameters = {(await k.read_browse_name()).Name: k
+                          for k in await kids['Parameters'].get_children()}
+            await write(kids[SPEED], 10.0)
+            await write(parameters['dOmega0'], 0.5)          # at the next reset
+            assert server.sim.params.dOmega0 == params.dOmega0
+            await root.call_method(f'{idx}:Pause')
+            assert 'reset' in await root.call_method(f'{idx}:Reset')
+            return (await kids['t'].read_value(), await kids[SPEED].read_value(),
+                    await kids['omega'].read_value(), server.sim.params.dOmega0)
+
+    t, speed, omega, d_omega0 = asyncio.run(body())
+    assert (t, speed, d_omega0) == (0.0, params.Omega0, 0.5)
+    assert omega == pytest.approx(1.5 * params.Omega0, rel=1e-12)   # (19): (1 + dOmega0) Omega0

@@ -406,6 +406,10 @@ class TwinServer:
         except DrillTwinError as exc:
             self.status = f'failed: {exc}'
             return [ua.Variant(self.status, ua.VariantType.String)]
+        for i in INPUTS:   # the commands held again are the parameters' nominal ones
+            value = self._site(i.name, float(i.start(self.params, self.start_kind)))
+            await self._server.write_attribute_value(
+                self._nodes[i.name].nodeid, ua.DataValue(ua.Variant(value, ua.VariantType.Double)))
         await self.publish()
         self._wake.set()
         return [ua.Variant(f'reset: t = 0, {self.params.model}', ua.VariantType.String)]
