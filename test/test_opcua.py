@@ -394,3 +394,26 @@ def test_reset_starts_again_with_the_parameters_written():
     t, speed, omega, d_omega0 = asyncio.run(body())
     assert (t, speed, d_omega0) == (0.0, params.Omega0, 0.5)
     assert omega == pytest.approx(1.5 * params.Omega0, rel=1e-12)   # (19): (1 + dOmega0) Omega0
+
+
+def test_free_running_the_newest_torque_holds():
+    params = load_params(overrides={'top_drive': 'inertia'})
+    tau = 0.8 * params.derived.T0
+
+    async def body():
+        async with serving(params, start='nominal', real_time_factor=4.0) as server, \
+                Client(server.endpoint) as client:
+            idx, root, kids = await browse(client)
+            await write(kids[TORQUE], tau)
+            t0 = await kids['t'].read_value()
+
+            async def later():
+                return await kids['t'].read_value() > t0 + 0.2
+            await until(later, '0.2 s of simulated time')
+            await root.call_method(f'{idx}:Pause')
+            return server.tick, await kids['t'].read_value(), \
+                await kids['motor_torque'].read_value()
+
+    period, t, held = asyncio.run(body())
+    assert held == pytest.approx(tau, rel=1e-12)     # the motor gives the torque written
+    assert abs(t / period - round(t / period)) < 1e-6   # states at whole control periods
