@@ -114,9 +114,9 @@ def test_a_set_point_step_through_fmpy(exported):
     assert np.max(np.abs(got['omega'][after] - np.array(omega_flat)[after])) > 0.5
 
 
-def _slave(path):
+def _slave(path, tmp):
     md = fmpy.read_model_description(str(path))
-    unzipped = fmpy.extract(str(path))
+    unzipped = fmpy.extract(str(path), unzipdir=str(tmp / 'unzipped'))
     messages = []
 
     def logger(env, instance, status, category, message):
@@ -135,9 +135,9 @@ def _slave(path):
     return slave, refs, messages
 
 
-def test_bad_input_is_one_line_and_an_error_status(exported):
+def test_bad_input_is_one_line_and_an_error_status(exported, tmp_path):
     params, path, step = exported
-    slave, refs, messages = _slave(path)
+    slave, refs, messages = _slave(path, tmp_path)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
@@ -160,9 +160,9 @@ def test_bad_input_is_one_line_and_an_error_status(exported):
     assert "W0=-1.0 is invalid; allowed: a number in [0," in errors[1]
 
 
-def test_a_parameter_out_of_range_is_refused(exported):
+def test_a_parameter_out_of_range_is_refused(exported, tmp_path):
     params, path, step = exported
-    slave, refs, messages = _slave(path)
+    slave, refs, messages = _slave(path, tmp_path)
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.setReal([refs['parameters.alpha']], [5.0])
