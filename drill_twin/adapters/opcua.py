@@ -26,24 +26,21 @@ other bind needs a users file (username/password tokens only).
 from __future__ import annotations
 
 import asyncio
-import hashlib
-import hmac
-import ipaddress
 import logging
 import os
 from datetime import datetime, timedelta, timezone
 from typing import Any, Callable, Optional
 
 from asyncua import Server, ua
-from asyncua.crypto.permission_rules import User, UserRole
-from asyncua.server.user_managers import UserManager
+from asyncua.crypto.permission_rules import UserRole
 
 from drill_twin.adapters.table import INPUTS, OUTPUTS, PARAMETERS, SPEED, WEIGHT
 from drill_twin.adapters.table import check_input, input_spec
+from drill_twin.adapters.opcua_access import Users, check_bind, load_users
 from drill_twin.adapters.tags import PARAMETER, TagMap
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface.sim_params import state_stride
-from drill_twin.model.params import LIVE_KEYS, Params, Spec, read_yaml
+from drill_twin.model.params import LIVE_KEYS, Params, Spec
 from drill_twin.model.simulator import Simulator
 
 __all__ = ['TwinServer', 'NAMESPACE', 'DEFAULT_PORT', 'check_bind', 'describe', 'load_users',
@@ -70,54 +67,6 @@ def unit_id(unit: str) -> int:
     for c in code:
         value = (value << 8) | ord(c)
     return value
-
-
-def _is_loopback(address: str) -> bool:
-    if address == 'localhost':
-        return True
-    try:
-        return ipaddress.ip_address(address).is_loopback
-    except ValueError:
-        return False
-
-
-def check_bind(address: str, users: Optional[dict]) -> None:
-    """Refuse a bind off this host without users (ConfigError naming the address)."""
-    if not _is_loopback(address) and not users:
-        raise ConfigError('--address', address, 'a loopback address (127.0.0.1), or --users '
-                          'FILE: a bind off this host needs username/password access')
-
-
-def load_users(path: Optional[str]) -> dict[str, str]:
-    """Read a users file: a YAML mapping username -> SHA-256 hex digest of the password."""
-    if path is None:
-        return {}
-    raw = read_yaml(path, '--users')
-    if not isinstance(raw, dict) or not raw:
-        raise ConfigError('--users', path, 'a YAML mapping of username -> sha256 hex of the '
-                          'password')
-    for name, digest in raw.items():
-        ok = isinstance(digest, str) and len(digest) == 64 and \
-            all(c in '0123456789abcdef' for c in digest.lower())
-        if not isinstance(name, str) or not ok:
-            raise ConfigError(f'--users {name}', digest, 'a 64-digit sha256 hex digest')
-    return {name: digest.lower() for name, digest in raw.items()}
-
-
-class _Users(UserManager):
-    """Username/password tokens checked against SHA-256 digests; anything else is refused."""
-
-    def __init__(self, users: dict[str, str]) -> None:
-        self._users = users
-
-    def get_user(self, iserver, username=None, password=None, certificate=None):
-        digest = self._users.get(username or '')
-        if digest is None or password is None:
-            return None
-        given = password.encode() if isinstance(password, str) else bytes(password)
-        if not hmac.compare_digest(hashlib.sha256(given).hexdigest(), digest):
-            return None
-        return User(role=UserRole.User, name=username)
 
 
 def _variant(spec: Spec) -> ua.VariantType:
@@ -209,7 +158,7 @@ class TwinServer:
 
     async def start(self) -> None:
         """Build the address space and listen (ConfigError if the port is taken)."""
-        server = Server(user_manager=_Users(self.users) if self.users else None)
+        server = Server(user_manager=Users(self.users) if self.users else None)
         await server.init()
         server.set_endpoint(f'opc.tcp://{self.address}:{self.port}')
         server.set_server_name('drill_twin')
