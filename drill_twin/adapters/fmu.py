@@ -164,7 +164,7 @@ class DrillTwinSlave(Fmi2Slave):
         try:
             if not (math.isfinite(step_size) and step_size > 0.0):
                 raise ConfigError('step_size', step_size, 'a finite time > 0 s')
-            n = wave_steps(step_size, sim.max_step) if sim.waves else 0
+            n = wave_steps(step_size, sim.max_step) if sim.fixed_step else 0
             speed, weight = (check_input(k, self.values[k], sim.params) for k in (SPEED, WEIGHT))
             sim.set_command(top_drive_speed=speed, W0=weight)
             if sim.params.top_drive == 'inertia':
@@ -212,7 +212,7 @@ def export_fmu(params: Params, out: str | Path, start: str = 'paper',
     sim = Simulator(params, start)
     if not (math.isfinite(step_size) and step_size > 0.0):
         raise ConfigError('--step', step_size, 'a communication step > 0 s')
-    step = max(1, round(step_size / sim.max_step)) * sim.max_step if sim.waves else step_size
+    step = max(1, round(step_size / sim.max_step)) * sim.max_step if sim.fixed_step else step_size
     out = Path(out)
     _START.check('start', start)
     if out.suffix != '.fmu':

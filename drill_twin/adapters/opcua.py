@@ -125,8 +125,8 @@ class TwinServer:
         self.torque = sim.motor_torque
         if self.inertia:
             self.grid_steps = max(1, round(self.control_period / sim.max_step)) \
-                if sim.waves else 0
-            self.tick = self.grid_steps * sim.max_step if sim.waves else self.control_period
+                if sim.fixed_step else 0
+            self.tick = self.grid_steps * sim.max_step if sim.fixed_step else self.control_period
             self.stride = state_stride(self.rate, self.tick)
         else:
             self.grid_steps, self.tick, self.stride = 0, 1.0 / self.rate, 1
