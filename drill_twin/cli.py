@@ -368,6 +368,16 @@ def _parser() -> argparse.ArgumentParser:
                         help='surface control laws against stick-slip on M1 and M2: table, '
                         'figures, --json (config/controllers.yaml; --help for its options)')
     sp.add_argument('arguments', nargs=argparse.REMAINDER)   # main() hands them to the study
+    # the virtual downhole sensor (issue 19): offline estimate and its benchmark
+    from drill_twin.apps.estimate import add_arguments as estimate_arguments
+    from drill_twin.bench.estimator import add_arguments as bench_estimator_arguments
+    estimate_arguments(sub.add_parser(
+        'estimate', help='virtual downhole sensor: the bit from a bag or rig CSV of surface data',
+        description='the bit speed and torque (hindcast, nowcast, std, regime) from '
+        'top_drive/measurement of a bag, or from a rig CSV'))
+    bench_estimator_arguments(sub.add_parser(
+        'bench-estimator', help='the virtual downhole sensor against the twin: errors, stick '
+        'detection, cost', description='the virtual downhole sensor against the twin'))
     add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
         '--count', type=int, default=6, help='how many (default 6)')
     sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)
