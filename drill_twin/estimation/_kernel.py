@@ -123,8 +123,8 @@ def new_state(omega: float, v: float, U: float, phi: float, d: float, W: float, 
 
 @njit
 def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1, n2, h, Zc,
-                Zp, I2, nudge, S, SURF, CUT, LAW, W0, M, scheme, sector, horizon, every, now_om,
-                now_T):
+                Zp, I2, nudge, sig, smooth, S, SURF, CUT, LAW, W0, M, scheme, sector, horizon,
+                every, now_om, now_T):
     """The shadow bits and their predictions for every sample of a stretch, every member.
 
     Sample k: the hindcast reaches bit step m_all[k]; the nowcast is at the fractional step
@@ -132,6 +132,8 @@ def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1,
     down_bit / om_bit are the hindcast's incoming invariant and bit speed from step `first`,
     down_joint the BHA's down-going invariant at the joint from step n1, down_top the surface's
     down-going invariant from step 0. Members j >= 1 predict every `every`-th sample only.
+    The shadow's speed is nudged towards the hindcast by up to `nudge` of the residual per step,
+    where the residual smoothed over `smooth` steps exceeds the hindcast's std `sig` [rad/s].
     Writes now_om[k, j], now_T[k, j] (NaN if none).
     """
     n_mem = S.shape[0]
@@ -141,6 +143,7 @@ def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1,
     pred_om, pred_T, work = np.empty(horizon), np.empty(horizon), np.empty(horizon)
     at = np.full(n_mem, first - 1)
     alive = np.ones(n_mem, dtype=np.bool_)
+    resid = np.zeros(n_mem)
     for k in range(m_all.shape[0]):
         m = m_all[k]
         if m < first + 2:
@@ -161,11 +164,16 @@ def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1,
             while at[j] < m:
                 i = at[j] + 1 - first
                 if not bit_step(Sj, SURFj, CUTj, LAW[j], scheme, sector, M, h, Zc, I2, W0[j],
-                                down_bit[i], nudge >= 1.0, om_bit[i]):
+                                down_bit[i], False, 0.0):
                     alive[j] = False
                     break
-                if 0.0 < nudge < 1.0:
-                    Sj[S_OM] += nudge * (om_bit[i] - Sj[S_OM])
+                # the residual to the hindcast, smoothed over `smooth` steps; nudged only where
+                # it stands out of the hindcast's noise (sig), at most by `nudge` per step
+                r = om_bit[i] - Sj[S_OM]
+                resid[j] += (r - resid[j]) / smooth
+                if nudge > 0.0:
+                    g = min(max(abs(resid[j]) / sig - 1.0, 0.0), 1.0) if sig > 0.0 else 1.0
+                    Sj[S_OM] += nudge * g * r
                 at[j] += 1
             if not alive[j] or steps < 1 or (j > 0 and k % every):
                 continue

@@ -8,9 +8,10 @@ Per surface sample stamped t_k (the reading itself `delay` [s] older, a known la
 * **nowcast**: the bit at t_k, predicted over the delay by the twin's bit model (its law, solver
   and cutting: `_kernel`) from a *shadow bit*: the model's bit driven by the measured down-going
   wave at the bit (the hindcast's incoming invariant), so that its axial state and rock surface
-  follow the real ones where the driven bit forgets its start; fed with the down-going wave that
-  is already known from the surface for 2 L2 / c and, beyond, formed at the joint from the
-  pipe's known down-going wave and the predicted bit's own reflection;
+  follow the real ones where the driven bit forgets its start, and whose speed is nudged towards
+  the hindcast's where the two part by more than the noise (a wrong model); fed with the
+  down-going wave that is already known from the surface for 2 L2 / c and, beyond, formed at
+  the joint from the pipe's known down-going wave and the predicted bit's own reflection;
 * **uncertainty**: an ensemble over the unknown bit-rock parameters and W0 (eps1, sigma1,
   sigma2, mu, W0 scaled by factors drawn uniformly in 1 +- `spread`, seeded; member 0 is the
   given model and gives the point nowcast); std = the members' spread, in quadrature with the
@@ -43,6 +44,11 @@ __all__ = ['EstimatorConfig', 'Estimate', 'estimate', 'estimate_segment', 'hindc
            'classify', 'severity_of', 'REGIME_CODES',
            'MISMATCH_KEYS']
 
+#: [s] the shadow's residual to the hindcast is smoothed over this long before it is judged
+NUDGE_WINDOW = 0.05
+#: [-] the nudge's noise gate is at least this fraction of Omega0 (noise-free data still carry
+#: the interpolation's error)
+NUDGE_FLOOR = 0.05
 #: the bit-rock parameters (and W0) the ensemble perturbs
 MISMATCH_KEYS = ('eps1', 'sigma1', 'sigma2', 'mu', 'W0')
 #: regime codes of `Estimate.regime` (as bit/regime: 0 cutting, 1 stick, 2 backward; -1 invalid)
@@ -78,8 +84,10 @@ class EstimatorConfig:
         The members beside the given model predict every this many samples (their spread is
         held in between); the given model predicts at every sample.
     nudge : float
-        Shadow bit: after each step its speed moves this fraction of the way to the hindcast's
-        (0: the model's bit on the measured incoming wave, the default; 1: the speed imposed).
+        Shadow bit: after each step its speed moves up to this fraction of the way to the
+        hindcast's, where their residual (smoothed over `NUDGE_WINDOW`) stands out of the
+        hindcast's noise (gain 0 below one hindcast std, full above two); 0: the model's bit on
+        the measured incoming wave alone.
     """
 
     delay: float = 0.0
@@ -88,7 +96,7 @@ class EstimatorConfig:
     seed: int = 0
     torque_noise: float = 0.0
     speed_noise: float = 0.0
-    nudge: float = 0.0
+    nudge: float = 0.05
     ensemble_every: int = 4
 
     def __post_init__(self) -> None:
@@ -229,8 +237,9 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
     q_all = (t - tau[0]) / h                      # the stamps on the grid (fractional steps)
     now_om = np.empty((n, len(members)))
     now_T = np.empty((n, len(members)))
+    smooth = max(1.0, NUDGE_WINDOW / h)
     K.run_segment(m_all, q_all, first, H.down, H.omega, downJ, b, n1, n2, h, Zc, Zp, I2,
-                  config.nudge, S, SURF, CUT, LAW, W0, p.M, members[0].scheme,
+                  config.nudge, max(std_w, NUDGE_FLOOR * p.Omega0), smooth, S, SURF, CUT, LAW, W0, p.M, members[0].scheme,
                   members[0].sector, horizon, config.ensemble_every, now_om, now_T)
     has = m_all >= first + 2
     idx = np.clip(m_all - first, 0, max(H.omega.size - 1, 0))
