@@ -156,6 +156,6 @@ def test_ensemble_std_covers_the_nowcast_error_under_mismatch():
     err = np.abs(est.now_omega[ok] - np.interp(stream.t[ok], truth.t, truth['omega']))
     assert np.all(est.now_std_omega[ok] > 0)
     assert np.mean(err <= 2 * est.now_std_omega[ok]) > 0.9
-    assert math.isclose(est.hind_std_omega[ok][0], 0.5 * math.hypot(
-        wn, tn / string_grid(p).Z_pipe) * math.hypot(1, string_grid(p).Z_pipe
-                                                    / string_grid(p).Z_bha), rel_tol=1e-12)
+    g = string_grid(p)
+    expected = 0.5 * math.hypot(wn, tn / g.Z_pipe) * math.hypot(1.0, g.Z_pipe / g.Z_bha)
+    assert math.isclose(est.hind_std_omega[ok][0], expected, rel_tol=1e-12)

@@ -238,8 +238,9 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
     now_om = np.empty((n, len(members)))
     now_T = np.empty((n, len(members)))
     smooth = max(1.0, NUDGE_WINDOW / h)
+    gate = max(std_w, NUDGE_FLOOR * p.Omega0)
     K.run_segment(m_all, q_all, first, H.down, H.omega, downJ, b, n1, n2, h, Zc, Zp, I2,
-                  config.nudge, max(std_w, NUDGE_FLOOR * p.Omega0), smooth, S, SURF, CUT, LAW, W0, p.M, members[0].scheme,
+                  config.nudge, gate, smooth, S, SURF, CUT, LAW, W0, p.M, members[0].scheme,
                   members[0].sector, horizon, config.ensemble_every, now_om, now_T)
     has = m_all >= first + 2
     idx = np.clip(m_all - first, 0, max(H.omega.size - 1, 0))
@@ -281,15 +282,25 @@ def classify(omega: np.ndarray, p: Params) -> np.ndarray:
 
 
 def severity_of(t: np.ndarray, omega: np.ndarray, window: float) -> np.ndarray:
-    """Sliding SSI [-] of `omega` over `window` [s]; NaN where the window holds invalid data."""
+    """Sliding SSI [-] of `omega` over `window` [s], per stretch of finite, evenly stamped data.
+
+    NaN until a stretch has lasted the window, and outside the stretches.
+    """
+    t = np.asarray(t, dtype=np.float64)
     w = np.asarray(omega, dtype=np.float64)
     out = np.full(w.size, np.nan)
-    ok = np.isfinite(w)
-    if ok.sum() < 3:
+    if w.size < 3:
         return out
-    # run over each finite stretch
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], ok.astype(np.int8), [0]))))
-    for lo, hi in zip(edges[::2], edges[1::2]):
+    ok = np.isfinite(w) & np.isfinite(t)
+    steps = np.diff(t)
+    usual = float(np.median(steps[np.isfinite(steps)])) if np.isfinite(steps).any() else 0.0
+    even = np.concatenate(([False], np.abs(steps - usual) <= 1e-4 * abs(usual)))
+    # a stretch runs while the data are finite and each step is the usual one
+    starts = np.flatnonzero(ok & ~(np.concatenate(([False], ok[:-1])) & even))
+    for lo in starts:
+        hi = lo + 1
+        while hi < w.size and ok[hi] and even[hi]:
+            hi += 1
         if hi - lo >= 3 and t[hi - 1] - t[lo] >= window:
             out[lo:hi] = sliding_severity(t[lo:hi], w[lo:hi], window)
     return out

@@ -9,7 +9,7 @@ Per estimate (its values, the stamps it is published at and the times it describ
   the first publication at or after it that flags stick about a time at or after the onset, less
   the onset time; onsets not detected before the next one count as missed;
 * severity error: mean |SSI_estimate - SSI_truth| over the samples where both sliding windows
-  are full [-] (`analysis.metrics.sliding_severity`).
+  are full [-] (`analysis.metrics.sliding_severity`, per clean stretch).
 
 SI units; times [s].
 """
@@ -20,8 +20,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from drill_twin.analysis.metrics import sliding_severity
 from drill_twin.analysis.regimes import regime_flags
+from drill_twin.estimation.estimator import severity_of
 
 __all__ = ['Score', 'score', 'stick_onsets']
 
@@ -54,12 +54,22 @@ def stick_onsets(t: np.ndarray, stuck: np.ndarray, min_duration: float) -> np.nd
     return t[np.asarray(keep, dtype=np.int64)]
 
 
+def _clean(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The finite samples of (t, x) whose stamps increase (a truth read from a rig log)."""
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    ok = np.isfinite(t) & np.isfinite(x)
+    t, x = t[ok], x[ok]
+    keep = np.concatenate(([True], t[1:] > np.maximum.accumulate(t)[:-1])) if t.size else ok[ok]
+    return t[keep], x[keep]
+
+
 def score(t_pub: np.ndarray, t_about: np.ndarray, omega: np.ndarray, truth_t: np.ndarray,
           truth_omega: np.ndarray, *, omega_nominal: float, omega_stick: float, settle: float,
           window: float) -> Score:
     """Score the estimate `omega` [rad/s], published at `t_pub`, about `t_about` (module doc)."""
     t_pub, t_about = np.asarray(t_pub, float), np.asarray(t_about, float)
     w = np.asarray(omega, float)
+    truth_t, truth_omega = _clean(truth_t, truth_omega)
     ok = np.isfinite(w) & np.isfinite(t_about) & (t_pub > settle) & (t_about >= truth_t[0])
     true_w = np.interp(np.where(ok, t_about, truth_t[0]), truth_t, truth_omega)
     n = int(ok.sum())
@@ -96,11 +106,9 @@ def score(t_pub: np.ndarray, t_about: np.ndarray, omega: np.ndarray, truth_t: np
     d = np.asarray(delays)
     med = float(np.median(d)) if d.size else math.nan
     p95 = float(np.percentile(d, 95)) if d.size else math.nan
-    sev_true = sliding_severity(truth_t, truth_omega, window)
+    sev_true = severity_of(truth_t, truth_omega, window)
     sev_true_at = np.interp(np.where(ok, t_about, truth_t[0]), truth_t, sev_true)
-    w_fill = np.where(np.isfinite(w), w, omega_nominal)
-    sev_est = (sliding_severity(t_pub, w_fill, window) if t_pub.size > 2
-               else np.full(w.size, np.nan))
+    sev_est = severity_of(t_pub, w, window)   # over each finite (hence clean) stretch
     both = ok & np.isfinite(sev_est) & np.isfinite(sev_true_at)
     sev_err = float(np.mean(np.abs(sev_est[both] - sev_true_at[both]))) if both.any() \
         else math.nan
