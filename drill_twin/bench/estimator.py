@@ -96,7 +96,9 @@ def _run_case(name: str, overrides: dict, mismatch: str, factors: dict, duration
 
 def _figure(out, name, mismatch, rate, truth, stream, est, obs, p):
     from drill_twin.analysis.plots import new_figure, save_figure
-    span = (30.0, 31.0) if p.alpha == 1.0 else (30.0, 36.0)
+    width = 1.0 if p.alpha == 1.0 else 6.0
+    start = min(30.0, float(truth.t[-1]) - width)
+    span = (start, start + width)
     fig, (ax,) = new_figure(1)
     m = (truth.t >= span[0]) & (truth.t <= span[1])
     ax.plot(truth.t[m], truth['omega'][m], 'k-', lw=1.6, label='truth (the twin\'s bit)')

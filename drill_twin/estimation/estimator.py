@@ -97,7 +97,7 @@ class EstimatorConfig:
     torque_noise: float = 0.0
     speed_noise: float = 0.0
     nudge: float = 0.05
-    ensemble_every: int = 4
+    ensemble_every: int = 10
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'delay', _number('delay', self.delay, 0.0, 1.0))
