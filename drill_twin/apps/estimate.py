@@ -9,8 +9,8 @@ torque units) and ``omega [rad/s]`` (the truth, to score against). The string is
 measurement gives the same estimate as the full one. Where the bag also holds the truth
 (``<ns>/bit/angular_speed``) the errors are reported (`estimation.score`).
 
-The sensors' noise, which the hindcast's std needs, is estimated from the data (the median
-absolute second difference of each reading: `noise_level`); their latency is ``--delay``.
+The sensors' noise, which the hindcast's std needs, is ``--torque-noise`` / ``--speed-noise``
+or else estimated from the data (`noise_level`); their latency is ``--delay``.
 Problems in the stream are one line each on stderr (`estimation.stream.check_stream`); the
 estimate is invalid over them (``valid`` = 0, NaN).
 """
@@ -44,17 +44,24 @@ _OUTPUT = (('t', 's'), ('valid', '-'), ('t_hind', 's'), ('hind_omega', 'rad/s'),
            ('now_std_T', 'N m'), ('regime', '-'), ('hind_regime', '-'), ('severity', '-'))
 
 
-def noise_level(x) -> float:
-    """Std of white noise on `x`, from its second differences: MAD / 0.6745 / sqrt(6).
+def noise_level(x, block: int = 50, quantile: float = 25.0) -> float:
+    """Std of white noise on `x`: a low quantile over blocks of their second differences' MAD.
 
-    Robust to the signal's own curvature except at its kinks; NaN are ignored.
+    Per block of `block` samples MAD / 0.6745 / sqrt(6) (white noise of std s has second
+    differences of std sqrt(6) s); the `quantile`-th percentile over the blocks keeps the quiet
+    stretches, where the signal's own curvature does not count. A signal busy up to the Nyquist
+    frequency everywhere (6 Hz stick-slip read at 100 Hz) is taken for noise: give the sensors'
+    figures then (``--torque-noise``, ``--speed-noise``). NaN are ignored.
     """
     import numpy as np
     d2 = np.diff(np.asarray(x, dtype=np.float64), 2)
     d2 = d2[np.isfinite(d2)]
     if d2.size == 0:
         return 0.0
-    return float(np.median(np.abs(d2 - np.median(d2))) / 0.6745 / math.sqrt(6.0))
+    n = max(1, d2.size // block)
+    blocks = d2[:n * block].reshape(n, -1) if d2.size >= block else d2.reshape(1, -1)
+    mad = np.median(np.abs(blocks - np.median(blocks, axis=1, keepdims=True)), axis=1)
+    return float(np.percentile(mad, quantile) / 0.6745 / math.sqrt(6.0))
 
 
 def read_csv(path: Path):
@@ -195,9 +202,9 @@ class EstimateRun:
     def format(self) -> str:
         """Text summary."""
         out = [f'{self.source}: {self.samples} samples, {100 * self.valid_fraction:.1f} % '
-               f'estimated; hindcast lag T + delay = {self.lag:.4f} s; sensor noise (from the '
-               f'data) torque {self.noise["torque"]:.4g} N m, speed {self.noise["speed"]:.4g} '
-               'rad/s']
+               f'estimated; hindcast lag T + delay = {self.lag:.4f} s; sensor noise '
+               f'({self.noise["source"]}) torque {self.noise["torque"]:.4g} N m, speed '
+               f'{self.noise["speed"]:.4g} rad/s']
         for name, s in self.errors.items():
             out.append(f'{name:9s} bit-speed RMS {s["rms_pct"]:.2f} % of Omega0, stick '
                        f'precision {s["precision"]:.3f} recall {s["recall"]:.3f}, onset delay '
@@ -235,17 +242,25 @@ def _figure(path: Path, est, stream, truth) -> None:
 
 
 def run_estimate(path: str | Path, config: Optional[str] = None, out: str = 'out/estimate',
-                 delay: float = 0.0, members: int = 4, warn=None) -> EstimateRun:
+                 delay: float = 0.0, members: int = 4, warn=None,
+                 torque_noise: Optional[float] = None,
+                 speed_noise: Optional[float] = None) -> EstimateRun:
     """Estimate the bit from the input's surface measurement; write estimate.csv, estimate.png.
 
-    `warn(line)` gets each problem found in the input (one line each).
+    `warn(line)` gets each problem found in the input (one line each). The sensors' noise
+    [N m, rad/s] is estimated from the data (`noise_level`) unless given.
     """
     from drill_twin.estimation.estimator import EstimatorConfig, estimate
     from drill_twin.estimation.score import score
     from drill_twin.model.params import load_params
     p = load_params(config)
     stream, truth = read_input(path)
-    noise = {'torque': noise_level(stream.surface_torque), 'speed': noise_level(stream.theta_dot)}
+    noise = {'torque': noise_level(stream.surface_torque) if torque_noise is None
+             else torque_noise,
+             'speed': noise_level(stream.theta_dot) if speed_noise is None else speed_noise}
+    noise['source'] = ('estimated from the data' if torque_noise is None and speed_noise is None
+                       else 'given' if torque_noise is not None and speed_noise is not None
+                       else 'given and estimated')
     cfg = EstimatorConfig(delay=delay, members=members, torque_noise=noise['torque'],
                           speed_noise=noise['speed'])
     est = estimate(stream, p, cfg)
@@ -272,7 +287,8 @@ def run_estimate(path: str | Path, config: Optional[str] = None, out: str = 'out
 def _cmd(args: argparse.Namespace) -> int:
     def warn(line: str) -> None:
         print(f'drill-twin estimate: warning: {line}', file=sys.stderr)
-    result = run_estimate(args.input, args.config, args.out, args.delay, args.members, warn)
+    result = run_estimate(args.input, args.config, args.out, args.delay, args.members, warn,
+                          args.torque_noise, args.speed_noise)
     if args.json:
         print(json.dumps(result.as_dict(), indent=2))
     else:
@@ -281,7 +297,7 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``drill-twin estimate`` on parser `sp`."""
+    """Add the options of ``drill-twin estimate`` to parser `sp`."""
     sp.set_defaults(func=_cmd)
     sp.add_argument('input', metavar='BAG_OR_CSV', help='a bag with top_drive/measurement, or '
                     'a rig CSV (t [s], theta_dot [rad/s | rpm], surface_torque [N m | kN m])')
@@ -292,5 +308,9 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     help='known latency of the readings [s] (default 0)')
     sp.add_argument('--members', type=int, default=4,
                     help='ensemble members beside the given model (default 4)')
+    sp.add_argument('--torque-noise', type=float, metavar='N_M',
+                    help='std of the torque reading [N m] (default: estimated from the data)')
+    sp.add_argument('--speed-noise', type=float, metavar='RAD_S',
+                    help='std of the speed reading [rad/s] (default: estimated from the data)')
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')
     return sp

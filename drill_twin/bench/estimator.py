@@ -152,7 +152,7 @@ def _f(x, spec):
 
 
 def format_table(results: list[CaseResult]) -> str:
-    """The Markdown table of the figures."""
+    """Return the Markdown table of the figures."""
     lines = ['| case | twin vs estimator | estimate | RMS % Omega0 | stick precision | '
              'recall | onset delay median / p95 s | missed onsets | severity error | '
              'cost x real time |', '|' + '---|' * 10]
@@ -192,7 +192,7 @@ def _cmd(args: argparse.Namespace) -> int:
 
 
 def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``drill-twin bench-estimator`` on parser `sp`."""
+    """Add the options of ``drill-twin bench-estimator`` to parser `sp`."""
     sp.set_defaults(func=_cmd)
     sp.add_argument('--duration', type=float, default=DURATION,
                     help=f'simulated time per case [s] (default {DURATION:g})')

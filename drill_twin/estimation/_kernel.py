@@ -115,7 +115,7 @@ def predict(s, surf, cut, law, scheme, sector, M, h, Zc, Zp, I2, W0, down_known,
 
 def new_state(omega: float, v: float, U: float, phi: float, d: float, W: float, T: float
               ) -> np.ndarray:
-    """A bit state vector without history (the first step is backward Euler)."""
+    """Return a bit state vector without history (the first step is backward Euler)."""
     s = np.zeros(N_STATE)
     s[S_OM], s[S_V], s[S_U], s[S_PHI], s[S_D], s[S_W], s[S_T] = omega, v, U, phi, d, W, T
     return s
@@ -125,7 +125,7 @@ def new_state(omega: float, v: float, U: float, phi: float, d: float, W: float, 
 def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1, n2, h, Zc,
                 Zp, I2, nudge, sig, smooth, S, SURF, CUT, LAW, W0, M, scheme, sector, horizon,
                 every, now_om, now_T):
-    """The shadow bits and their predictions for every sample of a stretch, every member.
+    """Run the shadow bits and their predictions over every sample of a stretch, every member.
 
     Sample k: the hindcast reaches bit step m_all[k]; the nowcast is at the fractional step
     q_all[k]. Member j's state is S[j], SURF[j], CUT[j] (its law LAW[j], weight W0[j]).

@@ -26,7 +26,7 @@ TORQUE_RATE = 0.03
 
 
 def surface_speed(theta_dot: np.ndarray) -> np.ndarray:
-    """The bit speed [rad/s] as 'bit speed = surface speed' has it."""
+    """Return the bit speed [rad/s] as 'bit speed = surface speed' has it."""
     return np.asarray(theta_dot, dtype=np.float64).copy()
 
 

@@ -117,7 +117,7 @@ class EstimatorConfig:
             raise ConfigError('seed', self.seed, 'an integer >= 0')
 
     def member_params(self, p: Params) -> list[Params]:
-        """The ensemble: `p` itself, then `members` perturbed copies (valid ones only)."""
+        """Return the ensemble: `p` itself, then `members` perturbed copies (valid ones only)."""
         rng = np.random.default_rng(self.seed)
         out = [p]
         tries = 0

@@ -34,7 +34,7 @@ __all__ = ['surface_invariants', 'resample', 'joint_invariants', 'bit_hindcast',
 
 
 def string_grid(p: Params) -> WaveGrid:
-    """The characteristic grid of `p` (one bit sub-step): the twin's own (`build_grid`)."""
+    """Return the characteristic grid of `p` (one bit sub-step): the twin's (`build_grid`)."""
     return build_grid(p, p.wave_dt, 1)
 
 
@@ -89,7 +89,7 @@ class Hindcast:
 
 
 def bit_hindcast(up0: np.ndarray, down0: np.ndarray, grid: WaveGrid) -> Hindcast:
-    """The bit from the surface invariants on the grid (module docstring)."""
+    """Return the bit from the surface invariants on the grid (module docstring)."""
     n1, n2 = grid.n_pipe, grid.n_bha
     upJ, downJ = joint_invariants(up0, down0, n1, grid.Z_pipe, grid.Z_bha)
     n = upJ.size - 2 * n2

@@ -50,7 +50,7 @@ class RigSensors:
     seed: int = 0
 
     def config(self, p: Params) -> SensorConfig:
-        """The `SensorConfig` of these sensors for the string `p` (T0 sets the torque noise)."""
+        """Return the `SensorConfig` of these sensors for `p` (T0 sets the torque noise)."""
         periods = self.delay * self.rate
         if abs(periods - round(periods)) > 1e-6:
             raise ConfigError('delay', self.delay, f'a whole number of sample periods '

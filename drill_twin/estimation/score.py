@@ -46,7 +46,7 @@ class Score:
 
 
 def stick_onsets(t: np.ndarray, stuck: np.ndarray, min_duration: float) -> np.ndarray:
-    """Times [s] where a stick of at least `min_duration` [s] begins."""
+    """Return the times [s] where a stick of at least `min_duration` [s] begins."""
     s = np.asarray(stuck, dtype=bool)
     edges = np.flatnonzero(np.diff(np.concatenate(([False], s, [False])).astype(np.int8)))
     starts, stops = edges[::2], edges[1::2]
@@ -55,7 +55,7 @@ def stick_onsets(t: np.ndarray, stuck: np.ndarray, min_duration: float) -> np.nd
 
 
 def _clean(t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The finite samples of (t, x) whose stamps increase (a truth read from a rig log)."""
+    """Return the finite samples of (t, x) whose stamps increase (a truth from a rig log)."""
     t, x = np.asarray(t, float), np.asarray(x, float)
     ok = np.isfinite(t) & np.isfinite(x)
     t, x = t[ok], x[ok]
