@@ -159,3 +159,24 @@ def test_ensemble_std_covers_the_nowcast_error_under_mismatch():
     g = string_grid(p)
     expected = 0.5 * math.hypot(wn, tn / g.Z_pipe) * math.hypot(1.0, g.Z_pipe / g.Z_bha)
     assert math.isclose(est.hind_std_omega[ok][0], expected, rel_tol=1e-12)
+
+
+@pytest.mark.parametrize('alpha', [1.0, 0.05])
+def test_the_estimator_sample_by_sample_equals_the_batch_one(alpha):
+    from drill_twin.estimation.streaming import StreamEstimator
+    p = load_params(overrides={'alpha': alpha})
+    sensors = RigSensors()
+    truth, stream = rig_data(p, 4.0, sensors)
+    tn, wn = sensors.noise(p)
+    cfg = EstimatorConfig(delay=sensors.delay, members=2, ensemble_every=3, torque_noise=tn,
+                          speed_noise=wn)
+    batch = estimate(stream, p, cfg)
+    live = StreamEstimator(p, cfg)
+    rows = [live.update(t, w, q) for t, w, q in zip(stream.t, stream.theta_dot,
+                                                    stream.surface_torque)]
+    assert [r['valid'] for r in rows] == batch.valid.tolist()
+    for key in ('t_hind', 'hind_omega', 'hind_T', 'now_omega', 'now_T', 'now_std_omega'):
+        got = np.array([r[key] for r in rows])
+        np.testing.assert_allclose(got[batch.valid], getattr(batch, key)[batch.valid],
+                                   rtol=1e-9, atol=1e-9 * (1.0 if 'omega' in key else 1e4))
+    assert [r['regime'] for r in rows] == batch.regime.tolist()

@@ -7,6 +7,7 @@ Pure core (no ROS), over `drill_twin.model` (the string, the bit law and solver,
 * `hindcast`: the bit and the string T behind the newest sample, by the Riemann invariants;
 * `estimator`: hindcast, nowcast (a shadow bit and its prediction over the delay), ensemble std,
   regime and severity per sample (`estimate`, `EstimatorConfig`, `Estimate`);
+* `streaming`: the same estimate one sample at a time (`StreamEstimator`, for a node);
 * `baselines`: 'bit speed = surface speed' and the lumped two-inertia observer;
 * `rig`: the twin read as a rig reads it (the truth and the surface stream of a benchmark);
 * `score`: errors, stick detection and onset delays against a truth.

@@ -124,7 +124,7 @@ def new_state(omega: float, v: float, U: float, phi: float, d: float, W: float, 
 @njit
 def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1, n2, h, Zc,
                 Zp, I2, nudge, sig, smooth, S, SURF, CUT, LAW, W0, M, scheme, sector, horizon,
-                every, now_om, now_T):
+                every, now_om, now_T, at, alive, resid, k0):
     """Run the shadow bits and their predictions over every sample of a stretch, every member.
 
     Sample k: the hindcast reaches bit step m_all[k]; the nowcast is at the fractional step
@@ -134,16 +134,15 @@ def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1,
     down-going invariant from step 0. Members j >= 1 predict every `every`-th sample only.
     The shadow's speed is nudged towards the hindcast by up to `nudge` of the residual per step,
     where the residual smoothed over `smooth` steps exceeds the hindcast's std `sig` [rad/s].
-    Writes now_om[k, j], now_T[k, j] (NaN if none).
+    Writes now_om[k, j], now_T[k, j] (NaN if none). The shadows' progress is the caller's, kept
+    between calls: at[j] the bit step member j stands at (first - 1 at the start), alive[j],
+    resid[j] the smoothed residual; k0 the index of sample 0 in the stretch (for `every`).
     """
     n_mem = S.shape[0]
     s = np.empty(S.shape[1])
     surf = np.empty(SURF.shape[1])
     cut = np.empty(CUT.shape[1])
     pred_om, pred_T, work = np.empty(horizon), np.empty(horizon), np.empty(horizon)
-    at = np.full(n_mem, first - 1)
-    alive = np.ones(n_mem, dtype=np.bool_)
-    resid = np.zeros(n_mem)
     for k in range(m_all.shape[0]):
         m = m_all[k]
         if m < first + 2:
@@ -175,7 +174,7 @@ def run_segment(m_all, q_all, first, down_bit, om_bit, down_joint, down_top, n1,
                     g = min(max(abs(resid[j]) / sig - 1.0, 0.0), 1.0) if sig > 0.0 else 1.0
                     Sj[S_OM] += nudge * g * r
                 at[j] += 1
-            if not alive[j] or steps < 1 or (j > 0 and k % every):
+            if not alive[j] or steps < 1 or (j > 0 and (k0 + k) % every):
                 continue
             s[:] = Sj
             surf[:] = SURFj

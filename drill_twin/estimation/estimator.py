@@ -241,7 +241,9 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
     gate = max(std_w, NUDGE_FLOOR * p.Omega0)
     K.run_segment(m_all, q_all, first, H.down, H.omega, downJ, b, n1, n2, h, Zc, Zp, I2,
                   config.nudge, gate, smooth, S, SURF, CUT, LAW, W0, p.M, members[0].scheme,
-                  members[0].sector, horizon, config.ensemble_every, now_om, now_T)
+                  members[0].sector, horizon, config.ensemble_every, now_om, now_T,
+                  np.full(len(members), first - 1), np.ones(len(members), dtype=np.bool_),
+                  np.zeros(len(members)), 0)
     has = m_all >= first + 2
     idx = np.clip(m_all - first, 0, max(H.omega.size - 1, 0))
     out['t_hind'][has] = tau[0] + m_all[has] * h
