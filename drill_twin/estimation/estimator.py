@@ -211,6 +211,7 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
     grid = string_grid(p)
     h, n1, n2 = grid.dt, grid.n_pipe, grid.n_bha
     Zp, Zc, I2 = grid.Z_pipe, grid.Z_bha, grid.I2
+    check_delay(config, grid)
     t = np.asarray(t, dtype=np.float64)
     n = t.size
     out = {k: np.full(n, np.nan) for k in ('t_hind', 'hind_omega', 'hind_T', 'hind_std_omega',
@@ -262,6 +263,18 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
     out['now_std_T'] = np.where(np.isfinite(out['now_T']),
                                 np.hypot(np.nan_to_num(spread_T), std_T), np.nan)
     return out
+
+
+def check_delay(config: EstimatorConfig, grid) -> None:
+    """Refuse a latency at or above the travel time T (ConfigError).
+
+    The prediction reads the surface's down-going wave T before the stamp, which must have been
+    measured by then.
+    """
+    T = (grid.n_pipe + grid.n_bha) * grid.dt
+    if config.delay >= T:
+        raise ConfigError('delay', config.delay, f'a latency below the travel time to the bit '
+                          f'T = {T:.4f} s')
 
 
 def _held(x: np.ndarray) -> np.ndarray:

@@ -17,7 +17,8 @@ import numpy as np
 
 from drill_twin.estimation import _kernel as K
 from drill_twin.estimation.estimator import (NUDGE_FLOOR, NUDGE_WINDOW, REGIME_CODES,
-                                             EstimatorConfig, _Member, hindcast_std)
+                                             EstimatorConfig, _Member, check_delay,
+                                             hindcast_std)
 from drill_twin.estimation.hindcast import string_grid
 from drill_twin.estimation.stream import RATE_TOLERANCE
 from drill_twin.model.params import Params
@@ -52,6 +53,7 @@ class StreamEstimator:
         self.params, self.config = p, config
         self.grid = string_grid(p)
         g = self.grid
+        check_delay(config, g)
         self.lag = (g.n_pipe + g.n_bha) * g.dt + config.delay
         self.std_w, self.std_T = hindcast_std(g, config.torque_noise, config.speed_noise)
         self.gate = max(self.std_w, NUDGE_FLOOR * p.Omega0)
