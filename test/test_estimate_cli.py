@@ -142,3 +142,11 @@ def test_a_bad_csv_is_one_error_line(tmp_path, header, message):
     assert out.returncode == 2
     assert message in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1 and 'Traceback' not in out.stderr
+
+
+def test_a_latency_beyond_the_travel_time_is_refused(tmp_path):
+    path = _rig_csv(tmp_path / 'ok.csv')
+    out = drill_twin('estimate', str(path), '--delay', '0.5', '--out', str(tmp_path / 'o'))
+    assert out.returncode == 2
+    assert 'delay=0.5 is invalid; allowed: a latency below the travel time' in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
