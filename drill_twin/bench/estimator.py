@@ -178,9 +178,10 @@ def _cmd(args: argparse.Namespace) -> int:
             print(f'bench-estimator: {text} ...', file=sys.stderr, flush=True)
     results = run_bench(args.duration, args.out, args.quick, progress)
     if args.json:
-        print(json.dumps([{'case': r.case, 'model': r.model, 'rate': r.rate,
-                           'figure': r.figure, 'scores': r.scores} for r in results],
-                         indent=2, default=lambda x: None if x != x else x))
+        from drill_twin.pipeline.batch import json_ready
+        print(json.dumps(json_ready([{'case': r.case, 'model': r.model, 'rate': r.rate,
+                                      'figure': r.figure, 'scores': r.scores}
+                                     for r in results]), indent=2))
     else:
         print(format_table(results))
         for r in results:
