@@ -150,3 +150,21 @@ def test_a_latency_beyond_the_travel_time_is_refused(tmp_path):
     assert out.returncode == 2
     assert 'delay=0.5 is invalid; allowed: a latency below the travel time' in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
+
+
+def test_bench_estimator_quick_json_ranks_the_estimates(tmp_path):
+    import json
+    out = drill_twin('bench-estimator', '--quick', '--duration', '20', '--out', str(tmp_path),
+                     '--json')
+    assert out.returncode == 0, out.stderr
+    cases = json.loads(out.stdout)
+    assert [c['model'] for c in cases] == ['true model', 'true model']
+    first_mode = cases[1]['scores']
+    assert 'alpha = 0.05' in cases[1]['case']
+    # the nowcast within a few % of Omega0, the surface speed off by most of the swing, and
+    # never a stick seen at the surface (the imposed top-drive speed)
+    assert first_mode['nowcast']['rms_pct'] < 3.0
+    assert first_mode['surface speed']['rms_pct'] > 50.0
+    assert first_mode['surface speed']['recall'] == 0.0
+    assert first_mode['nowcast']['recall'] > 0.9
+    assert Path(cases[1]['figure']).read_bytes()[:4] == b'\x89PNG'
