@@ -22,6 +22,7 @@ from typing import Any, Mapping, Optional
 import yaml
 
 from drill_twin.errors import ConfigError
+from drill_twin.model.well import Well, parse_well
 
 __all__ = ['Spec', 'Params', 'Derived', 'Command', 'SPECS', 'LIVE_KEYS', 'STRUCTURAL_KEYS',
            'check_command', 'describe_keys', 'load_params', 'default_config_path',
@@ -186,8 +187,9 @@ class Params:
     dt: float = _num('s', 'largest physics step', 1e-6, 1e-2)
     # (legacy: runs recorded before these keys existed were stepped by the elements)
     torsion_scheme: str = _word('M2 torsion: characteristics (exact delay lines of the wave '
-                                'equation, wave_dt) | elements (lumped finite elements, N1, dt)',
-                                'characteristics', 'elements', legacy='elements')
+                                'equation, wave_dt) | elements (lumped finite elements, N1, dt) '
+                                '| well (the well: mapping on its grid; chosen with a well)',
+                                'characteristics', 'elements', 'well', legacy='elements')
     wave_dt: float = _num('s', 'M2 characteristics: largest wave step dt = dx / c (the cell dx is '
                           'the largest dividing both L1 and L2)', 1e-6, 1e-2, legacy=1e-3)
     bit_substeps: int = _int('-', 'M2 characteristics: implicit bit steps per wave step', 1, 64,
@@ -247,12 +249,16 @@ class Params:
     settle_time: float = _num('s', 'metrics use t > settle_time (or the second half of '
                               'shorter runs)', 0.0, 1e6)
     severity_window: float = _num('s', 'sliding window of the stick-slip severity', 0.1, 1e4)
+    #: the real well (`model.well`; None: the paper's two-section string of L1, L2 and the radii)
+    well: Optional[Well] = field(default=None, compare=False)
     derived: Derived = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.init:
+            if f.init and f.name in SPECS:
                 object.__setattr__(self, f.name, SPECS[f.name].check(f.name, getattr(self, f.name)))
+        if self.well is not None and not isinstance(self.well, Well):
+            object.__setattr__(self, 'well', parse_well(self.well))
         _cross_check(self)
         object.__setattr__(self, 'derived', _derive(self))
 
@@ -263,25 +269,32 @@ class Params:
         Keys with a `Spec.legacy` value (added after runs were recorded) may be missing: they
         take that value, the one those runs were made with.
         """
+        raw = _merge_well(raw)
         for key in raw:
-            if key not in SPECS:
+            if key not in SPECS and key != 'well':
                 raise ConfigError(key, raw[key], 'a key of config/paper.yaml: ' + ', '.join(SPECS))
         missing = [n for n in SPECS if n not in raw and SPECS[n].legacy is None]
         if missing:
             raise ConfigError(missing[0], None, 'a value (the key is missing from the config)')
-        return cls(**{n: raw[n] if n in raw else SPECS[n].legacy for n in SPECS})
+        well = raw.get('well')
+        return cls(**{n: raw[n] if n in raw else SPECS[n].legacy for n in SPECS},
+                   well=None if well is None else parse_well(well))
 
     def replace(self, **changes: Any) -> Params:
         """Return a copy with some keys changed (validated again)."""
         return Params.from_dict({**self.as_dict(), **changes})
 
     def as_dict(self) -> dict[str, Any]:
-        """Return the config keys and their values (no derived quantities)."""
-        return {name: getattr(self, name) for name in SPECS}
+        """Return the config keys and their values (no derived quantities; 'well' if given)."""
+        out = {name: getattr(self, name) for name in SPECS}
+        if self.well is not None:
+            out['well'] = dict(self.well.raw)
+        return out
 
 
-#: key -> Spec, in the order of `Params`.
-SPECS: dict[str, Spec] = {f.name: f.metadata['spec'] for f in fields(Params) if f.init}
+#: key -> Spec, in the order of `Params` (the `well` mapping has its own checks: `model.well`).
+SPECS: dict[str, Spec] = {f.name: f.metadata['spec'] for f in fields(Params)
+                          if f.init and 'spec' in f.metadata}
 LIVE_KEYS: tuple[str, ...] = tuple(k for k, s in SPECS.items() if s.live)
 STRUCTURAL_KEYS: tuple[str, ...] = tuple(k for k, s in SPECS.items() if not s.live)
 
@@ -326,7 +339,12 @@ def _cross_check(p: Params) -> None:
     if p.Omega0 > p.top_drive_speed_max:
         raise ConfigError('Omega0', p.Omega0,
                           f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
-    if p.model == 'M2' and p.torsion_scheme == 'characteristics':
+    if p.well is not None and p.model != 'M2':
+        raise ConfigError('model', p.model, 'M2 with a well: (the wave equation carries it)')
+    if p.well is not None and p.torsion_scheme == 'elements':
+        raise ConfigError('torsion_scheme', p.torsion_scheme, 'characteristics | well with a '
+                          'well: (the elements do not carry side friction yet)')
+    if p.model == 'M2' and p.torsion_scheme == 'characteristics' and p.well is None:
         common_divisor(p.L1, p.L2)   # ConfigError unless a cell can divide both sections
     w_contact = p.sigma1 * p.a * p.l * p.nb
     if p.W0 <= w_contact:
@@ -349,6 +367,48 @@ def common_divisor(L1: float, L2: float) -> float:
                           f'integers below {_MAX_DENOMINATOR}): the characteristic grid needs a '
                           'cell dx dividing both sections')
     return L2 / ratio.denominator
+
+
+def _merge_well(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Fold dotted ``well.KEY=VALUE`` overrides (``--set well.mu_s=0.2``) into the `well` mapping.
+
+    ``well.drive.Kp`` reaches a nested key; ``well.sections.0.length`` a section's.
+    """
+    dotted = {k: v for k, v in raw.items() if isinstance(k, str) and k.startswith('well.')}
+    if not dotted:
+        return dict(raw)
+    out = {k: v for k, v in raw.items() if k not in dotted}
+    if not isinstance(out.get('well'), Mapping):
+        raise ConfigError(next(iter(dotted)), next(iter(dotted.values())),
+                          'a key of a config with a well: mapping')
+    well = _deep_copy(out['well'])
+    for key, value in dotted.items():
+        path = key.split('.')[1:]
+        node: Any = well
+        for part in path[:-1]:
+            if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+                node = node[int(part)]
+            elif isinstance(node, dict) and isinstance(node.get(part), (dict, list)):
+                node = node[part]
+            else:
+                raise ConfigError(key, value, 'a key of the well: mapping')
+        last = path[-1]
+        if isinstance(node, list) and last.isdigit() and int(last) < len(node):
+            node[int(last)] = value
+        elif isinstance(node, dict):
+            node[last] = value
+        else:
+            raise ConfigError(key, value, 'a key of the well: mapping')
+    out['well'] = well
+    return out
+
+
+def _deep_copy(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _deep_copy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_deep_copy(v) for v in value]
+    return value
 
 
 def _derive(p: Params) -> Derived:

@@ -12,6 +12,7 @@ from drill_twin.model.schemes.base import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_
                                            TorsionScheme)
 from drill_twin.model.schemes.characteristics import Characteristics
 from drill_twin.model.schemes.elements import Elements
+from drill_twin.model.schemes.well_characteristics import WellCharacteristics
 
 __all__ = ['SCHEMES', 'TorsionScheme', 'scheme_class', 'STARTS', 'TOP_SPEED', 'TOP_INERTIA',
            'TOP_DAMPER']
@@ -20,14 +21,17 @@ __all__ = ['SCHEMES', 'TorsionScheme', 'scheme_class', 'STARTS', 'TOP_SPEED', 'T
 SCHEMES: dict[str, type[TorsionScheme]] = {
     Characteristics.name: Characteristics,
     Elements.name: Elements,
+    WellCharacteristics.name: WellCharacteristics,
 }
 
 
 def scheme_class(params: Params) -> type[TorsionScheme]:
     """Return the scheme class for `params`: its ``torsion_scheme`` if that steps the model.
 
-    Else the scheme that steps the model (M1: elements).
+    Else the scheme that steps the model (M1: elements). A `well:` selects 'well'.
     """
+    if params.well is not None:
+        return SCHEMES[WellCharacteristics.name]
     scheme = SCHEMES.get(params.torsion_scheme)
     if scheme is None:
         raise ConfigError('torsion_scheme', params.torsion_scheme, ' | '.join(SCHEMES))
