@@ -30,8 +30,9 @@ runs when the parameters' top_drive is 'inertia', clipped to tau_min, tau_max.
 <= wave_dt on which the sections fit exactly if their travel times are commensurate, else the one
 that divides the longest travel time): section k gets n_k = max(1, round(L_k / (c_k dt))) cells
 of dx_k = c_k dt (c_k = sqrt(G_k / rho_k)), so its length is rounded to the grid by at most half a
-cell (`WellGrid.rounding` reports it); the nodes carry the impedances
-on each side, the lumped static friction limit f_s dx and damping c_v rho J dx.
+cell (`WellGrid.rounding` reports it), while its friction and damping keep the given length's
+totals; the nodes carry the impedances on each side, the lumped static friction limit f_s dx
+(f_s at the cell's midpoint) and damping c_v rho J dx, half a cell's each side.
 """
 from __future__ import annotations
 
@@ -110,7 +111,7 @@ class Well:
     raw: Mapping[str, Any]
 
     def from_top(self) -> tuple[Section, ...]:
-        """The sections from the top down."""
+        """Return the sections from the top down."""
         return tuple(reversed(self.sections))
 
 
@@ -233,7 +234,7 @@ def inclination(well: Well, x: np.ndarray) -> np.ndarray:
 
 
 def friction_per_metre(well: Well, section: Section, x: np.ndarray) -> np.ndarray:
-    """Static limit torque per metre f_s [N m/m] of `section` at depths `x` [m]."""
+    """Return the static limit torque per metre f_s [N m/m] of `section` at depths `x` [m]."""
     weight = section.rho * section.area * GRAVITY * (1.0 - well.mud_density / section.rho)
     return well.mu_s * weight * np.abs(np.sin(inclination(well, x))) * section.r_contact
 
@@ -247,7 +248,7 @@ def _section_tops(well: Well) -> list[tuple[Section, float, float]]:
 
 
 def static_torque(well: Well, points: int = 200_001) -> float:
-    """The analytic breakaway torque int f_s dx over the string as given [N m] (fine trapezoid)."""
+    """Return the breakaway torque int f_s dx of the string as given [N m] (fine trapezoid)."""
     total = 0.0
     for s, top, bottom in _section_tops(well):
         x = np.linspace(top, bottom, points)
@@ -293,7 +294,7 @@ class WellGrid:
 
 
 def grid_step(well: Well, wave_dt: float) -> float:
-    """The common step [s]: the largest <= `wave_dt` on which every section fits, if one exists.
+    """Return the common step [s]: the largest <= `wave_dt` on which every section fits.
 
     If the sections' travel times L_k / c_k are commensurate (ratios of integers below 10 000,
     as the paper's string), dt = g / ceil(g / wave_dt) with g their largest common divisor: the
@@ -326,11 +327,12 @@ def grid_arrays(well: Well, wave_dt: float) -> WellGrid:
         # node positions on the grid; friction read at the given well's depth (scaled)
         scale = s.length / (n * dx0)
         x_cell = top + (np.arange(n) + 0.5) * dx0 * scale
-        f = friction_per_metre(well, s, x_cell) * dx0
+        # friction and damping of the given length (the section's totals kept under rounding)
+        f = friction_per_metre(well, s, x_cell) * dx0 * scale
         xs.extend((xs[-1] + (np.arange(1, n + 1)) * dx0).tolist())
         zs.append(np.full(n, s.impedance))
         fs.append(f)
-        ds.append(np.full(n, well.c_v * s.rho * s.J * dx0))
+        ds.append(np.full(n, well.c_v * s.rho * s.J * dx0 * scale))
         ms.append(np.full(n, s.rho * s.J * dx0))
         top += s.length
     z_cell, f_cell = np.concatenate(zs), np.concatenate(fs)

@@ -84,7 +84,7 @@ def _write_row(out, row, t, om_b, T, d, W, v, U, phi, theta, om_top, surface, W0
 
 @njit
 def _stick(B, A, limit):
-    """Speed of a node with set-valued friction of bound `limit`: (B + F) / A, |F| <= limit."""
+    """Return the speed of a node with set-valued friction |F| <= limit: (B + F) / A."""
     if B > limit:
         return (B - limit) / A
     if B < -limit:
@@ -243,7 +243,7 @@ def advance_well(down, up, om, Zu, Zd, Fs, D, inv_A, bnd, ax, surf, cut, law, sc
 
 
 def well_of(params: Params) -> Well:
-    """The parameters' well, or the paper string as a two-section vertical well without losses.
+    """Return the parameters' well, or the paper string as a vertical well without losses.
 
     The bit on bottom, the start 'paper' (the Simulator's start argument picks the start then).
     """
@@ -261,7 +261,7 @@ def well_of(params: Params) -> Well:
 
 def initial_profile(params: Params, well: Well, g: WellGrid, start: str
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(omega at the nodes, torque in the cells, the bit angle) of `start` [rad/s, N m, rad].
+    """Return (node speeds, cell torques, bit angle) of `start` [rad/s, N m, rad].
 
     'rest': all zero. 'paper': (18)-(19), untwisted, the speed rising with depth to
     (1 + dOmega0) Omega0. 'nominal': Omega0 everywhere with the steady torque of the grid:
@@ -397,7 +397,7 @@ class WellCharacteristics(TorsionScheme):
         return self.surf, self.cut
 
     def cell_torque(self) -> np.ndarray:
-        """Torque in each cell now [N m]: Z (up - down) / 2 of the invariants in flight."""
+        """Return the torque in each cell now [N m]: Z (up - down) / 2 of the invariants there."""
         return 0.5 * self.grid.Z_down[:-1] * (self.up[1:] - self.down[:-1])
 
     def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -421,7 +421,7 @@ class WellCharacteristics(TorsionScheme):
 
     @property
     def node_inertia(self) -> np.ndarray:
-        """rho J dx at the nodes below the top (+ I2 at the bit) [kg m^2]."""
+        """Inertia rho J dx at the nodes below the top (+ I2 at the bit) [kg m^2]."""
         m = self.grid.inertia[1:].copy()
         m[-1] += self.params.derived.I2
         return m
