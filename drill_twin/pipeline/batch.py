@@ -134,6 +134,12 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str,
             _draw(t, omega, paths['png'], p.Omega0, title)
         elif worker.wait() != 0:
             raise OSError(f'{paths["png"]}: could not be written (see the line above)')
+        if p.well is not None:   # a real well: surface torque and bit speed [rpm] (docs/well.md)
+            from drill_twin.analysis.well_plot import plot_well
+            paths['well_png'] = out / f'{stem}_well.png'
+            _atomic(paths['well_png'], lambda tmp: plot_well(
+                traj.t, traj['surface_torque'], traj['omega'], traj['theta_dot'], tmp,
+                f'{describe(p)}'))
     finally:
         if worker is not None and worker is not plotter:
             worker.close()

@@ -355,8 +355,8 @@ class WellCharacteristics(TorsionScheme):
         """Name, cells per section and the length rounding of the grid."""
         g = grid_arrays(well_of(params), params.wave_dt)
         worst = max(abs(r) for r in g.rounding)
-        return (f'well, {g.n} cells ({" + ".join(str(n) for n in g.cells)}), dt = '
-                f'{g.dt * 1e3:.3g} ms, lengths rounded by <= {worst:.3g} m')
+        return (f'well, {g.n} cells, dt = {g.dt * 1e3:.3g} ms, lengths rounded '
+                f'<= {worst:.2g} m')
 
     @property
     def max_step(self) -> float:
