@@ -4,8 +4,8 @@
 runs the well config (default config/well_b.yaml) at each wave step and prints, per grid: cells,
 the bit's first motion (|omega| > 1e-3 rad/s) and first slip (|omega| >= omega_th), the peak
 surface torque, the stick-slip period (mean time between the bit's rises through the set-point
-speed after t_stats = 30 s), the ranges of bit speed and surface torque after t_stats, and the analytic
-int f_s dx and steady dynamic torque at the set-point.
+speed after t_stats = 30 s, each after a stick), the ranges of bit speed and surface torque
+after t_stats, and the analytic int f_s dx and steady dynamic torque at the set-point.
 """
 from __future__ import annotations
 
@@ -44,8 +44,14 @@ def well_statistics(p: Params, duration: float = 60.0, t_stats: float = 30.0,
     slip = np.nonzero(np.abs(om) >= th)[0]
     late = t > t_stats
     sp = p.well.drive.setpoint if p.well.drive is not None else p.Omega0
-    rises = np.nonzero((om[1:] >= sp) & (om[:-1] < sp) & late[1:])[0]
-    period = float(np.mean(np.diff(t[rises]))) if rises.size > 2 else math.nan
+    # slip onsets: rises through the set-point speed with the bit stuck since the last one
+    stuck = np.abs(om) < 1e-3
+    onsets, last = [], -1
+    for i in np.nonzero((om[1:] >= sp) & (om[:-1] < sp) & late[1:])[0]:
+        if last < 0 or np.any(stuck[last:i]):
+            onsets.append(t[i])
+            last = i
+    period = float(np.mean(np.diff(onsets))) if len(onsets) > 2 else math.nan
     return {
         'cells': float(scheme_class(p).grid_points(p)), 'dt_ms': sim.max_step * 1e3,
         'first_motion_s': float(t[moving[0]]) if moving.size else math.nan,

@@ -93,7 +93,7 @@ def _stick(B, A, limit):
 
 
 @njit
-def advance_well(down, up, om, Zu, Zd, Fs, D, inv_A, bnd, ax, surf, cut, law, scheme, sector, M,
+def advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law, scheme, sector, M,
                  coef, top_mode, command, W0, n_steps, out_every, out, last):
     """Advance the well's characteristic state `n_steps` steps in place (module docstring).
 
@@ -123,6 +123,12 @@ def advance_well(down, up, om, Zu, Zd, Fs, D, inv_A, bnd, ax, surf, cut, law, sc
     row = 0
     done = n_steps
     om_b = om[N]
+    # ping-pong buffers: each step reads the state (down, up, om) and writes (dn, un, on), so
+    # the node loop has no carried dependency (the compiler vectorises it); swapped per step
+    dn, un, on = np.empty_like(down), np.empty_like(up), np.empty_like(om)
+    dn[N], un[0] = down[N], up[0]
+    d0, u0, o0 = down, up, om
+    swapped = False
     for step in range(n_steps):
         # -- top boundary ---------------------------------------------------------------------
         a = up[1]
@@ -151,27 +157,21 @@ def advance_well(down, up, om, Zu, Zd, Fs, D, inv_A, bnd, ax, surf, cut, law, sc
             surface = Zd[0] * (w - a) + D[0] * w
             tau_m = surface + J_TD * (w - w0) / dt
         theta += dt * w
-        b_prev = down[0]
-        om[0] = w
-        down[0] = 2.0 * w - a
+        on[0] = w
+        dn[0] = 2.0 * w - a
         # -- interior nodes and joints: the set-valued friction solved exactly per node ---------
         for i in range(1, N):
-            b = b_prev
+            b = down[i - 1]
             a = up[i + 1]
             B = Zu[i] * b + Zd[i] * a
-            lim = Fs[i] if abs(om[i]) < th else ratio * Fs[i]
-            if B > lim:
-                w = (B - lim) * inv_A[i]
-            elif B < -lim:
-                w = (B + lim) * inv_A[i]
-            else:
-                w = 0.0
-            b_prev = down[i]
-            om[i] = w
-            up[i] = 2.0 * w - b
-            down[i] = 2.0 * w - a
+            lim = Fs[i] if abs(om[i]) < th else Fd[i]
+            # B - clip(B, -lim, lim): B - lim above, B + lim below, 0 between (stuck)
+            w = (B - min(max(B, -lim), lim)) * inv_A[i]
+            on[i] = w
+            un[i] = 2.0 * w - b
+            dn[i] = 2.0 * w - a
         # -- bit ------------------------------------------------------------------------------
-        down_bit = b_prev
+        down_bit = down[N - 1]
         failed = False
         if not on_bottom:
             lim = Fs[N] if abs(om_b) < th else ratio * Fs[N]
@@ -220,9 +220,13 @@ def advance_well(down, up, om, Zu, Zd, Fs, D, inv_A, bnd, ax, surf, cut, law, sc
                 om_prev, phi_prev, v_prev, U_prev = om_b, phi, v, U
                 om_b, v, U, phi = om_new, v_new, U_new, phi_new
                 hist = True
-        om[N] = om_b
-        up[N] = 2.0 * om_b - down_bit
+        on[N] = om_b
+        un[N] = 2.0 * om_b - down_bit
         down_bit_old = down_bit
+        down, dn = dn, down
+        up, un = un, up
+        om, on = on, om
+        swapped = not swapped
         if failed or not math.isfinite(om_b):
             done = step
             break
@@ -232,6 +236,10 @@ def advance_well(down, up, om, Zu, Zd, Fs, D, inv_A, bnd, ax, surf, cut, law, sc
                        W0, tau_m)
             row += 1
     _write_row(last, 0, count * dt, om_b, T, d, W, v, U, phi, theta, om[0], surface, W0, tau_m)
+    if swapped:   # the state lives in the caller's arrays
+        d0[:] = down
+        u0[:] = up
+        o0[:] = om
     bnd[_B_THETA], bnd[_B_PHI] = theta, phi
     bnd[_B_HIST] = 1.0 if hist else 0.0
     bnd[_B_OM_PREV], bnd[_B_PHI_PREV], bnd[_B_V_PREV], bnd[_B_U_PREV] = (om_prev, phi_prev,
@@ -321,6 +329,7 @@ class WellCharacteristics(TorsionScheme):
         self.bnd[_B_TAU_M] = self.bnd[_B_SURFACE]
         self.bnd[_B_DOWN_BIT_OLD] = omega[-1] - tau[-1] / g.Z_up[-1]
         self.inv_A = 1.0 / (g.Z_up + g.Z_down + g.D)   # the interior nodes' 1 / A
+        self.F_d = self.well.ratio * g.F_s               # the dynamic friction limit [N m]
         self.cutting = SCHEMES[p.cutting_scheme]
         self.surf, self.cut = initial_surface(self.cutting, p.N2, der.sector, phi0, 0.0, der.d0)
         if on_bottom:
@@ -382,8 +391,8 @@ class WellCharacteristics(TorsionScheme):
                 out: np.ndarray, out_every: int, last: np.ndarray) -> int:
         """`advance_well` over `n_steps` wave steps (`dt` is the grid's)."""
         g, p = self.grid, self.params
-        return advance_well(self.down, self.up, self.om, g.Z_up, g.Z_down, g.F_s, g.D,
-                            self.inv_A, self.bnd, self.ax, self.surf, self.cut, self.law,
+        return advance_well(self.down, self.up, self.om, g.Z_up, g.Z_down, g.F_s, self.F_d,
+                            g.D, self.inv_A, self.bnd, self.ax, self.surf, self.cut, self.law,
                             self.cutting,
                             p.derived.sector, p.M, self.coef, top_mode, float(command),
                             float(W0), int(n_steps), int(out_every), out, last)
