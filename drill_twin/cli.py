@@ -150,11 +150,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                                            interpreted_speed)
 
     p = _params(args)
-    models = [args.model] if args.model else ['M1', 'M2']
+    models = [args.model] if args.model else ['M2'] if p.well is not None else ['M1', 'M2']
     if not args.json and sys.stderr.isatty():   # progress, like the bars: terminals only
         print(f'benchmarking {", ".join(models)} ...', file=sys.stderr, flush=True)
-    if args.model:   # one model, with the configured torsion scheme
-        benches = [bench_model(p.replace(model=args.model), args.duration, args.runs)]
+    if args.model or p.well is not None:   # one model, with the configured torsion scheme
+        benches = [bench_model(p.replace(model=models[0]), args.duration, args.runs)]
     else:            # M1, M2 by characteristics, M2 by elements
         benches = bench_all(p, args.duration, args.runs)
     interpreted = {m: interpreted_speed(m) for m in models} if args.interpreted else None
