@@ -86,7 +86,8 @@ def test_overrides_parse_as_yaml_scalars():
 def test_every_key_is_declared_once_with_unit_range_and_description():
     from drill_twin.model.params import LIVE_KEYS, SPECS, STRUCTURAL_KEYS, Params
     from dataclasses import fields
-    assert list(SPECS) == [f.name for f in fields(Params) if f.init]
+    # every init field but the well: mapping (checked by model/well.py) is a declared key
+    assert list(SPECS) == [f.name for f in fields(Params) if f.init and f.name != 'well']
     assert set(LIVE_KEYS) == {'Omega0', 'W0'}
     assert set(LIVE_KEYS) | set(STRUCTURAL_KEYS) == set(SPECS)
     for key, spec in SPECS.items():

@@ -188,8 +188,8 @@ class Params:
     # (legacy: runs recorded before these keys existed were stepped by the elements)
     torsion_scheme: str = _word('M2 torsion: characteristics (exact delay lines of the wave '
                                 'equation, wave_dt) | elements (lumped finite elements, N1, dt) '
-                                '| well (the well: mapping on its grid; chosen with a well)',
-                                'characteristics', 'elements', 'well', legacy='elements')
+                                '| well (a well: on its grid; chosen with a well)', 'well',
+                                'characteristics', 'elements', legacy='elements')
     wave_dt: float = _num('s', 'M2 characteristics: largest wave step dt = dx / c (the cell dx is '
                           'the largest dividing both L1 and L2)', 1e-6, 1e-2, legacy=1e-3)
     bit_substeps: int = _int('-', 'M2 characteristics: implicit bit steps per wave step', 1, 64,

@@ -46,6 +46,7 @@ import numpy as np
 from drill_twin.errors import ConfigError
 
 __all__ = ['GRAVITY', 'Section', 'PIDrive', 'Well', 'WellGrid', 'parse_well', 'grid_arrays',
+           'grid_step',
            'friction_per_metre', 'inclination', 'static_torque', 'dynamic_torque', 'BITS',
            'WELL_STARTS']
 

@@ -19,9 +19,9 @@ __all__ = ['SCHEMES', 'TorsionScheme', 'scheme_class', 'STARTS', 'TOP_SPEED', 'T
 
 #: torsion_scheme name -> scheme class
 SCHEMES: dict[str, type[TorsionScheme]] = {
+    WellCharacteristics.name: WellCharacteristics,   # (first, as among the schema's choices)
     Characteristics.name: Characteristics,
     Elements.name: Elements,
-    WellCharacteristics.name: WellCharacteristics,
 }
 
 

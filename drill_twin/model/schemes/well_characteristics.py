@@ -47,7 +47,7 @@ from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, 
 from drill_twin.model.params import Params
 from drill_twin.model.schemes.base import TOP_INERTIA, TOP_SPEED, TorsionScheme
 from drill_twin.model.signals import column
-from drill_twin.model.well import Well, WellGrid, grid_arrays
+from drill_twin.model.well import Well, WellGrid, grid_arrays, grid_step
 
 __all__ = ['WellCharacteristics', 'advance_well', 'well_of', 'initial_profile']
 
@@ -351,8 +351,8 @@ class WellCharacteristics(TorsionScheme):
 
     @classmethod
     def step_for(cls, params: Params) -> float:
-        """Return the wave step wave_dt [s] (every section's cell is c_k wave_dt)."""
-        return params.wave_dt
+        """Return the grid's step <= wave_dt [s] (`well.grid_step`)."""
+        return grid_step(well_of(params), params.wave_dt)
 
     @classmethod
     def grid_points(cls, params: Params) -> int:
