@@ -150,3 +150,11 @@ def test_top_speed_mode_imposes_speed():
     last = np.empty((1, len(COLUMNS)))
     sc.advance(10, sc.max_step, TOP_SPEED, 2.0, p.W0, np.empty((0, len(COLUMNS))), 0, last)
     assert last[0, column('theta_dot')] == 2.0
+
+
+def test_nominal_start_of_well_b_is_a_fixed_point_at_the_dynamic_torque():
+    """Well B pre-twisted at 8 rad/s, speed imposed: nothing moves; the top carries the T&D sum."""
+    p = load_params(WELL_B, {'top_drive': 'ideal', 'Omega0': 8.0, 'well.start': 'nominal'})
+    traj = Simulator(p).run(2.0)
+    assert np.ptp(traj['omega']) < 1e-9
+    assert np.all(traj['surface_torque'] == pytest.approx(dynamic_torque(p.well, 8.0), rel=1e-6))
