@@ -12,12 +12,14 @@ from drill_twin.model.schemes.base import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_
                                            TorsionScheme)
 from drill_twin.model.schemes.characteristics import Characteristics
 from drill_twin.model.schemes.elements import Elements
+from drill_twin.model.schemes.well_characteristics import WellCharacteristics
 
 __all__ = ['SCHEMES', 'TorsionScheme', 'scheme_class', 'STARTS', 'TOP_SPEED', 'TOP_INERTIA',
            'TOP_DAMPER']
 
 #: torsion_scheme name -> scheme class
 SCHEMES: dict[str, type[TorsionScheme]] = {
+    WellCharacteristics.name: WellCharacteristics,   # (first, as among the schema's choices)
     Characteristics.name: Characteristics,
     Elements.name: Elements,
 }
@@ -26,8 +28,10 @@ SCHEMES: dict[str, type[TorsionScheme]] = {
 def scheme_class(params: Params) -> type[TorsionScheme]:
     """Return the scheme class for `params`: its ``torsion_scheme`` if that steps the model.
 
-    Else the scheme that steps the model (M1: elements).
+    Else the scheme that steps the model (M1: elements). A `well:` selects 'well'.
     """
+    if params.well is not None:
+        return SCHEMES[WellCharacteristics.name]
     scheme = SCHEMES.get(params.torsion_scheme)
     if scheme is None:
         raise ConfigError('torsion_scheme', params.torsion_scheme, ' | '.join(SCHEMES))
