@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -37,6 +38,7 @@ from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Simulator
 from drill_twin.model.top_drive import ControlledRun, grid_period
+from drill_twin.nodes.lifeline import die_with_parent, sigterm_as_interrupt
 
 __all__ = ['StudySpec', 'ScenarioSpec', 'load_spec', 'default_spec_path', 'run_study',
            'format_table', 'main', 'QUICK']
@@ -281,11 +283,7 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
              for i in range(spec.runs)]
     results: list[dict] = []
     if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for res in pool.map(_one_run, tasks):
-                results.append(res)
-                if progress:
-                    progress(len(results), len(tasks))
+        _pooled(tasks, jobs, results, progress)
     else:
         for task in tasks:
             results.append(_one_run(task))
@@ -314,6 +312,29 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
         (out / 'table.txt').write_text(format_table(records) + '\n')
         (out / 'records.json').write_text(json.dumps(json_ready(records), indent=1) + '\n')
     return records
+
+
+def _pooled(tasks: list, jobs: int, results: list,
+            progress: Optional[Callable[[int, int], None]]) -> None:
+    """Run `tasks` on `jobs` worker processes into `results`.
+
+    The workers die with this process (`lifeline.die_with_parent`); SIGTERM is taken like Ctrl-C:
+    the workers are ended at once and KeyboardInterrupt goes on up.
+    """
+    with sigterm_as_interrupt():
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
+                                   initargs=(os.getpid(),))
+        try:
+            for res in pool.map(_one_run, tasks):
+                results.append(res)
+                if progress:
+                    progress(len(results), len(tasks))
+        except BaseException:
+            for proc in list((getattr(pool, '_processes', None) or {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
 
 
 # -- figures --------------------------------------------------------------------------------------

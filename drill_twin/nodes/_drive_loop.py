@@ -50,7 +50,9 @@ class DriveLoop:
         self._warned = 0.0              # monotonic time of the last warning
         self._published = 0.0           # monotonic time of the last measurement
         self._missed_mark = 0           # missed periods up to the last `missed_since`
+        self.filed = False              # the last `receive` filed its command
         self._waiting_since: Optional[float] = None   # lockstep: waiting for a first command
+        self._stuck_since: Optional[tuple[float, float]] = None   # (t_k, wall) of a wait
 
     @property
     def lockstep(self) -> bool:
@@ -65,7 +67,7 @@ class DriveLoop:
         with self._lock:
             self.link.reset()
             self._held = None
-            self._waiting_since = None
+            self._waiting_since = self._stuck_since = None
             if sim.params.top_drive != 'inertia':
                 self.run = None
                 return
@@ -105,6 +107,8 @@ class DriveLoop:
             action, cmd = self.link.decide(t_k)
         if action in ('wait', 'no_controller'):
             now = time.monotonic()
+            if self._stuck_since is None:
+                self._stuck_since = (t_k, now)
             if now - self._published > _REPUBLISH:   # lost, or sent before anyone listened
                 self.publish_measurement(sim.state())
             if action == 'wait':
@@ -116,7 +120,7 @@ class DriveLoop:
                            f'{self._node.resolve_topic_name(topics.TORQUE_COMMAND)} (is a drive '
                            'controller running?)', 5.0)
             return None
-        self._waiting_since = None
+        self._waiting_since = self._stuck_since = None
         if action == 'timeout':
             self._warn(f'lockstep: no torque command for t = {t_k:.6f} s within '
                        f'{self.link.timeout:g} s: holding {drive.applied:.6g} N m and stepping on '
@@ -148,8 +152,21 @@ class DriveLoop:
             self._node.get_logger().warning(text)
 
     # -- the spin thread --------------------------------------------------------------------
-    def receive(self, msg, params) -> Optional[tuple[str, float, str]]:
-        """File a torque command; None, or (what, value, allowed) of a refusal."""
+    def stuck(self, after: float) -> Optional[tuple[float, float]]:
+        """(t_k [s], wall seconds) of a step waiting for its command longer than `after` [s]."""
+        since = self._stuck_since
+        if since is None or self.run is None:
+            return None
+        waited = time.monotonic() - since[1]
+        return (since[0], waited) if waited > after else None
+
+    def receive(self, msg, params, admit=None) -> Optional[tuple[str, float, str]]:
+        """File a torque command; None, or (what, value, allowed) of a refusal.
+
+        `admit(t, period)`, when given, may refuse it quietly (False: not filed, no refusal);
+        `filed` then tells whether the last call filed its command.
+        """
+        self.filed = False
         t, tau, W0 = messages.torque_command_values(msg)
         if self.run is None:
             return ('motor torque', tau, 'only with the inertia drive (top_drive: inertia; now '
@@ -161,8 +178,10 @@ class DriveLoop:
                 check_command(params, 0.0, W0)
             except ConfigError as exc:
                 return 'weight on bit', W0, exc.allowed
+        if admit is not None and not admit(t, self.run.period):
+            return None
         with self._lock:
-            self.link.received(t, tau, W0)
+            self.filed = self.link.received(t, tau, W0)
         return None
 
     # -- figures ----------------------------------------------------------------------------

@@ -1,8 +1,9 @@
 """Node processes and an in-process observer: what the launcher, the benchmark and the tests share.
 
-`ChildNode` runs one node as ``python -m <module> --ros-args ...`` with its output in a log file
-and always stops it (SIGINT, then SIGTERM, then SIGKILL). `Monitor` is an rclpy node of its own
-context that records topics with their arrival times and calls services.
+`ChildNode` runs one node as ``python -m <module> --ros-args ...`` with its output in a log
+file and always stops it (SIGINT, then SIGTERM, then SIGKILL); the node dies with this process
+too, however it ends (`lifeline`: SIGTERM from the kernel, a clean stop). `Monitor` is an rclpy
+node of its own context that records topics with their arrival times and calls services.
 """
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
+
+from drill_twin.nodes.lifeline import child_env
 
 __all__ = ['ChildNode', 'Monitor', 'node_command', 'ros_env']
 
@@ -65,7 +68,7 @@ class ChildNode:
                  log_path: str | Path) -> None:
         self.name, self.log_path = name, Path(log_path)
         self._log = open(self.log_path, 'w')
-        self.proc = subprocess.Popen(list(cmd), env=dict(env), stdout=self._log,
+        self.proc = subprocess.Popen(list(cmd), env=child_env(dict(env)), stdout=self._log,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
     @property

@@ -59,7 +59,9 @@ DISCOVERY_PERIOD_MIN = 0.01   # [s] wall time; shorter is a busy loop
 DISCOVERY_PERIOD_MAX = 60.0   # [s] wall time; longer would miss topics for minutes
 _QUEUE_DEPTH = 100        # subscription history: room for a burst between two spins
 _FLUSH_CHECK = 0.2        # [s] wall time between checks that the bag was flushed recently
-_ACKED = '/joint_states'  # the stamps of this topic are acknowledged on ~/ack
+# flow control: ~/ack carries the oldest of the newest stamps written on these topics (the state
+# and, with a drive loop, the per-period measurement and command: each one of them complete)
+_ACKED = ('/joint_states', '/top_drive/measurement', '/top_drive/torque_command')
 
 
 def _default_bag_name() -> str:
@@ -129,6 +131,7 @@ class RecorderNode(Node):
         self.done = threading.Event()   # set on a failed write: the runtime then stops
         self.exit_code = runtime.EXIT_OK
         self._ack = None
+        self._acked: Dict[str, int] = {}   # acknowledged topic -> newest stamp written [ns]
         self._recording: Dict[str, object] = {}
         self._skipped: set = set()
 
@@ -230,8 +233,10 @@ class RecorderNode(Node):
                 self._failed(err)
                 return
             if stamped and handle.topic.endswith(_ACKED):   # flow control (sim: ack_topic)
+                self._acked[handle.topic] = log_time
                 msg = ClockMsg()
-                msg.clock.sec, msg.clock.nanosec = divmod(log_time, 1_000_000_000)
+                msg.clock.sec, msg.clock.nanosec = divmod(min(self._acked.values()),
+                                                          1_000_000_000)
                 self._ack.publish(msg)
 
     def _flush_callback(self) -> None:

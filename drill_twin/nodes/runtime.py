@@ -15,6 +15,8 @@ no signal came meanwhile its `start()` runs (when it has one: the recorder creat
 starts playing); the spin loop ends within `_SPIN_TIMEOUT` of a signal; the node's
 `drain(executor)` (when it has one: the recorder writes what is queued) runs, and the node is
 destroyed. A node may end the run itself by setting its `done` event and `exit_code`.
+Started by a launcher (`launch.ChildNode`), the node gets SIGTERM when the launcher ends, however
+it ends (`lifeline.die_with_launcher`): no node outlives `drill-twin live`.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from drill_twin.errors import ConfigError, DrillTwinError
+from drill_twin.nodes.lifeline import die_with_launcher
 
 __all__ = ['EXIT_OK', 'EXIT_FAILED', 'EXIT_CONFIG', 'run', 'signal_stop_event']
 
@@ -65,6 +68,7 @@ def run(label: str, make_node: Callable[[], Node], args: Optional[list[str]] = N
         Makes the executor that spins the node (default SingleThreadedExecutor).
     """
     stop = signal_stop_event()
+    die_with_launcher()   # started by a launcher: its end is our SIGTERM (no orphans)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:   # a malformed --ros-args: rclpy's RCLError, named by its text

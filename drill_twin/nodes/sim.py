@@ -14,6 +14,11 @@ live or at the next reset; defaults from ``config_file``) and the node's own tim
 exactly the values the node accepts; a refusal names key, value and range. A failure of the
 stepping thread (a model error, a bug) puts the node in the failed state: an ERROR diagnostic and
 one error line; a reset starts it again.
+
+The node composes pieces with one job each: `SteppingLoop` (deadlines), `DriveLoop` (the drive
+loop), `StatePublisher` (topics out), `CommandInbox` (commands in: checks, queue, watchdog,
+flood bound, a second publisher), `FlowControl` (a recorder's acknowledgements) and
+`SimDiagnostics` (/diagnostics); the node itself steps, publishes, serves and takes parameters.
 """
 
 from __future__ import annotations
@@ -25,7 +30,6 @@ if __name__ == '__main__':   # a signal during the imports below ends the proces
 import math
 import sys
 import threading
-import time
 from typing import Optional
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -42,17 +46,19 @@ from drill_twin.analysis.window import MetricsWindow
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS, state_stride
-from drill_twin.model.params import LIVE_KEYS, SPECS, Params, check_command, load_params
+from drill_twin.model.params import LIVE_KEYS, SPECS, Params, load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes import runtime
+from drill_twin.nodes._commands import CommandInbox
 from drill_twin.nodes._descriptor import descriptor
 from drill_twin.nodes._drive_loop import DriveLoop
+from drill_twin.nodes._flow import FlowControl
 from drill_twin.nodes._pacing import WAIT, SteppingLoop
+from drill_twin.nodes._sim_diagnostics import SimDiagnostics
 from drill_twin.nodes.publishers import StatePublisher
 
 __all__ = ['SimNode', 'main', 'NODE_SPECS', 'descriptor']
 
-_WARN_EVERY = 1.0   # [s] wall: rejected commands are logged at most this often
 _SWITCH_INTERVAL = 5e-4   # [s] the interpreter's GIL switch interval in the sim process
 
 NODE_SPECS, _READ_ONLY = SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
@@ -92,12 +98,9 @@ class SimNode(Node):
                                       f'{params.top_drive} (no drive loop until a reset with '
                                       'top_drive: inertia)')
         self._sim_lock = threading.Lock()
-        self._cmd_lock = threading.Lock()
-        self._pending: dict[str, float] = {}
-        self._last_command: Optional[float] = None   # monotonic time of the last command
-        self._silence_warned = False
-        self._rejected = 0
-        self._warned: dict[str, tuple[float, int]] = {}   # kind -> (last warning, suppressed)
+        self._inbox = CommandInbox(self, lambda: self._sim.params)
+        self._flow = FlowControl(self, self._cfg['ack_topic'], self._cfg['ack_ticks'],
+                                 self._cfg['ack_timeout'])
         self._state = 'running'       # running | finished | failed: <reason>
         self._next_profile: Optional[float] = None   # [s] next profile; None: next multiple
         self._metrics = MetricsWindow.of(params, self._cfg['metrics_period'])
@@ -108,8 +111,6 @@ class SimNode(Node):
                                  qos.COMMAND_QOS)
         self.create_subscription(WrenchStamped, topics.TORQUE_COMMAND, self._torque_callback,
                                  qos.COMMAND_QOS)
-        self._ack_t, self._ack_wall, self._ack_waits = 0.0, time.monotonic(), 0
-        self._ack_lost = False
         if self._cfg['ack_topic']:
             self.create_subscription(ClockMsg, self._cfg['ack_topic'], self._ack_callback,
                                      qos.COMMAND_QOS)
@@ -117,8 +118,10 @@ class SimNode(Node):
         self.create_service(SetBool, '~/pause', self._pause_callback)
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.DIAGNOSTICS_QOS)
+        self._diagnostics = SimDiagnostics(self, lambda: dict(
+            loop=self._loop, drive=self._drive, inbox=self._inbox, flow=self._flow,
+            sim=self._sim, state=self.state, rtf=self._cfg['real_time_factor']))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._stats_mark = (time.monotonic(), time.process_time())
         self.create_timer(self._cfg['stats_period'], self._stats_callback, clock=steady)
         self.create_timer(0.1, self._watchdog_callback, clock=steady)
         self.add_pre_set_parameters_callback(self._pre_set_callback)
@@ -173,7 +176,8 @@ class SimNode(Node):
         s = self._loop.stats()
         text = (f'stopped at t = {self._sim.t:.3f} s: {s.ticks_total} ticks, {s.overruns_total} '
                 f'overruns, {s.slips_total} slips, achieved real-time factor '
-                f'{s.achieved_rtf_total:.4f}, {self._rejected} commands rejected')
+                f'{s.achieved_rtf_total:.4f}, {self._inbox.rejected} commands rejected, '
+                f'{self._inbox.dropped} dropped')
         text += self._drive.summary()
         if self.context.ok():
             self.get_logger().info(text)
@@ -185,17 +189,15 @@ class SimNode(Node):
         with self._sim_lock:
             if self._state != 'running':
                 return None
-            with self._cmd_lock:
-                pending, self._pending = self._pending, {}
+            pending = self._inbox.take()
             duration = self._cfg['duration']
             if duration > 0.0 and self._sim.t >= duration - 0.5 * period:
                 self._state = 'finished'
                 self.get_logger().info(f'duration {duration:g} s reached: stepping stops '
                                        '(reset to run again)')
                 return None
-            if self._held_back(period):
-                with self._cmd_lock:   # the commands wait for the step they belong to
-                    self._pending = {**pending, **self._pending}
+            if self._flow.held_back(self._sim.t + period, self._publish_period()):
+                self._inbox.put_back(pending)   # the commands wait for the step they belong to
                 return None
             if pending:
                 try:
@@ -217,42 +219,19 @@ class SimNode(Node):
                 self.get_logger().error(f'{exc}; stepping stops (reset to run again)')
                 return None
 
-    def _held_back(self, period: float) -> bool:
-        """Tell whether flow control holds the next tick back.
-
-        True while the next tick would run more than `ack_ticks` ticks ahead of what the
-        acknowledging node (`ack_topic`) has confirmed; off without acks for `ack_timeout`
-        (warned once), on again with the next one.
-        """
-        if not self._cfg['ack_topic']:
-            return False
-        ahead = self._sim.t + period - self._ack_t
-        if ahead <= self._cfg['ack_ticks'] * self._publish_period() + 1e-9:
-            return False
-        if time.monotonic() - self._ack_wall > self._cfg['ack_timeout']:
-            if not self._ack_lost:
-                self._ack_lost = True
-                self.get_logger().warning(
-                    f'no acknowledgement on {self._cfg["ack_topic"]} for '
-                    f'{self._cfg["ack_timeout"]:g} s: stepping on without flow control')
-            return False
-        self._ack_waits += 1
-        return True
-
     def _torque_callback(self, msg: WrenchStamped) -> None:
-        refused = self._drive.receive(msg, self._sim.params)
+        refused = self._drive.receive(msg, self._sim.params, self._inbox.admit_torque)
         if refused is not None:
-            return self._reject(*refused)
-        self._heard_command()
-        if self._drive.lockstep:   # the step waiting for it goes on, to the same deadlines
+            self._inbox.heard()
+            return self._inbox.reject(*refused)
+        if self._drive.filed and self._drive.lockstep:   # the waiting step goes on at once
             self._loop.poke()
 
     def _ack_callback(self, msg: ClockMsg) -> None:
-        self._ack_t = messages.seconds_of(msg.clock)
-        self._ack_wall = time.monotonic()
-        if self._ack_lost:
-            self._ack_lost = False
-            self.get_logger().info(f'acknowledgements on {self._cfg["ack_topic"]} again')
+        self._flow.acknowledged(messages.seconds_of(msg.clock))
+        # a tick held back goes on at once; a tick waiting for its deadline keeps to it (a wake
+        # would emit it early and re-anchor: with acks coming every tick, far above real time)
+        self._loop.poke()
         # a tick held back goes on at once; a tick waiting for its deadline keeps to it (a wake
         # would emit it early and re-anchor: with acks coming every tick, far above real time)
         self._loop.poke()
@@ -319,57 +298,21 @@ class SimNode(Node):
 
     # -- commands -------------------------------------------------------------------------------
     def _speed_callback(self, msg: TwistStamped) -> None:
-        speed = msg.twist.angular.z
-        try:
-            check_command(self._sim.params, speed, 0.0)
-        except ConfigError as exc:
-            return self._reject('top-drive speed', speed, exc.allowed)
-        self._accept('speed', speed)
+        self._inbox.speed(msg.twist.angular.z)
 
     def _weight_callback(self, msg: WrenchStamped) -> None:
-        weight = msg.wrench.force.z
-        try:
-            check_command(self._sim.params, 0.0, weight)
-        except ConfigError as exc:
-            return self._reject('weight on bit', weight, exc.allowed)
-        self._accept('W0', weight)
-
-    def _reject(self, what: str, value: float, allowed: str) -> None:
-        self._rejected += 1
-        now = time.monotonic()
-        last, quiet = self._warned.get(what, (-math.inf, 0))
-        if now - last < _WARN_EVERY:   # at most one warning per second and kind
-            self._warned[what] = (last, quiet + 1)
-            return
-        self._warned[what] = (now, 0)
-        more = f' ({quiet} more since the last warning)' if quiet else ''
-        self.get_logger().warning(f'{what} command {value!r} rejected: allowed {allowed}; '
-                                  f'keeping the last command{more}')
-
-    def _accept(self, key: str, value: float) -> None:
-        with self._cmd_lock:
-            self._pending[key] = value
-        self._heard_command()
-
-    def _heard_command(self) -> None:
-        """Note that a command came now (the watchdog's clock; it says when they come again)."""
-        self._last_command = time.monotonic()
-        if self._silence_warned:
-            self._silence_warned = False
-            self.get_logger().info('commands arrive again')
+        self._inbox.weight(msg.wrench.force.z)
 
     def _watchdog_callback(self) -> None:
-        last = self._last_command
-        if last is None or self._silence_warned or self._loop.paused:
-            return
-        silence = time.monotonic() - last
-        if silence > self._cfg['command_timeout'] and self._state == 'running':
-            self._silence_warned = True
+        self._inbox.check_graph()
+
+        def held() -> str:
             c, run = self._sim.command, self._drive.run
-            held = (f'motor torque {run.applied:g} N m' if run is not None
+            what = (f'motor torque {run.applied:g} N m' if run is not None
                     else f'top-drive speed {c.top_drive_speed:g} rad/s')
-            self.get_logger().warning(f'no command for {silence:.2f} s: holding the last one '
-                                      f'({held}, W0 {c.W0:g} N)')
+            return f'{what}, W0 {c.W0:g} N'
+        self._inbox.watch(self._cfg['command_timeout'],
+                          self._state == 'running' and not self._loop.paused, held)
 
     # -- services -------------------------------------------------------------------------------
     def _reset_callback(self, request: Trigger.Request, response: Trigger.Response):
@@ -381,10 +324,9 @@ class SimNode(Node):
                 self._set_stride()
                 loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
-                self._ack_t, self._ack_wall = 0.0, time.monotonic()
+                self._flow.reset()
                 self._next_profile = None
-            with self._cmd_lock:
-                self._pending = {}
+            self._inbox.clear()
         except DrillTwinError as exc:
             response.success, response.message = False, str(exc)
             return response
@@ -447,11 +389,12 @@ class SimNode(Node):
             self._loop.set_timing(period=self._tick_period(),
                                   rtf=self._cfg['real_time_factor'],
                                   max_catch_up=self._cfg['max_catch_up'])
-        with self._cmd_lock:
-            if 'Omega0' in changed:
-                self._pending['speed'] = changed['Omega0']
-            if 'W0' in changed:
-                self._pending['W0'] = changed['W0']
+        if 'Omega0' in changed:
+            self._inbox.set('speed', changed['Omega0'])
+        if 'W0' in changed:
+            self._inbox.set('W0', changed['W0'])
+        self._flow.ticks = self._cfg['ack_ticks']
+        self._flow.timeout = self._cfg['ack_timeout']
         if 'duration' in changed:
             with self._sim_lock:
                 if self._state == 'finished':
@@ -473,45 +416,8 @@ class SimNode(Node):
         return 'paused' if paused else self._state
 
     def diagnostics(self) -> DiagnosticArray:
-        """Build the /diagnostics message now: ERROR when failed, WARN on overruns or slips."""
-        s = self._loop.stats()
-        wall, cpu = time.monotonic(), time.process_time()
-        dwall, dcpu = wall - self._stats_mark[0], cpu - self._stats_mark[1]
-        self._stats_mark = (wall, cpu)
-        state = self.state
-        missed = self._drive.missed_since()
-        level = (2 if state.startswith('failed') else 1 if (s.overruns or s.slips or missed)
-                 else 0)
-        values = {
-            'sim_time': self._sim.t, 'real_time_factor': self._cfg['real_time_factor'],
-            'achieved_rtf': s.achieved_rtf, 'achieved_rtf_total': s.achieved_rtf_total,
-            'ticks': s.ticks, 'ticks_total': s.ticks_total, 'overruns': s.overruns,
-            'overruns_total': s.overruns_total, 'slips_total': s.slips_total,
-            'jitter_p50': s.jitter_p50, 'jitter_p99': s.jitter_p99, 'jitter_max': s.jitter_max,
-            'jitter_p50_total': s.jitter_p50_total, 'jitter_p99_total': s.jitter_p99_total,
-            'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
-            'rss_mb': _rss_mb(), 'commands_rejected': self._rejected,
-            'ack_waits': self._ack_waits, 'model': self._sim.params.model,
-            **self._drive.values(),
-        }
-        if s.overruns or s.slips:
-            self.get_logger().warning(
-                f'{s.overruns} overruns, {s.slips} slips in the last {dwall:.1f} s (late by up '
-                f'to {1e3 * s.late_max:.1f} ms); achieved real-time factor {s.achieved_rtf:.4f}')
-        # as diagnostic_updater: '<node name>: <task>', hardware_id 'none', the node's clock
-        return messages.diagnostics_msg(f'{self.get_name()}: stepping', 'none', level, state,
-                                        values, self.get_clock().now().to_msg())
-
-
-def _rss_mb() -> float:
-    """Resident set size of this process [MB] (Linux /proc; NaN elsewhere)."""
-    try:
-        with open('/proc/self/statm') as f:
-            pages = int(f.read().split()[1])
-        import resource
-        return pages * resource.getpagesize() / 1e6
-    except (OSError, ValueError, IndexError):
-        return math.nan
+        """Build the /diagnostics message now (`SimDiagnostics`)."""
+        return self._diagnostics.message()
 
 
 def main(args: Optional[list[str]] = None) -> int:

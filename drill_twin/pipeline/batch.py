@@ -158,12 +158,13 @@ def write_csv(path: str | Path, data: np.ndarray, split: bool = False) -> None:
     tail = path.with_name(f'{path.name}.tail')
     child = None
     if half < rows:
+        parent = os.getpid()
         child = os.fork()
         if child == 0:   # the child: the last rows, then leave at once
             def write_tail() -> None:
                 with open(tail, 'w', encoding='utf-8') as fh:
                     _format_rows(fh, data[half:])
-            _exit_child(write_tail, lambda: str(path))
+            _exit_child(write_tail, lambda: str(path), parent)
     try:
         with open(path, 'w', encoding='utf-8') as fh:
             fh.write(csv_header() + '\n')
@@ -236,10 +237,11 @@ class PlotWorker:
             return None
         buffer = mmap.mmap(-1, cls._BYTES)   # anonymous and shared: the child sees what we write
         read_fd, write_fd = os.pipe()
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:
             os.close(write_fd)
-            _plot_child(read_fd, buffer)   # does not return
+            _plot_child(read_fd, buffer, parent)   # does not return
         os.close(read_fd)
         return cls(pid, write_fd, buffer)
 
@@ -276,14 +278,16 @@ class PlotWorker:
         self.wait()
 
 
-def _exit_child(work: Callable[[], None], label: Callable[[], str]) -> None:
+def _exit_child(work: Callable[[], None], label: Callable[[], str], parent: int) -> None:
     """Run `work` in a forked child, then leave at once (no atexit, no buffers flushed twice).
 
     Exit 0; 130 on Ctrl-C; 1 on any error, reported on stderr as ``<label()>: <error>`` (the
-    parent sees the code and raises).
+    parent sees the code and raises). The child dies with `parent` [pid] (`lifeline`).
     """
+    from drill_twin.nodes.lifeline import die_with_parent
     code = 0
     try:
+        die_with_parent(parent)
         work()
     except KeyboardInterrupt:
         code = 130
@@ -293,7 +297,7 @@ def _exit_child(work: Callable[[], None], label: Callable[[], str]) -> None:
     os._exit(code)
 
 
-def _plot_child(read_fd: int, buffer: mmap.mmap) -> None:
+def _plot_child(read_fd: int, buffer: mmap.mmap, parent: int) -> None:
     """Run the worker: import the plotting now, then draw what the parent sends; exit."""
     path = ['plot']   # what an error names: the plot's path once it is known
 
@@ -309,7 +313,7 @@ def _plot_child(read_fd: int, buffer: mmap.mmap) -> None:
             n, path[0], omega_nominal, title = pickle.loads(b''.join(chunks))
             points = np.frombuffer(buffer, dtype=np.float64, count=2 * n)
             _draw(points[:n], points[n:], Path(path[0]), omega_nominal, title)
-    _exit_child(draw, lambda: path[0])
+    _exit_child(draw, lambda: path[0], parent)
 
 
 def _envelope(t: np.ndarray, x: np.ndarray, bins: int = 2000) -> tuple[np.ndarray, np.ndarray]:
