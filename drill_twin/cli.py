@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from drill_twin.errors import DrillTwinError, run_command
+from drill_twin.errors import run_command
 
 __all__ = ['main']
 
@@ -205,16 +205,27 @@ def _cmd_live(args: argparse.Namespace) -> int:
     stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
     record = None if args.no_record else (args.record or stem)
     _new_bag(record)
-    config = Path(f'{record or stem}_params.yaml')   # the run's parameters, kept beside its bag
-    _output_dir(config.parent, '--record')
-    config.write_text(yaml.safe_dump(params.as_dict(), sort_keys=False))
+    view = (args.view_address, args.view_port) if args.view else None
+    if view is not None:
+        _check_view(*view)
+    if record is not None:   # the run's parameters, kept beside its bag
+        config = Path(f'{record}_params.yaml')
+        _output_dir(config.parent, '--record')
+    else:                    # nothing is written under out/ without a recording
+        import tempfile
+        config = Path(tempfile.mkdtemp(prefix='drill_twin_live_')) / 'params.yaml'
+    try:
+        config.write_text(yaml.safe_dump(params.as_dict(), sort_keys=False))
+    except OSError as exc:
+        from drill_twin.errors import ConfigError
+        raise ConfigError('--record', str(record), f'a bag path whose directory is writable '
+                          f'({config}: {exc.strerror or exc})') from None
 
     def progress(p) -> None:
         if not args.json and sys.stderr.isatty():
             sys.stderr.write('\r' + p.format())
             sys.stderr.flush()
 
-    view = (args.view_address, args.view_port) if args.view else None
     if view is not None:
         print(f'Foxglove: open ws://{args.view_address}:{args.view_port} (layout '
               'config/foxglove/drill_twin.json)', file=sys.stderr)
@@ -225,19 +236,21 @@ def _cmd_live(args: argparse.Namespace) -> int:
     if not args.json and sys.stderr.isatty():
         sys.stderr.write('\n')
     clean = all(code == 0 for code in summary.exit_codes.values())
-    recorded = _recorded_states(record) if record else None
-    if recorded is not None and recorded < summary.samples:
+    missing = summary.missing() if record else {}
+    if missing:
         clean = False
-        print(f'drill-twin live: error: the recording is incomplete: {record} holds {recorded} '
-              f'of the {summary.samples} states the run published (the recorder did not keep up; '
-              'record at a finite --rtf)', file=sys.stderr)
+        gaps = ', '.join(f'{t}: {kept} of {n}' for t, (kept, n) in missing.items())
+        print(f'drill-twin live: error: the recording is incomplete: {record} holds {gaps} '
+              'messages the run published (the recorder did not keep up)', file=sys.stderr)
     if args.json:
         _print_json({'metrics': summary.metrics.as_dict() if summary.metrics else None,
                      'samples': summary.samples, 'lost': summary.lost,
                      'sim_time': summary.sim_time, 'wall_time': summary.wall_time,
                      'achieved_rtf': summary.achieved_rtf, 'exit_codes': summary.exit_codes,
                      'diagnostics': summary.diagnostics, 'bag': record,
-                     'recorded_states': recorded, 'note': summary.note})
+                     'recorded_states': summary.recorded.get('joint_states') if record
+                     else None, 'recorded': summary.recorded, 'expected': summary.expected,
+                     'note': summary.note})
     else:
         print(summary.format())
         if record:
@@ -245,15 +258,28 @@ def _cmd_live(args: argparse.Namespace) -> int:
     return 0 if clean else 1
 
 
-def _recorded_states(bag: str | Path) -> int | None:
-    """Joint-state messages in the bag a live run recorded (None if it cannot be read)."""
-    from drill_twin.bag import bag_info
-    from drill_twin.interface.topics import JOINT_STATES, NAMESPACE
+def _check_view(address: str, port: int) -> None:
+    """Refuse a view port that cannot be bound now; warn when every interface is served."""
+    import socket
+
+    from drill_twin.errors import ConfigError
+    if address in ('0.0.0.0', '::', ''):
+        print(f'drill-twin live: warning: --view-address {address!r} serves every network '
+              'interface: anyone who can reach this host can set parameters and reset the '
+              'twin (127.0.0.1 keeps it on this host)', file=sys.stderr)
     try:
-        topics = {t.name: t.message_count for t in bag_info(bag).topics}
-    except DrillTwinError:
-        return None
-    return topics.get(f'{NAMESPACE}/{JOINT_STATES}', 0)
+        infos = socket.getaddrinfo(address, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise ConfigError('--view-address', address, f'an address of this host ({exc})') \
+            from None
+    family, _, _, _, where = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(where)
+        except OSError as exc:
+            raise ConfigError('--view-port', port, f'a port free on {address} ({exc.strerror}; '
+                              'pick another with --view-port)') from None
 
 
 def _cmd_bench_live(args: argparse.Namespace) -> int:

@@ -10,16 +10,13 @@ with SIGINT (then SIGTERM, SIGKILL); and summarises the bit's behaviour from wha
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import signal
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -27,6 +24,7 @@ from drill_twin.interface.messages import joint_values
 from drill_twin.interface.topics import NAMESPACE
 from drill_twin.model.signals import JOINTS
 from drill_twin.nodes.launch import ChildNode, Monitor, node_command, ros_env
+from drill_twin.nodes.lifeline import sigterm_as_interrupt
 from drill_twin.pipeline.session import LiveError, LiveSession
 
 __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', 'run_live',
@@ -86,6 +84,12 @@ class LiveSummary:
         The run was cut short by SIGINT/SIGTERM.
     note : str
         Why metrics are missing, or other remarks.
+    recorded : dict
+        With a recording: topic (relative name) -> messages the bag holds (read after the stop).
+    expected : dict
+        The messages the run published on the topics whose every message the bag must hold
+        (``joint_states``; with a drive loop ``top_drive/measurement`` and
+        ``top_drive/torque_command``, one per control period and the t = 0 measurement).
     """
 
     metrics: Any
@@ -100,6 +104,13 @@ class LiveSummary:
     interrupted: bool = False
     note: str = ''
     signals: dict = field(default_factory=dict, repr=False)
+    recorded: dict = field(default_factory=dict)
+    expected: dict = field(default_factory=dict)
+
+    def missing(self) -> dict[str, tuple[int, int]]:
+        """Topic -> (kept, published) of every expected topic the bag holds fewer of."""
+        return {t: (self.recorded.get(t, 0), n) for t, n in self.expected.items()
+                if self.recorded.get(t, 0) < n}
 
     def format(self) -> str:
         """Format a human-readable report (no trailing newline)."""
@@ -119,6 +130,12 @@ class LiveSummary:
                          f'{_scaled(d.get("control_latency_p99"), 1e3, 3)} ms')
         lines.append('nodes stopped: ' + ', '.join(f'{k} exit {v}' for k, v in
                                                    self.exit_codes.items()))
+        if self.recorded:
+            lines.append('bag holds: ' + ', '.join(
+                f'{t} {self.recorded.get(t, 0)}' + (f' of {n}' if self.recorded.get(t, 0) < n
+                                                    else '')
+                for t, n in self.expected.items()) + f' ({sum(self.recorded.values())} '
+                f'messages on {len(self.recorded)} topics)')
         if self.metrics is not None:
             lines += ['', self.metrics.format()]
         if self.note:
@@ -268,9 +285,40 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
         specs.append(('view', 'drill_twin.nodes.view', {'use_sim_time': True,
                       'view_address': str(view[0]), 'view_port': int(view[1])}))
     specs += list(extra_nodes)
-    with _sigterm_as_interrupt():
-        return _run(duration, params, specs, namespace, progress, log_dir, domain_id,
-                    discovery, startup_timeout, real_time_factor, publish_rate)
+    with sigterm_as_interrupt():
+        summary = _run(duration, params, specs, namespace, progress, log_dir, domain_id,
+                       discovery, startup_timeout, real_time_factor, publish_rate)
+    if record is not None:
+        summary = _with_recording(summary, Path(record), drive is not None)
+    return summary
+
+
+def _with_recording(summary: LiveSummary, bag: Path, drive: bool) -> LiveSummary:
+    """Add what the bag holds per topic, and what it must hold, to `summary`."""
+    import dataclasses
+
+    from drill_twin.bag import bag_info
+    from drill_twin.errors import DrillTwinError
+    from drill_twin.interface import topics
+    try:
+        info = bag_info(bag)
+    except DrillTwinError as exc:
+        return dataclasses.replace(summary, note=f'{summary.note} the bag cannot be read: {exc}'
+                                   .strip())
+    prefix = NAMESPACE.rstrip('/') + '/'
+    recorded = {t.name[len(prefix):] if t.name.startswith(prefix) else t.name: t.message_count
+                for t in info.topics}
+    expected = {topics.JOINT_STATES: summary.samples}
+    periods = summary.diagnostics.get('control_periods')
+    if drive and periods is not None and not summary.interrupted:
+        try:
+            k = int(periods)
+        except ValueError:
+            k = None
+        if k is not None:
+            expected[topics.DRIVE_MEASUREMENT] = k + 1     # t_0 ... t_k
+            expected[topics.TORQUE_COMMAND] = k            # one per period stepped
+    return dataclasses.replace(summary, recorded=recorded, expected=expected)
 
 
 def check_drive(drive: str | Path, params, control_period: Optional[float] = None):
@@ -317,6 +365,7 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
     # the recorder subscribes to every topic; joint_states and depth_of_cut have us too
     subscribers = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth, setpoint) else 1)
                    for t in topics.TOPICS if recording and not t.startswith('/')}
+    ack = f'{ns}/recorder/ack'
     interrupted = False
     with LiveSession(specs, watched, namespace=namespace, log_dir=log_dir, domain_id=domain_id,
                      discovery=discovery) as session:
@@ -332,10 +381,21 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             return (bool(monitor.records[cmd])
                     and graph.count_subscribers(cmd) >= 2)   # the simulator and us
 
+        def recorder_on_all() -> bool:   # the recorder subscribes to every topic published
+            if not recording:
+                return True
+            for name, _ in graph.get_topic_names_and_types():
+                if (name.startswith(ns + '/') and name != ack
+                        and graph.count_publishers(name) >= 1
+                        and not any(info.node_name == 'recorder'
+                                    for info in graph.get_subscriptions_info_by_topic(name))):
+                    return False
+            return True
+
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
             return (monitor.matched(joint) and monitor.matched(depth) and commanding()
                     and all(monitor.node.count_subscribers(topic) >= n
-                            for topic, n in subscribers.items()))
+                            for topic, n in subscribers.items()) and recorder_on_all())
 
         def done() -> bool:   # the last tick, up to half a period early (a drive loop's too)
             return bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate
@@ -358,6 +418,10 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             limit = (duration / rtf * 1.5 + 30.0) if rtf > 0 else 30.0 + 10.0 * duration
             session.wait(done, limit, report, f'simulated time {duration:g} s')
             monitor.spin_for(0.3)   # the last tick's other topics are still on their way
+            # the sim's /diagnostics of the finished run (it sends one at once on finishing)
+            diags = monitor.records['/diagnostics']
+            monitor.spin_until(lambda: any(d and float(d.get('sim_time', 0.0)) >= duration
+                                           - 0.5 / rate for _, d in diags[-3:]), 2.5)
         except KeyboardInterrupt:
             interrupted = True
         exit_codes = session.stop()
@@ -414,15 +478,16 @@ def _summary(monitor, joint, depth, setpoint, params, rate, t_resume, exit_codes
     wall_time = float(walls[-1] - t_resume) if n and math.isfinite(t_resume) else math.nan
     if n >= 2:
         t = rows[:, 0]
-        grid = t[0] + np.arange(int(round((t[-1] - t[0]) * rate)) + 1) / rate
+        grid = t[0] + np.arange(int(math.floor((t[-1] - t[0]) * rate + 1e-3)) + 1) / rate
         # grid times no sample arrived for (a drive loop's last state, at the duration, may lie
         # between two grid times: it is not on the grid, and the samples are put on it)
         k = (t - t[0]) * rate
         on_grid = np.unique(np.round(k[np.abs(k - np.round(k)) < 1e-3]))
         lost = len(grid) - len(on_grid)
-        regrid = len(grid) != n
+        regrid = len(grid) != n or len(on_grid) != n   # an off-grid sample: put it on
         signals = {k: np.interp(grid, t, rows[:, i]) if regrid else rows[:, i]
                    for i, k in enumerate(_JOINT_ROW)}
+        signals['t'] = grid if regrid else t
         signals['d'] = np.interp(grid, t, depths) if regrid else depths
         if len(weights) >= n:   # the set-point in force, joined by order like the depth of cut
             signals['W0'] = np.interp(grid, t, weights[:n]) if regrid else weights[:n]
@@ -438,20 +503,3 @@ def _summary(monitor, joint, depth, setpoint, params, rate, t_resume, exit_codes
                        else math.nan,
                        exit_codes=exit_codes, diagnostics=diags[-1] if diags else {}, logs=logs,
                        interrupted=interrupted, note=note.strip(), signals=signals)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """SIGTERM ends a run like Ctrl-C (children stopped, summary of what arrived)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    old = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, old)

@@ -102,6 +102,7 @@ class SimNode(Node):
         self._flow = FlowControl(self, self._cfg['ack_topic'], self._cfg['ack_ticks'],
                                  self._cfg['ack_timeout'])
         self._state = 'running'       # running | finished | failed: <reason>
+        self._final_diagnostics = False   # publish /diagnostics now: the run finished
         self._next_profile: Optional[float] = None   # [s] next profile; None: next multiple
         self._metrics = MetricsWindow.of(params, self._cfg['metrics_period'])
         self._io.publish_params(self._sim.params)
@@ -193,6 +194,7 @@ class SimNode(Node):
             duration = self._cfg['duration']
             if duration > 0.0 and self._sim.t >= duration - 0.5 * period:
                 self._state = 'finished'
+                self._final_diagnostics = True   # sent from the watchdog's timer
                 self.get_logger().info(f'duration {duration:g} s reached: stepping stops '
                                        '(reset to run again)')
                 return None
@@ -305,6 +307,9 @@ class SimNode(Node):
 
     def _watchdog_callback(self) -> None:
         self._inbox.check_graph()
+        if self._final_diagnostics:   # the run's figures at its end, not up to a period later
+            self._final_diagnostics = False
+            self._stats_callback()
 
         def held() -> str:
             c, run = self._sim.command, self._drive.run
