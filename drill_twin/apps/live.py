@@ -381,6 +381,16 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             return (bool(monitor.records[cmd])
                     and graph.count_subscribers(cmd) >= 2)   # the simulator and us
 
+        def alone() -> None:   # refuse to run beside another twin in this namespace
+            for topic in (joint, f'{ns}/{topics.TORQUE_COMMAND}' if closed_loop else cmd):
+                n = graph.count_publishers(topic)
+                if n > 1:
+                    raise LiveError(
+                        f'{n} publishers on {topic} in ROS_DOMAIN_ID {domain_id}: another twin '
+                        f'(or controller) runs in namespace {ns}, and the two would read each '
+                        "other's messages; stop it, or run this one with another "
+                        'ROS_DOMAIN_ID (or namespace)')
+
         def recorder_on_all() -> bool:   # the recorder subscribes to every topic published
             if not recording:
                 return True
@@ -393,6 +403,7 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             return True
 
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
+            alone()
             return (monitor.matched(joint) and monitor.matched(depth) and commanding()
                     and all(monitor.node.count_subscribers(topic) >= n
                             for topic, n in subscribers.items()) and recorder_on_all())
