@@ -121,3 +121,133 @@ def test_a_drive_loop_recording_at_factor_zero_keeps_every_message(ros_domain, t
         stamps = np.array(sorted(r.log_time_ns for r in bag
                                  if r.topic.endswith('top_drive/measurement'))) * 1e-9
     assert np.diff(stamps).max() == pytest.approx(period, rel=1e-3)   # no gap anywhere
+
+
+# -- the simulator node: a second publisher, a stuck lockstep, a flood ---------------------------
+SIM, DRIVE = 'drill_twin.nodes.sim', 'drill_twin.nodes.drive_controller'
+LOCKSTEP = {'top_drive': 'inertia', 'lockstep': True, 'real_time_factor': 1.0,
+            'duration': 0.0, 'profile_rate': 0.0, 'stats_period': 0.2}
+
+
+def _diag_monitor(ros_context, extra=None):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from drill_twin.apps.live import Monitor
+    from drill_twin.interface import qos as Q
+    from drill_twin.interface.topics import DIAGNOSTICS
+
+    def status(msg):
+        s = msg.status[0]
+        return s.level[0], s.message, {kv.key: kv.value for kv in s.values}, msg.header.stamp
+    return Monitor({DIAGNOSTICS: (DiagnosticArray, 10, status), **(extra or {})},
+                   context=ros_context)
+
+
+def _drive_file(tmp_path):
+    import yaml
+    path = tmp_path / 'drive.yaml'
+    path.write_text(yaml.safe_dump({'law': 'stiff_pi', 'period': 0.002}))
+    return str(path)
+
+
+def test_a_second_drive_controller_is_named_and_on_diagnostics(ros_context, child_process,
+                                                               tmp_path):
+    from drill_twin.apps.live import node_command
+    sim = child_process(node_command(SIM, params=LOCKSTEP))
+    for _ in range(2):
+        child_process(node_command(DRIVE, params={'drive_file': _drive_file(tmp_path)}))
+    mon = _diag_monitor(ros_context)
+    diags = mon.records['/diagnostics']
+    key = 'publishers top_drive/torque_command'
+    try:
+        assert mon.spin_until(lambda: any(d[2].get(key) == '2' for _, d in diags), 60.0)
+        level, message, values, _ = next(d for _, d in diags if d[2].get(key) == '2')
+        code, out = sim.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert level >= 1 and 'more than one publisher on top_drive/torque_command' in message
+    assert code == 0 and 'more than one node publishes on /top_drive/torque_command' in out
+    assert out.count('more than one node publishes on /top_drive/torque_command') == 1  # once
+
+
+def test_a_second_simulator_in_the_namespace_is_named(ros_context, child_process):
+    from drill_twin.apps.live import node_command
+    params = {'start_paused': True, 'stats_period': 0.2}
+    sims = [child_process(node_command(SIM, params=params)) for _ in range(2)]
+    mon = _diag_monitor(ros_context)
+    diags = mon.records['/diagnostics']
+    try:
+        assert mon.spin_until(lambda: any(d[2].get('publishers joint_states') == '2'
+                                          for _, d in diags), 60.0)
+        mon.spin_for(1.5)   # the other one's check too (once a second)
+        results = [sim.stop(signal.SIGINT) for sim in sims]
+    finally:
+        mon.close()
+    assert [code for code, _ in results] == [0, 0]
+    assert any('a second simulator publishes on /joint_states (2 publishers)' in out
+               for _, out in results)
+
+
+def test_diagnostics_say_when_lockstep_is_stuck_on_refused_commands(ros_context,
+                                                                   child_process):
+    """Every command refused: the run stands at t = 0 and /diagnostics says so (WARN)."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from drill_twin.apps.live import node_command
+    from drill_twin.interface import messages, qos as Q
+    from drill_twin.interface.topics import TORQUE_COMMAND
+    sim = child_process(node_command(SIM, params=LOCKSTEP))
+    mon = _diag_monitor(ros_context)
+    pub = mon.node.create_publisher(WrenchStamped, TORQUE_COMMAND, Q.COMMAND_QOS)
+    diags = mon.records['/diagnostics']
+
+    def stuck():
+        pub.publish(messages.torque_command_msg(float('inf'), 0.0))   # refused: not finite
+        return any('lockstep waits at t = 0.000000 s' in d[1]
+                   and int(d[2]['commands_rejected']) > 0 for _, d in diags)
+    try:
+        assert mon.spin_until(stuck, 60.0)
+        level, message, values, stamp = next(d for _, d in diags if 'lockstep waits' in d[1]
+                                             and int(d[2]['commands_rejected']) > 0)
+        code, out = sim.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert code == 0, out
+    assert level == 1 and float(values['sim_time']) == 0.0
+    assert 'commands rejected)' in message
+    assert stamp.sec == 0 and stamp.nanosec == 0     # stamped with simulated time: t = 0
+
+
+def test_a_flood_of_torque_commands_is_dropped_and_counted(ros_context, child_process,
+                                                          tmp_path):
+    """20 commands per period from a second publisher: at most 4 filed, the rest counted."""
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from drill_twin.apps.live import node_command
+    from drill_twin.interface import messages, qos as Q
+    from drill_twin.interface.topics import DRIVE_MEASUREMENT, TORQUE_COMMAND
+    from drill_twin.nodes._commands import PER_PERIOD
+    sim = child_process(node_command(SIM, params=LOCKSTEP))
+    child_process(node_command(DRIVE, params={'drive_file': _drive_file(tmp_path)}))
+    mon = _diag_monitor(ros_context, {DRIVE_MEASUREMENT: (
+        JointState, Q.MONITOR_QOS, lambda m: messages.seconds_of(m.header.stamp))})
+    pub = mon.node.create_publisher(WrenchStamped, TORQUE_COMMAND, Q.COMMAND_QOS)
+    diags, meas = mon.records['/diagnostics'], mon.records[DRIVE_MEASUREMENT]
+    flood = 20
+
+    def flooded():
+        if meas:
+            for _ in range(flood):
+                pub.publish(messages.torque_command_msg(0.0, meas[-1][1]))
+        return any(int(d[2].get('commands_dropped', 0)) >= 100 for _, d in diags)
+    try:
+        assert mon.spin_until(flooded, 60.0)
+        _, _, values, _ = next(d for _, d in diags if int(d[2]['commands_dropped']) >= 100)
+        code, out = sim.stop(signal.SIGINT)
+    finally:
+        mon.close()
+    assert code == 0 and 'torque commands dropped' in out
+    periods, filed = int(values['control_periods']), int(values['torque_commands'])
+    assert periods > 0
+    assert filed <= PER_PERIOD * (periods + 1) + PER_PERIOD   # the bound per period holds
