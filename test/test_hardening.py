@@ -133,7 +133,6 @@ def _diag_monitor(ros_context, extra=None):
     from diagnostic_msgs.msg import DiagnosticArray
 
     from drill_twin.apps.live import Monitor
-    from drill_twin.interface import qos as Q
     from drill_twin.interface.topics import DIAGNOSTICS
 
     def status(msg):
@@ -189,7 +188,7 @@ def test_a_second_simulator_in_the_namespace_is_named(ros_context, child_process
 
 
 def test_diagnostics_say_when_lockstep_is_stuck_on_refused_commands(ros_context,
-                                                                   child_process):
+                                                                    child_process):
     """Every command refused: the run stands at t = 0 and /diagnostics says so (WARN)."""
     from geometry_msgs.msg import WrenchStamped
 
@@ -219,7 +218,7 @@ def test_diagnostics_say_when_lockstep_is_stuck_on_refused_commands(ros_context,
 
 
 def test_a_flood_of_torque_commands_is_dropped_and_counted(ros_context, child_process,
-                                                          tmp_path):
+                                                           tmp_path):
     """20 commands per period from a second publisher: at most 4 filed, the rest counted."""
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState

@@ -40,6 +40,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         'of N worker processes on 127.0.0.1')
     engine.add_argument('--serial', action='store_true',
                         help='run everything in this process, one run after the other')
+    parser.add_argument('--max-runs', type=float, metavar='N',
+                        help='refuse a spec of more than N runs (default 10000; counted before '
+                        'anything is built)')
+    parser.add_argument('--yes', action='store_true',
+                        help='run a spec of any size (no --max-runs limit)')
     parser.add_argument('--connect-timeout', type=float, default=10.0, metavar='S',
                         help='give up on an unreachable --scheduler after S seconds (default 10)')
     parser.add_argument('--batch', type=int, metavar='N',
@@ -85,15 +90,16 @@ def run_from_args(args: argparse.Namespace) -> int:
     """
     from drill_twin.apps.sweep.driver import Interrupted, run_sweep
     from drill_twin.apps.sweep.engines import make_engine
-    from drill_twin.apps.sweep.spec import load_spec
+    from drill_twin.apps.sweep.spec import MAX_RUNS, SpecError, load_spec
 
-    spec = load_spec(args.spec)
+    limit = MAX_RUNS if args.max_runs is None else args.max_runs
+    if not limit >= 1:
+        raise SpecError(f'--max-runs {args.max_runs:g}: at least 1')
+    spec = load_spec(args.spec, float('inf') if args.yes else limit)
     if args.batch is not None and args.batch < 1:
-        from drill_twin.apps.sweep.spec import SpecError
         raise SpecError(f'--batch {args.batch}: at least 1')
     out = Path(args.out) if args.out else default_out(args.spec)
     if not args.connect_timeout > 0:
-        from drill_twin.apps.sweep.spec import SpecError
         raise SpecError(f'--connect-timeout {args.connect_timeout}: a time > 0 s')
     engine = make_engine(args.serial, args.workers, args.scheduler, args.connect_timeout)
     main_thread = threading.current_thread() is threading.main_thread()

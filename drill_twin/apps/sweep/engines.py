@@ -35,6 +35,21 @@ _POOL_RESTARTS = 2   # a pool whose processes die is restarted this often, then 
 Finished = tuple  # (batch, list of result dicts | exception)
 
 
+def max_workers() -> int:
+    """The most worker processes a sweep starts here: 4 per core (each loads the kernels)."""
+    return 4 * default_workers()
+
+
+def check_workers(option: str, n: int) -> int:
+    """Refuse a worker count below 1 or above `max_workers` (SpecError naming `option`)."""
+    if n < 1:
+        raise SpecError(f'{option} {n}: at least 1')
+    if n > max_workers():
+        raise SpecError(f'{option} {n}: at most {max_workers()} (4 per core of the '
+                        f'{default_workers()} this process may use)')
+    return n
+
+
 def default_workers() -> int:
     """Return how many cores this process may use."""
     try:
@@ -289,8 +304,7 @@ class DaskEngine(Engine):
             except ValueError:
                 raise SpecError(f'--scheduler {address}: local:N needs a number of '
                                 'workers N') from None
-            if self._local < 1:
-                raise SpecError(f'--scheduler {address}: local:N needs N >= 1')
+            check_workers(f'--scheduler {address}: local:N with N =', self._local)
         elif '://' not in address:
             raise SpecError(f'--scheduler {address}: expected tcp://HOST:PORT (a running '
                             'dask scheduler) or local:N (N workers here)')
@@ -313,12 +327,7 @@ class DaskEngine(Engine):
                 signal.signal(signal.SIGINT, old)
             self.client = Client(self.cluster, timeout=self.connect_timeout)
         else:
-            try:
-                self.client = Client(self.address, timeout=self.connect_timeout)
-            except (OSError, TimeoutError, ValueError) as exc:
-                text = str(exc).strip().splitlines()
-                raise SpecError(f'--scheduler {self.address}: unreachable '
-                                f'({text[0] if text else type(exc).__name__})') from None
+            self.client = _connect(Client, self.address, self.connect_timeout)
         try:
             self.client.wait_for_workers(1, timeout=self.worker_timeout)
         except (TimeoutError, OSError):
@@ -392,6 +401,40 @@ class DaskEngine(Engine):
             return f'dask {where}'
 
 
+def _connect(client_class, address: str, timeout: float):
+    """A Client of the scheduler at `address`, or SpecError within about `timeout` [s].
+
+    The connection runs in a thread of its own with a deadline: a peer that accepts and never
+    answers (not a Dask scheduler) cannot hold the sweep, and one that answers junk (a frame
+    length of exabytes: numpy's ArrayMemoryError) is one line, not a traceback.
+    """
+    import dask
+
+    box: dict = {}
+
+    def connect() -> None:
+        try:
+            with dask.config.set({'distributed.comm.timeouts.connect': f'{timeout}s'}):
+                box['client'] = client_class(address, timeout=timeout)
+        except BaseException as exc:  # noqa: BLE001 (any failure is the peer's: one line)
+            box['error'] = exc
+
+    thread = threading.Thread(target=connect, name='dask-connect', daemon=True)
+    thread.start()
+    thread.join(timeout + 2.0)
+    if 'client' in box:
+        return box['client']
+    exc = box.get('error')
+    if exc is None:
+        raise SpecError(f'--scheduler {address}: no Dask scheduler answered within '
+                        f'{timeout:g} s (is it one? see --connect-timeout)')
+    text = str(exc).strip().splitlines()
+    what = ('unreachable' if isinstance(exc, (OSError, TimeoutError))
+            else 'not a Dask scheduler (its answer could not be read)')
+    raise SpecError(f'--scheduler {address}: {what} ({type(exc).__name__}: '
+                    f'{text[0][:160] if text else "no detail"})')
+
+
 def make_engine(serial: bool = False, workers: int | None = None,
                 scheduler: str | None = None, connect_timeout: float = 10.0) -> Engine:
     """Build the engine the command line asks for (default: a pool over all cores)."""
@@ -400,7 +443,5 @@ def make_engine(serial: bool = False, workers: int | None = None,
                           worker_timeout=max(30.0, connect_timeout))
     if serial:
         return SerialEngine()
-    workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise SpecError(f'--workers {workers}: at least 1')
+    workers = default_workers() if workers is None else check_workers('--workers', workers)
     return PoolEngine(workers)

@@ -14,8 +14,9 @@ import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-__all__ = ['RunTask', 'load_base', 'vary', 'param_values', 'unit_of', 'metric_names',
-           'run_tasks', 'growth_rate', 'estimated_cost', 'warm_up', 'worker_name']
+__all__ = ['RunTask', 'load_base', 'read_yaml', 'vary', 'param_values', 'unit_of',
+           'metric_names', 'run_tasks', 'growth_rate', 'estimated_cost', 'check_affordable',
+           'warm_up', 'worker_name']
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,42 @@ def load_base(path: str | None, overrides: Mapping[str, Any] | None = None):
     from drill_twin.model.params import load_params
 
     return load_params(path, dict(overrides or {}))
+
+
+def read_yaml(path) -> Any:
+    """Read a spec file: UTF-8 YAML with no key given twice (ConfigError names the problem)."""
+    from drill_twin.model.params import read_yaml as read
+
+    return read(path, 'spec')
+
+
+def check_affordable(params, duration: float, sample_period: float) -> None:
+    """Refuse (ConfigError) a run the simulator would refuse for its size, before any run.
+
+    That is more than `MAX_STEPS` physics steps, or more output samples than this machine's
+    memory holds (13 float64 columns each).
+    """
+    from drill_twin.errors import ConfigError
+    from drill_twin.model.signals import COLUMNS
+    from drill_twin.model.simulator import MAX_STEPS, Simulator
+
+    step = Simulator(params).max_step
+    per_sample = max(1, math.ceil(sample_period / step - 1e-9))
+    samples = int(round(duration / sample_period))
+    steps = samples * per_sample
+    if steps > MAX_STEPS:
+        raise ConfigError('duration', duration, f'a run of at most {MAX_STEPS:.0e} physics steps '
+                          f'(this one needs {steps:.3g} steps of {min(step, sample_period):.3g} '
+                          's): shorten it or raise dt')
+    try:
+        memory = os.sysconf('SC_PHYS_PAGES') * os.sysconf('SC_PAGE_SIZE')
+    except (ValueError, OSError, AttributeError):
+        return
+    need = samples * len(COLUMNS) * 8
+    if need > memory:
+        raise ConfigError('duration', duration, f'a run whose {samples:.3g} samples fit in memory '
+                          f'({need / 1e9:.3g} GB of {memory / 1e9:.3g} GB): shorten it or raise '
+                          'sample_period')
 
 
 def vary(params, changes: Mapping[str, Any]):

@@ -18,13 +18,12 @@ from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
 from drill_twin.errors import DrillTwinError
 from drill_twin.apps.sweep import run as core
 
 __all__ = ['SweepError', 'SpecError', 'Point', 'Run', 'Spec', 'load_spec', 'parse_spec',
-           'axis_values', 'perturbation_of', 'run_key', 'KEYS']
+           'axis_values', 'axis_length', 'perturbation_of', 'run_key', 'KEYS', 'MAX_RUNS']
 
 KEYS = {
     'name': 'a title for the summary and the maps',
@@ -150,6 +149,21 @@ def _number(where: str, value: Any, *, integer: bool = False, low: float | None 
     return value
 
 
+def axis_length(where: str, raw: Any) -> int:
+    """The number of values of one axis, without building them (checked as `axis_values`)."""
+    if isinstance(raw, (list, tuple)):
+        return len(raw)
+    if isinstance(raw, Mapping) and ('num' in raw) != ('step' in raw) and 'start' in raw \
+            and 'stop' in raw:
+        if 'num' in raw:
+            return max(1, int(_number(f'{where}.num', raw['num'], integer=True)))
+        start, stop = _number(f'{where}.start', raw['start']), _number(f'{where}.stop', raw['stop'])
+        step = _number(f'{where}.step', raw['step'])
+        if step != 0 and (stop - start) * step >= 0:
+            return int(math.floor((stop - start) / step + 1e-9)) + 1
+    return 1   # malformed: `axis_values` names the problem
+
+
 def axis_values(where: str, raw: Any) -> list:
     """Expand one axis: a list, {start, stop, num[, log]} or {start, stop, step}."""
     if isinstance(raw, (list, tuple)):
@@ -234,19 +248,32 @@ def _describe(values: Mapping[str, Any], case: str | None) -> str:
     return f'case {case!r}, {text}' if case is not None else text
 
 
-def load_spec(path: str | Path) -> Spec:
-    """Read and validate SPEC.yaml; SpecError (one line) if anything is wrong."""
+#: runs a spec may hold unless told otherwise (``--max-runs N``, ``--yes``): about 8 minutes of
+#: 100 s M2 runs on 2 cores; a spec is counted before any point or run is built
+MAX_RUNS = 10_000
+
+
+def load_spec(path: str | Path, max_runs: float = MAX_RUNS) -> Spec:
+    """Read and validate SPEC.yaml; SpecError (one line) if anything is wrong.
+
+    A non-UTF-8 file or a key given twice is refused; so is a spec of more than `max_runs` runs
+    (counted before anything is built) and a point whose run the simulator would refuse.
+    """
     path = Path(path)
     try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise SpecError(f'{path}: cannot read the spec ({exc.strerror})') from None
-    except yaml.YAMLError as exc:
-        raise SpecError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from None
-    return parse_spec(raw, path)
+        raw = core.read_yaml(path)
+    except DrillTwinError as exc:
+        allowed = str(getattr(exc, 'allowed', exc))
+        for wanted, said in (('a readable YAML file ', 'cannot read the spec '),
+                             ('valid YAML ', 'not valid YAML '),
+                             ('a UTF-8 text file ', 'not a UTF-8 text file ')):
+            if allowed.startswith(wanted):
+                allowed = said + allowed[len(wanted):]
+        raise SpecError(f'{path}: {allowed}') from None
+    return parse_spec(raw, path, max_runs)
 
 
-def parse_spec(raw: Any, path: str | Path = 'SPEC') -> Spec:
+def parse_spec(raw: Any, path: str | Path = 'SPEC', max_runs: float = MAX_RUNS) -> Spec:
     """Validate a spec already read from YAML (`path` names it in errors and anchors `base`)."""
     path = Path(path)
     name = str(path)
@@ -256,14 +283,41 @@ def parse_spec(raw: Any, path: str | Path = 'SPEC') -> Spec:
         if key not in KEYS:
             raise SpecError(f'{name}: unknown key {key!r} (a spec has: {", ".join(KEYS)})')
     try:
-        return _parse(dict(raw), path)
+        return _parse(dict(raw), path, max_runs)
     except SpecError as exc:
         message = str(exc)
         raise SpecError(message if message.startswith(name + ':') else f'{name}: {message}') \
             from None
 
 
-def _parse(raw: dict[str, Any], path: Path) -> Spec:
+def _parse(raw: dict[str, Any], path: Path, max_runs: float) -> Spec:
+    base, overrides, base_params = _base(raw, path)
+    settings = _settings(raw)
+    _check_size(raw, settings['runs'], max_runs, base_params, settings['duration'])
+    axes, grid, varied = _grid(raw)
+    cases = {}
+    if 'cases' in raw:
+        for case, changes in _nonempty('cases', raw['cases'], 'case').items():
+            cases[case] = _mapping(f'cases.{case}', changes)
+            varied += [k for k in cases[case] if k not in varied]
+    known = core.param_values(base_params)
+    for key in varied:  # an unknown key fails here once, not once per point
+        if key not in known:
+            raise SpecError(f'{_where_is(key, axes, cases)}: unknown parameter key {key!r} (the '
+                            f'keys of config/paper.yaml: {", ".join(known)})')
+    points = _points(base_params, grid, cases, varied, settings)
+    name = raw.get('name') or path.stem
+    return Spec(path=path, name=str(name), description=str(raw.get('description') or ''),
+                base=base, overrides=overrides, axes=axes, cases=cases,
+                runs_per_point=settings['runs'], perturbation=settings['perturbation'],
+                seed=settings['seed'], duration=settings['duration'], start=settings['start'],
+                sample_period=settings['sample_period'], maps=_maps(raw.get('maps'), axes, points),
+                batch=settings['batch'], varied=varied, points=points,
+                runs=_runs(points, settings))
+
+
+def _base(raw: dict[str, Any], path: Path) -> tuple[str | None, dict[str, Any], Any]:
+    """(base file, overrides, the base Params) of a spec."""
     base = raw.get('base')
     if base is not None:
         if not isinstance(base, str) or not base:
@@ -282,6 +336,11 @@ def _parse(raw: dict[str, Any], path: Path) -> Spec:
     except DrillTwinError as exc:
         where = 'set' if overrides else 'base'
         raise SpecError(f'{where}: {exc}') from None
+    return base, overrides, base_params
+
+
+def _settings(raw: dict[str, Any]) -> dict[str, Any]:
+    """The run settings of a spec: runs, perturbation, seed, duration, sampling, start, batch."""
     runs = _number('runs', raw.get('runs', 1), integer=True, low=1)
     perturbation = abs(float(_number('perturbation', raw.get('perturbation', 1e-6))))
     seed = _number('seed', raw.get('seed', 0), integer=True, low=0)
@@ -300,67 +359,93 @@ def _parse(raw: dict[str, Any], path: Path) -> Spec:
     if runs > 1 and perturbation == 0.0:
         raise SpecError('perturbation: 0 makes the runs of an ensemble identical; give a '
                         'perturbation > 0 or runs: 1')
+    return dict(runs=runs, perturbation=perturbation, seed=seed, duration=duration,
+                sample_period=sample_period, start=start, batch=batch)
 
-    axes: dict[str, list] = {}
+
+def _check_size(raw: dict[str, Any], runs: int, max_runs: float, base_params,
+                duration: float) -> None:
+    """Count the spec's runs (nothing built) and refuse more than `max_runs`, with the count."""
     if 'axes' in raw and 'points' in raw:
         raise SpecError('give axes (a full grid) or points (a list), not both')
+    if 'axes' in raw:
+        points = 1
+        for key, value in _nonempty('axes', raw['axes'], 'axis').items():
+            points *= axis_length(f'axes.{key}', value)
+    elif 'points' in raw:
+        points = len(raw['points']) if isinstance(raw['points'], list) else 1
+    else:
+        points = 1
+    cases = raw.get('cases')
+    points *= max(1, len(cases) if isinstance(cases, Mapping) else 1)
+    total = points * runs
+    if total > max_runs:
+        cost = total * core.estimated_cost(base_params, duration)
+        raise SpecError(f'{total:.4g} runs ({points:.4g} points x {runs} runs, about '
+                        f'{cost / 3600:.3g} core-hours) is more than the {max_runs:g} allowed; '
+                        'give --max-runs N (or --yes) to run them, or fewer points')
+
+
+def _grid(raw: dict[str, Any]) -> tuple[dict[str, list], list[dict[str, Any]], list[str]]:
+    """(axes, the points' values, the varied keys) of the axes or the points of a spec."""
+    axes: dict[str, list] = {}
     if 'axes' in raw:
         for key, value in _nonempty('axes', raw['axes'], 'axis').items():
             axes[key] = axis_values(f'axes.{key}', value)
         grid = [dict(zip(axes, combo)) for combo in itertools.product(*axes.values())]
-        varied = list(axes)
-    elif 'points' in raw:
-        listed = raw['points']
-        if not isinstance(listed, list) or not listed:
-            raise SpecError('points: a non-empty list of {KEY: VALUE} expected')
-        grid, varied = [], []
-        for i, item in enumerate(listed):
-            point = _mapping(f'points[{i}]', item)
-            if not point:
-                raise SpecError(f'points[{i}]: an empty point')
-            grid.append(point)
-            varied += [k for k in point if k not in varied]
-    else:
-        grid, varied = [{}], []
-    cases = {}
-    if 'cases' in raw:
-        for case, changes in _nonempty('cases', raw['cases'], 'case').items():
-            cases[case] = _mapping(f'cases.{case}', changes)
-            varied += [k for k in cases[case] if k not in varied]
-    known = core.param_values(base_params)
-    for key in varied:  # an unknown key fails here once, not once per point
-        if key not in known:
-            raise SpecError(f'{_where_is(key, axes, cases)}: unknown parameter key {key!r} (the '
-                            f'keys of config/paper.yaml: {", ".join(known)})')
+        return axes, grid, list(axes)
+    if 'points' not in raw:
+        return axes, [{}], []
+    listed = raw['points']
+    if not isinstance(listed, list) or not listed:
+        raise SpecError('points: a non-empty list of {KEY: VALUE} expected')
+    grid, varied = [], []
+    for i, item in enumerate(listed):
+        point = _mapping(f'points[{i}]', item)
+        if not point:
+            raise SpecError(f'points[{i}]: an empty point')
+        grid.append(point)
+        varied += [k for k in point if k not in varied]
+    return axes, grid, varied
 
+
+def _points(base_params, grid: list[dict[str, Any]], cases: dict[str, dict[str, Any]],
+            varied: list[str], settings: dict[str, Any]) -> list[Point]:
+    """Every point's validated parameters; a run the simulator would refuse is refused now."""
     points: list[Point] = []
+    checked: dict[str, None] = {}
     for case in (list(cases) or [None]):
         for values in grid:
             changes = {**(cases[case] if case is not None else {}), **values}
             try:
                 params = core.vary(base_params, changes)
+                actual = core.param_values(params)
+                identity = json.dumps(actual, sort_keys=True, default=str)
+                if identity not in checked:
+                    core.check_affordable(params, settings['duration'],
+                                          settings['sample_period'])
+                    checked[identity] = None
             except DrillTwinError as exc:
                 raise SpecError(f'point {len(points)} ({_describe(values, case)}): {exc}') \
                     from None
-            actual = core.param_values(params)
             points.append(Point(len(points), case, {k: actual[k] for k in varied}, params))
+    return points
 
-    maps = _maps(raw.get('maps'), axes, points)
+
+def _runs(points: list[Point], settings: dict[str, Any]) -> list[Run]:
+    """The runs of every point's ensemble, in table order."""
+    start, duration = settings['start'], settings['duration']
+    sample_period, seed = settings['sample_period'], settings['seed']
     run_list: list[Run] = []
     for point in points:
         values = core.param_values(point.params)
-        for k in range(runs):
+        for k in range(settings['runs']):
             s = seed + k
-            pert = perturbation_of(s, perturbation)
+            pert = perturbation_of(s, settings['perturbation'])
             key = run_key(values, start, duration, sample_period, pert, s)
             task = core.RunTask(key, point.params, start, duration, sample_period, pert)
             run_list.append(Run(point.index, k, s, pert, task))
-    name = raw.get('name') or path.stem
-    return Spec(path=path, name=str(name), description=str(raw.get('description') or ''),
-                base=base, overrides=overrides, axes=axes, cases=cases, runs_per_point=runs,
-                perturbation=perturbation, seed=seed, duration=duration, start=start,
-                sample_period=sample_period, maps=maps, batch=batch, varied=varied,
-                points=points, runs=run_list)
+    return run_list
 
 
 def _where_is(key: str, axes: Mapping, cases: Mapping) -> str:
