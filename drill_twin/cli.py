@@ -124,7 +124,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                            progress=_Progress(f'{p.model} {args.start}', not args.json),
                            profile_rate=args.profile_rate)
         stem = args.name or f'simulate_{p.model}_{args.start}'
-        paths = write_outputs(result, args.out, stem, parallel=True, plotter=plotter)
+        try:
+            paths = write_outputs(result, args.out, stem, parallel=True, plotter=plotter)
+        except OSError as exc:   # a full disk, a directory gone: one line, nothing half-written
+            why = exc.strerror or str(exc).strip().splitlines()[0]
+            print(f'drill-twin simulate: error: {exc.filename or args.out}: cannot be written '
+                  f'({why}); no file of this run is left half-written', file=sys.stderr)
+            return 1
     finally:
         if plotter is not None:
             plotter.close()
@@ -138,11 +144,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                      'files': {k: str(v) for k, v in paths.items()}})
         return 0
     print(f'{describe(p)}, start: {args.start}, {args.duration:g} s simulated in '
-          f'{result.wall_time:.2f} s ({result.speed_factor:.0f}x real time)')
+          f'{result.wall_time:.2f} s ({_factor(result.speed_factor)} real time)')
     print(result.metrics.format())
     for kind, path in paths.items():
         print(f'wrote {kind}: {path}')
     return 0
+
+
+def _factor(x: float) -> str:
+    """A speed factor with the digits it needs: '1234x', '12.3x', '0.106x'."""
+    return f'{x:.0f}x' if x >= 100 else f'{x:.3g}x'
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -315,7 +326,16 @@ def _cmd_report(args: argparse.Namespace) -> int:
         params = load_run(args.path).params.replace(**parse_overrides(args.set))
     else:
         params = None
-    report = make_report(args.path, args.out, params=params)
+    _output_dir(args.out)   # a file, a path under a file, /proc/x: one line before any work
+    try:
+        report = make_report(args.path, args.out, params=params)
+    except OSError as exc:   # a full disk while writing the figures (a BagError: as it is)
+        from drill_twin.errors import DrillTwinError
+        if isinstance(exc, DrillTwinError):
+            raise
+        print(f'drill-twin report: error: {exc.filename or args.out}: cannot be written '
+              f'({exc.strerror or exc})', file=sys.stderr)
+        return 1
     return _show(report, args.json)
 
 
@@ -503,12 +523,15 @@ def main(argv: list[str] | None = None) -> int:
     if own_process:
         sys.modules.setdefault('coverage', None)   # `import coverage` fails: numba skips it
         gc.set_threshold(50_000)
+    from drill_twin.nodes.lifeline import sigterm_as_interrupt
     if argv[:1] == ['controllers']:   # its own parser, with its own --help
         from drill_twin.apps.controllers import main as controllers_main
-        return controllers_main(argv[1:])
+        with sigterm_as_interrupt():
+            return controllers_main(argv[1:])
     args = _parser().parse_args(argv)
-    try:
-        return run_command(f'drill-twin {args.command}', lambda: args.func(args))
+    try:   # SIGTERM is Ctrl-C for every command: children stopped, exit 130
+        with sigterm_as_interrupt():
+            return run_command(f'drill-twin {args.command}', lambda: args.func(args))
     finally:
         if own_process:
             gc.freeze()

@@ -14,8 +14,6 @@ exactly as on Ctrl-C.
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import ctypes.util
 import os
 import signal
 import sys
@@ -35,6 +33,8 @@ _prctl = None
 def _libc_prctl():
     global _prctl
     if _prctl is None and sys.platform.startswith('linux'):
+        import ctypes
+        import ctypes.util
         try:
             _prctl = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6',
                                  use_errno=True).prctl

@@ -134,7 +134,7 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str,
         if not drawing:
             _draw(t, omega, paths['png'], p.Omega0, title)
         elif worker.wait() != 0:
-            raise OSError(f'{paths["png"]}: could not be written (see the line above)')
+            raise OSError(worker.error() or f'{paths["png"]}: could not be written')
     finally:
         if worker is not None and worker is not plotter:
             worker.close()
@@ -164,7 +164,7 @@ def write_csv(path: str | Path, data: np.ndarray, split: bool = False) -> None:
             def write_tail() -> None:
                 with open(tail, 'w', encoding='utf-8') as fh:
                     _format_rows(fh, data[half:])
-            _exit_child(write_tail, lambda: str(path), parent)
+            _exit_child(write_tail, lambda: str(path), parent, report=lambda text: None)
     try:
         with open(path, 'w', encoding='utf-8') as fh:
             fh.write(csv_header() + '\n')
@@ -172,8 +172,10 @@ def write_csv(path: str | Path, data: np.ndarray, split: bool = False) -> None:
             if child is not None:
                 _, status = os.waitpid(child, 0)
                 child = None
-                if os.waitstatus_to_exitcode(status) != 0:
-                    raise OSError(f'{path}: could not be written (see the line above)')
+                if os.waitstatus_to_exitcode(status) != 0:   # its write failed (ENOSPC ...)
+                    fh.flush()
+                    os.fsync(fh.fileno())   # raises the same error here, if it is the disk
+                    raise OSError(f'{path}: its last rows could not be written')
                 fh.flush()
                 with open(tail, 'rb') as part:
                     shutil.copyfileobj(part, fh.buffer, 1 << 20)
@@ -277,12 +279,21 @@ class PlotWorker:
         """End the child if it has nothing to draw, and collect it (idempotent)."""
         self.wait()
 
+    def error(self) -> str:
+        """The child's error (``<path>: <reason>``) after a `wait` that returned 1, else ''."""
+        if self._status != 1:
+            return ''
+        n = int.from_bytes(self._buffer[:8], 'little')
+        return self._buffer[8:8 + n].decode(errors='replace') if 0 < n <= 4000 else ''
 
-def _exit_child(work: Callable[[], None], label: Callable[[], str], parent: int) -> None:
+
+def _exit_child(work: Callable[[], None], label: Callable[[], str], parent: int,
+                report: Callable[[str], None] | None = None) -> None:
     """Run `work` in a forked child, then leave at once (no atexit, no buffers flushed twice).
 
-    Exit 0; 130 on Ctrl-C; 1 on any error, reported on stderr as ``<label()>: <error>`` (the
-    parent sees the code and raises). The child dies with `parent` [pid] (`lifeline`).
+    Exit 0; 130 on Ctrl-C; 1 on any error, ``<label()>: <error>`` handed to `report` (default:
+    printed on stderr); the parent sees the code and raises. The child dies with `parent` [pid]
+    (`lifeline`).
     """
     from drill_twin.nodes.lifeline import die_with_parent
     code = 0
@@ -292,7 +303,11 @@ def _exit_child(work: Callable[[], None], label: Callable[[], str], parent: int)
     except KeyboardInterrupt:
         code = 130
     except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
-        print(f'{label()}: {exc}', file=sys.stderr, flush=True)
+        text = f'{label()}: {exc}'
+        if report is None:
+            print(text, file=sys.stderr, flush=True)
+        else:
+            report(text)
         code = 1
     os._exit(code)
 
@@ -313,7 +328,11 @@ def _plot_child(read_fd: int, buffer: mmap.mmap, parent: int) -> None:
             n, path[0], omega_nominal, title = pickle.loads(b''.join(chunks))
             points = np.frombuffer(buffer, dtype=np.float64, count=2 * n)
             _draw(points[:n], points[n:], Path(path[0]), omega_nominal, title)
-    _exit_child(draw, lambda: path[0], parent)
+
+    def report(text: str) -> None:   # the parent reads it from the shared buffer
+        data = text.encode(errors='replace')[:4000]
+        buffer[:8 + len(data)] = len(data).to_bytes(8, 'little') + data
+    _exit_child(draw, lambda: path[0], parent, report)
 
 
 def _envelope(t: np.ndarray, x: np.ndarray, bins: int = 2000) -> tuple[np.ndarray, np.ndarray]:
