@@ -292,7 +292,7 @@ def test_stiff_pi_reproduces_the_imposed_speed_statistics_of_the_paper_scenario(
 
 # -- the controllers study ------------------------------------------------------------------------
 def test_controllers_study_writes_its_table_json_and_figures(tmp_path, capsys):
-    from drill_twin import controllers
+    from drill_twin.apps import controllers
 
     spec = tmp_path / 'study.yaml'
     config = controllers.default_spec_path().parent / 'paper.yaml'
@@ -331,7 +331,7 @@ laws:
 
 
 def test_controllers_study_refuses_a_bad_file_in_one_line(tmp_path, capsys):
-    from drill_twin import controllers
+    from drill_twin.apps import controllers
 
     bad = tmp_path / 'bad.yaml'
     bad.write_text('laws: [{law: no_such_law}]\nscenarios: [{name: a}]\n')

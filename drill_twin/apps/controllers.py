@@ -107,8 +107,28 @@ def load_spec(path: str | Path | None = None, overrides: Optional[dict] = None) 
     from drill_twin.model.params import default_config_path
     base = Path(path).parent / raw['config'] if 'config' in raw else default_config_path()
     limits = MotorLimits.from_dict(raw.get('limits'))
+    start = raw.get('start', 'paper')
+    if start not in STARTS:
+        raise ConfigError('start', start, ' | '.join(STARTS))
+    runs = raw.get('runs', 4)
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= 1000:
+        raise ConfigError('runs', runs, 'an integer in [1, 1000]')
+    spec = StudySpec(_scenarios(raw.get('scenarios'), base, limits), _laws(raw.get('laws')),
+                     _number('duration', raw.get('duration', 60.0), 1e-2, 1e5),
+                     _number('settle_time', raw.get('settle_time', 20.0), 0.0, 1e5),
+                     start, runs, _number('perturbation', raw.get('perturbation', 1e-6), 0, 1),
+                     _number('control_period', raw.get('control_period', 2e-3), 1e-3, 1e-2),
+                     limits)
+    for law in spec.laws:   # every law builds on every scenario before anything runs
+        for sc in spec.scenarios:
+            _build_law({**law, **sc.drive}, sc.params, spec, Simulator(sc.params))
+    return spec
+
+
+def _scenarios(listed: Any, base: Path, limits: MotorLimits) -> tuple[ScenarioSpec, ...]:
+    """The study's scenarios: each a name, parameter overrides (inertia drive), text, drive."""
     scenarios = []
-    for i, sc in enumerate(raw.get('scenarios') or []):
+    for i, sc in enumerate(listed or []):
         if not isinstance(sc, dict) or 'name' not in sc:
             raise ConfigError(f'scenarios[{i}]', sc, 'a mapping with name, overrides, text')
         over = dict(sc.get('overrides') or {})
@@ -119,30 +139,20 @@ def load_spec(path: str | Path | None = None, overrides: Optional[dict] = None) 
         scenarios.append(ScenarioSpec(str(sc['name']), load_params(base, over),
                                       str(sc.get('text', '')), dict(drive)))
     if not scenarios:
-        raise ConfigError('scenarios', raw.get('scenarios'), 'at least one scenario')
+        raise ConfigError('scenarios', listed, 'at least one scenario')
+    return tuple(scenarios)
+
+
+def _laws(listed: Any) -> tuple[dict, ...]:
+    """The study's laws: each a mapping with a law (and name, tuning, ...)."""
     laws = []
-    for i, law in enumerate(raw.get('laws') or []):
+    for i, law in enumerate(listed or []):
         if not isinstance(law, dict) or 'law' not in law:
             raise ConfigError(f'laws[{i}]', law, 'a mapping with law (and name, tuning, ...)')
         laws.append(dict(law))
     if not laws:
-        raise ConfigError('laws', raw.get('laws'), 'at least one law')
-    start = raw.get('start', 'paper')
-    if start not in STARTS:
-        raise ConfigError('start', start, ' | '.join(STARTS))
-    runs = raw.get('runs', 4)
-    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= 1000:
-        raise ConfigError('runs', runs, 'an integer in [1, 1000]')
-    spec = StudySpec(tuple(scenarios), tuple(laws),
-                     _number('duration', raw.get('duration', 60.0), 1e-2, 1e5),
-                     _number('settle_time', raw.get('settle_time', 20.0), 0.0, 1e5),
-                     start, runs, _number('perturbation', raw.get('perturbation', 1e-6), 0, 1),
-                     _number('control_period', raw.get('control_period', 2e-3), 1e-3, 1e-2),
-                     limits)
-    for law in laws:   # every law builds on every scenario before anything runs
-        for sc in spec.scenarios:
-            _build_law({**law, **sc.drive}, sc.params, spec, Simulator(sc.params))
-    return spec
+        raise ConfigError('laws', listed, 'at least one law')
+    return tuple(laws)
 
 
 def _law_name(law: dict) -> str:

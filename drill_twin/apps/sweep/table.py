@@ -147,63 +147,21 @@ def regime_of(row: Mapping[str, float]) -> str:
 
 def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None = None):
     """Build the tidy table (a DataFrame): the spec's runs found in the journal, and its points."""
-    import numpy as np
     import pandas as pd
 
     metrics = core.metric_names()
-    case_col = ['case'] if spec.cases else []
     rows = []
     by_point: dict[int, list[dict[str, Any]]] = {}
     for r in spec.runs:
         found = journal.rows.get(r.task.key)
         if found is None:
             continue
-        point = spec.points[r.point]
-        row: dict[str, Any] = {'kind': 'run', 'point': r.point, 'run': r.run}
-        if spec.cases:
-            row['case'] = point.case
-        row.update(point.values)
-        ok = found['status'] == 'ok'
-        row.update(key=r.task.key, seed=r.seed, perturbation=r.perturbation,
-                   status=found['status'], error=found['error'] or None)
-        for m in metrics:
-            row[m] = _float(found.get(m, '')) if ok else math.nan
-        row['regime'] = regime_of(row) if ok else None
-        for c in ('wall_time_s', 'cpu_time_s', 'kernel_time_s'):
-            row[c] = _float(found.get(c, ''))
-        row['worker'] = found.get('worker') or None
-        row['finished_at'] = _float(found.get('finished_at', ''))
+        row = _run_row(spec, r, found, metrics)
         rows.append(row)
         by_point.setdefault(r.point, []).append(row)
-    point_rows = []
-    for point in spec.points:
-        done = by_point.get(point.index, [])
-        if not done:
-            continue
-        ok = [r for r in done if r['status'] == 'ok']
-        row = {'kind': 'point', 'point': point.index, 'run': None}
-        if spec.cases:
-            row['case'] = point.case
-        row.update(point.values)
-        row.update(n_runs=spec.runs_per_point, n_done=len(done), n_ok=len(ok),
-                   n_failed=len(done) - len(ok))
-        for regime in REGIMES:
-            row[f'n_{regime}'] = sum(1 for r in ok if regime in r['regime'].split('+'))
-        row['n_smooth'] = sum(1 for r in ok if r['regime'] == 'smooth')
-        for m in metrics:
-            x = np.array([r[m] for r in ok], dtype=float)
-            x = x[np.isfinite(x)]
-            n = x.size
-            row[m] = float(x.mean()) if n else math.nan
-            row[m + '_std'] = float(x.std(ddof=1)) if n > 1 else math.nan
-            row[m + '_sem'] = row[m + '_std'] / math.sqrt(n) if n > 1 else math.nan
-            row[m + '_min'] = float(x.min()) if n else math.nan
-            row[m + '_max'] = float(x.max()) if n else math.nan
-        row['growth_rate'] = (growth or {}).get(point.index, math.nan)
-        row['wall_time_s'] = float(sum(r['wall_time_s'] for r in done))
-        row['cpu_time_s'] = float(sum(r['cpu_time_s'] for r in done))
-        point_rows.append(row)
-    front = ['kind', 'point', 'run'] + case_col + list(spec.varied)
+    point_rows = [_point_row(spec, point, by_point[point.index], metrics, growth)
+                  for point in spec.points if by_point.get(point.index)]
+    front = ['kind', 'point', 'run'] + (['case'] if spec.cases else []) + list(spec.varied)
     counts = ['n_runs', 'n_done', 'n_ok', 'n_failed'] + [f'n_{r}' for r in REGIMES] + ['n_smooth']
     stats = [m + s for m in metrics for s in STAT_SUFFIXES]
     columns = front + ['key', 'seed', 'perturbation', 'status', 'error', 'regime'] + counts + \
@@ -215,6 +173,61 @@ def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None
         if c in df:
             df[c] = df[c].astype('string')
     return df
+
+
+def _run_row(spec: Spec, r, found: dict[str, str], metrics: list[str]) -> dict[str, Any]:
+    """The table row of one finished run (`found`: its journal line)."""
+    point = spec.points[r.point]
+    row: dict[str, Any] = {'kind': 'run', 'point': r.point, 'run': r.run}
+    if spec.cases:
+        row['case'] = point.case
+    row.update(point.values)
+    ok = found['status'] == 'ok'
+    row.update(key=r.task.key, seed=r.seed, perturbation=r.perturbation,
+               status=found['status'], error=found['error'] or None)
+    for m in metrics:
+        row[m] = _float(found.get(m, '')) if ok else math.nan
+    row['regime'] = regime_of(row) if ok else None
+    for c in ('wall_time_s', 'cpu_time_s', 'kernel_time_s'):
+        row[c] = _float(found.get(c, ''))
+    row['worker'] = found.get('worker') or None
+    row['finished_at'] = _float(found.get('finished_at', ''))
+    return row
+
+
+def _point_row(spec: Spec, point, done: list[dict[str, Any]], metrics: list[str],
+               growth: dict[int, float] | None) -> dict[str, Any]:
+    """The table row of one point: counts and statistics over its finished runs `done`."""
+    ok = [r for r in done if r['status'] == 'ok']
+    row: dict[str, Any] = {'kind': 'point', 'point': point.index, 'run': None}
+    if spec.cases:
+        row['case'] = point.case
+    row.update(point.values)
+    row.update(n_runs=spec.runs_per_point, n_done=len(done), n_ok=len(ok),
+               n_failed=len(done) - len(ok))
+    for regime in REGIMES:
+        row[f'n_{regime}'] = sum(1 for r in ok if regime in r['regime'].split('+'))
+    row['n_smooth'] = sum(1 for r in ok if r['regime'] == 'smooth')
+    for m in metrics:
+        row.update(_stats(m, [r[m] for r in ok]))
+    row['growth_rate'] = (growth or {}).get(point.index, math.nan)
+    row['wall_time_s'] = float(sum(r['wall_time_s'] for r in done))
+    row['cpu_time_s'] = float(sum(r['cpu_time_s'] for r in done))
+    return row
+
+
+def _stats(m: str, values: list[float]) -> dict[str, float]:
+    """Mean (as `m`), sample std, sem, min and max of the finite `values` (NaN without)."""
+    import numpy as np
+
+    x = np.array(values, dtype=float)
+    x = x[np.isfinite(x)]
+    n = x.size
+    std = float(x.std(ddof=1)) if n > 1 else math.nan
+    return {m: float(x.mean()) if n else math.nan, m + '_std': std,
+            m + '_sem': std / math.sqrt(n) if n > 1 else math.nan,
+            m + '_min': float(x.min()) if n else math.nan,
+            m + '_max': float(x.max()) if n else math.nan}
 
 
 def write_table(df, directory: Path) -> Path:
