@@ -250,3 +250,28 @@ def test_a_flood_of_torque_commands_is_dropped_and_counted(ros_context, child_pr
     periods, filed = int(values['control_periods']), int(values['torque_commands'])
     assert periods > 0
     assert filed <= PER_PERIOD * (periods + 1) + PER_PERIOD   # the bound per period holds
+
+
+def test_a_second_live_run_in_the_same_domain_and_namespace_refuses(ros_domain, tmp_path):
+    """Two twins would read each other's states: the second refuses before it resumes."""
+    first = _cli('live', '--duration', '600', '--no-record')
+    try:
+        # the first one's nodes up: its simulator publishes (a monitor in this domain sees it)
+        assert _wait(lambda: len(_children(first.pid)) >= 2, 60.0)
+        first_children = _children(first.pid)
+        time.sleep(8.0)   # its imports, its discovery
+        assert first.poll() is None
+        second = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'live', '--duration',
+                                 '5', '--no-record'], cwd=ROOT, capture_output=True, text=True,
+                                timeout=120)
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=30)
+    assert second.returncode == 2, second.stderr
+    # seen before its nodes started (discovery within 1 s), or by the first's sim's pid on
+    # /diagnostics once its own sim was up: either way before it resumed
+    named = [f'another simulator (pid {pid}) runs as /drill/sim' for pid in first_children]
+    assert ('publisher(s) on /drill/joint_states' in second.stderr
+            and 'another twin runs in namespace /drill' in second.stderr
+            or any(text in second.stderr for text in named)), second.stderr
+    assert 'live run:' not in second.stdout          # nothing ran, nothing summarised

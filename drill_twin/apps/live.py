@@ -32,6 +32,7 @@ __all__ = ['LiveError', 'ChildNode', 'Monitor', 'LiveProgress', 'LiveSummary', '
 
 DEFAULT_NAMESPACE = NAMESPACE
 _PROGRESS_PERIOD = 1.0        # [s] wall between progress reports
+_DISCOVERY_WAIT = 1.0         # [s] wall: how long a run looks for another twin before it starts
 
 
 # -- results ------------------------------------------------------------------------------------
@@ -367,8 +368,18 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
                    for t in topics.TOPICS if recording and not t.startswith('/')}
     ack = f'{ns}/recorder/ack'
     interrupted = False
+
+    def vacant(monitor) -> None:   # another twin here already: refuse before starting any node
+        graph = monitor.node
+        if monitor.spin_until(lambda: graph.count_publishers(joint) > 0, _DISCOVERY_WAIT):
+            raise LiveError(f'{graph.count_publishers(joint)} publisher(s) on {joint} in '
+                            f'ROS_DOMAIN_ID {domain_id} before this run started: another twin '
+                            f"runs in namespace {ns}, and the two would read each other's "
+                            'messages; stop it, or run this one with another ROS_DOMAIN_ID (or '
+                            'namespace)')
+
     with LiveSession(specs, watched, namespace=namespace, log_dir=log_dir, domain_id=domain_id,
-                     discovery=discovery) as session:
+                     discovery=discovery, before_start=vacant) as session:
         monitor = session.monitor
         graph = monitor.node
         rows = monitor.records[joint]
@@ -402,9 +413,23 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
                     return False
             return True
 
+        ours = str(session.child('sim').pid)
+
+        def own_sim_heard() -> bool:   # our sim's /diagnostics came; no other sim's here
+            pids = {d.get('pid') for _, d in monitor.records['/diagnostics']
+                    if d and d.get('node') == f'{ns}/sim'}
+            others = sorted(pids - {ours})
+            if others:
+                raise LiveError(f'another simulator (pid {others[0]}) runs as {ns}/sim in '
+                                f'ROS_DOMAIN_ID {domain_id}: the two twins would read each '
+                                "other's messages; stop it, or run this one with another "
+                                'ROS_DOMAIN_ID (or namespace)')
+            return ours in pids
+
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
             alone()
-            return (monitor.matched(joint) and monitor.matched(depth) and commanding()
+            return (own_sim_heard() and monitor.matched(joint) and monitor.matched(depth)
+                    and commanding()
                     and all(monitor.node.count_subscribers(topic) >= n
                             for topic, n in subscribers.items()) and recorder_on_all())
 
@@ -431,14 +456,13 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             monitor.spin_for(0.3)   # the last tick's other topics are still on their way
             # the sim's /diagnostics of the finished run (it sends one at once on finishing)
             diags = monitor.records['/diagnostics']
-            monitor.spin_until(lambda: any(d and float(d.get('sim_time', 0.0)) >= duration
-                                           - 0.5 / rate for _, d in diags[-3:]), 2.5)
+            monitor.spin_until(lambda: any(d and d.get('pid') == ours and float(
+                d.get('sim_time', 0.0)) >= duration - 0.5 / rate for _, d in diags[-3:]), 2.5)
         except KeyboardInterrupt:
             interrupted = True
         exit_codes = session.stop()
         return _summary(monitor, joint, depth, setpoint, params, rate, session.t_resume,
-                        exit_codes,
-                        interrupted, session.logs)
+                        exit_codes, interrupted, session.logs, ours)
 
 
 _JOINT_ROW = ('t',) + tuple(JOINTS.values())   # the columns of a received joint_states row
@@ -468,7 +492,7 @@ def _progress(row, d, W0, duration, params, wall) -> LiveProgress:
 
 
 def _summary(monitor, joint, depth, setpoint, params, rate, t_resume, exit_codes, interrupted,
-             logs) -> LiveSummary:
+             logs, sim_pid: str = '') -> LiveSummary:
     from drill_twin.analysis.errors import AnalysisError
     from drill_twin.analysis.metrics import summarize_run
     rows = np.array([r for _, r in monitor.records[joint]], dtype=float).reshape(
@@ -477,7 +501,8 @@ def _summary(monitor, joint, depth, setpoint, params, rate, t_resume, exit_codes
     depths = np.array([d for _, d in monitor.records[depth]], dtype=float)
     weights = np.array([w for _, w in
                         monitor.records[setpoint]])
-    diags = [d for _, d in monitor.records['/diagnostics'] if d]
+    diags = [d for _, d in monitor.records['/diagnostics']
+             if d and d.get('pid', sim_pid) == sim_pid]   # our simulator's
     n = len(rows)
     note, metrics, lost, signals = '', None, 0, {}
     if len(depths) != n:  # depth_of_cut has no stamp: it is joined by order (see README)

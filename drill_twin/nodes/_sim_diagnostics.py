@@ -9,6 +9,7 @@ time, like every other topic of the twin.
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any, Callable
 
@@ -69,7 +70,8 @@ class SimDiagnostics:
             'jitter_p50': s.jitter_p50, 'jitter_p99': s.jitter_p99, 'jitter_max': s.jitter_max,
             'jitter_p50_total': s.jitter_p50_total, 'jitter_p99_total': s.jitter_p99_total,
             'late_max': s.late_max, 'cpu_percent': 100.0 * dcpu / dwall if dwall > 0 else 0.0,
-            'rss_mb': rss_mb(), **inbox.values(),
+            'rss_mb': rss_mb(), 'node': self._node.get_fully_qualified_name(),
+            'pid': os.getpid(), **inbox.values(),
             'ack_waits': p['flow'].waits, 'model': sim.params.model,
             **drive.values(),
         }

@@ -46,11 +46,15 @@ class LiveSession:
         DDS domain; default the caller's ROS_DOMAIN_ID.
     discovery : str
         ROS_AUTOMATIC_DISCOVERY_RANGE of every node (LOCALHOST keeps DDS on this host).
+    before_start : callable, optional
+        ``before_start(monitor)`` runs once the monitor is up, before any node starts (it may
+        raise LiveError: nothing is started then).
     """
 
     def __init__(self, specs: Sequence[tuple[str, str, Mapping[str, Any]]],
                  topics: Mapping[str, tuple], *, namespace: str, log_dir: str | Path,
-                 domain_id: Optional[int] = None, discovery: str = 'LOCALHOST') -> None:
+                 domain_id: Optional[int] = None, discovery: str = 'LOCALHOST',
+                 before_start: Optional[Callable[[Monitor], None]] = None) -> None:
         self.namespace = namespace.rstrip('/')
         self._specs, self._topics = list(specs), dict(topics)
         self._log_dir, self._domain_id, self._discovery = Path(log_dir), domain_id, discovery
@@ -58,11 +62,18 @@ class LiveSession:
         self.monitor: Optional[Monitor] = None
         self.t_resume = math.nan     # monotonic time of `resume` [s]
         self.exit_codes: dict[str, Optional[int]] = {}
+        self._before_start = before_start
 
     def __enter__(self) -> LiveSession:
         self._log_dir.mkdir(parents=True, exist_ok=True)
         self.monitor = Monitor(self._topics, domain_id=self._domain_id,
                                discovery=self._discovery)
+        if self._before_start is not None:
+            try:
+                self._before_start(self.monitor)
+            except BaseException:
+                self.monitor.close()
+                raise
         env = ros_env(self._domain_id, self._discovery)
         for name, module, params in self._specs:
             self.children.append(ChildNode(name, node_command(module, self.namespace, params),
