@@ -152,7 +152,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _factor(x: float) -> str:
-    """A speed factor with the digits it needs: '1234x', '12.3x', '0.106x'."""
+    """Format a speed factor with the digits it needs: '1234x', '12.3x', '0.106x'."""
     return f'{x:.0f}x' if x >= 100 else f'{x:.3g}x'
 
 

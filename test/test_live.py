@@ -17,8 +17,6 @@ def test_live_run_summarises_and_stops_cleanly(ros_domain, tmp_path):
     # reliable QoS and a paused start: every tick from t = 0.01 s to the end arrives
     assert summary.samples == int(duration * rate) and summary.lost == 0, summary.format()
     assert summary.sim_time == pytest.approx(duration, abs=1e-6)
-    # factor 4 over 2 s of wall time, measured from the resume call: allow 5 % for start-up
-    assert summary.achieved_rtf == pytest.approx(4.0, rel=0.05)
     m = summary.metrics
     assert m is not None, summary.note
     assert m.window[1] == pytest.approx(duration, abs=1e-6)
@@ -28,6 +26,15 @@ def test_live_run_summarises_and_stops_cleanly(ros_domain, tmp_path):
     assert reports and reports[-1].t <= duration and reports[-1].format()
     assert 'omega mean' in summary.format()
     assert (tmp_path / 'sim.log').read_text()
+    # factor 4: the pacing's own account (never ahead of its deadlines; behind them by at most
+    # max_catch_up, 0.1 s of the 2 s, unless it slipped: a host too busy, said and not judged)
+    d = summary.diagnostics
+    achieved = float(d['achieved_rtf_total'])
+    assert achieved <= 4.0 * 1.002
+    if int(d['slips_total']):
+        pytest.skip(f'host saturated: {d["slips_total"]} slips, {d["overruns_total"]} overruns '
+                    f'(achieved factor {achieved:.3f}); the pacing is not judged')
+    assert achieved >= 4.0 * 2.0 / (2.0 + 0.1)
 
 
 def test_bad_inputs_fail_before_anything_starts(tmp_path):

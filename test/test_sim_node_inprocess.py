@@ -96,15 +96,13 @@ def test_paused_diagnostics_are_ok_and_finite_strings(node_factory):
 def test_diagnostics_as_diagnostic_updater_writes_them(node_factory):
     from drill_twin.interface import qos as Q, topics as T
     node = node_factory()
-    before = node.get_clock().now().nanoseconds
     status = node.diagnostics().status[0]
     arr = node.diagnostics()
-    after = node.get_clock().now().nanoseconds
     assert status.name == 'sim: stepping'   # '<node name>: <task>', no leading slash
     assert status.hardware_id == 'none'
     assert {kv.key: kv.value for kv in status.values}['model'] == 'M2'
     stamp = arr.header.stamp.sec * 10**9 + arr.header.stamp.nanosec
-    assert before <= stamp <= after   # the node's clock, not simulated time
+    assert stamp == round(node._sim.t * 1e9)   # simulated time, like every topic (issue 22)
     assert Q.DIAGNOSTICS_QOS.depth == 1
     assert node._diag_pub.qos_profile.depth == 1   # the graph does not carry the depth
     assert node._diag_pub.topic_name == T.DIAGNOSTICS

@@ -7,7 +7,6 @@ one line within the connect timeout; --workers is bounded; a second sweep into t
 refused, naming the first one's PID, and the journal holds every run once.
 """
 import csv
-import os
 import socket
 import subprocess
 import sys
@@ -20,25 +19,19 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: runs the command from a small interpreter of its own and prints the command's peak RSS [kB]
+#: (measured from here, a fork of pytest would count pytest's pages before the exec)
+_LAUNCHER = ('import resource, subprocess, sys; code = subprocess.call(sys.argv[1:]); '
+             'print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(code)')
+
+
 def _sweep(*args, timeout=300):
     """Run `drill-twin sweep ARGS` in a process: (exit code, stderr, its peak RSS [MB])."""
-    import tempfile
-    with tempfile.TemporaryFile() as err:
-        proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'sweep',
-                                 *map(str, args)], cwd=ROOT, stdout=subprocess.DEVNULL,
-                                stderr=err)
-        end = time.monotonic() + timeout
-        while True:   # wait4: this process's own resource usage (RUSAGE_CHILDREN is all of them)
-            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.monotonic() > end:
-                proc.kill()
-                raise TimeoutError(f'drill-twin sweep {args} did not end in {timeout} s')
-            time.sleep(0.05)
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        err.seek(0)
-        return proc.returncode, err.read().decode(errors='replace'), usage.ru_maxrss / 1024.0
+    done = subprocess.run([sys.executable, '-c', _LAUNCHER, sys.executable, '-m',
+                           'drill_twin.cli', 'sweep', *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+    rss = float(done.stdout.split()[-1]) / 1024.0
+    return done.returncode, done.stderr, rss
 
 
 def _spec(tmp_path, text, name='spec.yaml'):

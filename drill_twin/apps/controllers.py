@@ -126,7 +126,7 @@ def load_spec(path: str | Path | None = None, overrides: Optional[dict] = None) 
 
 
 def _scenarios(listed: Any, base: Path, limits: MotorLimits) -> tuple[ScenarioSpec, ...]:
-    """The study's scenarios: each a name, parameter overrides (inertia drive), text, drive."""
+    """Read the study's scenarios: each a name, parameter overrides (inertia drive), text, drive."""
     scenarios = []
     for i, sc in enumerate(listed or []):
         if not isinstance(sc, dict) or 'name' not in sc:
@@ -144,7 +144,7 @@ def _scenarios(listed: Any, base: Path, limits: MotorLimits) -> tuple[ScenarioSp
 
 
 def _laws(listed: Any) -> tuple[dict, ...]:
-    """The study's laws: each a mapping with a law (and name, tuning, ...)."""
+    """Read the study's laws: each a mapping with a law (and name, tuning, ...)."""
     laws = []
     for i, law in enumerate(listed or []):
         if not isinstance(law, dict) or 'law' not in law:

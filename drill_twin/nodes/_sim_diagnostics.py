@@ -42,7 +42,7 @@ class SimDiagnostics:
         self._dropped_mark = 0
 
     def message(self) -> DiagnosticArray:
-        """The /diagnostics message now (its window: since the previous call)."""
+        """Build the /diagnostics message now (its window: since the previous call)."""
         p = self._parts()
         loop, drive, inbox, sim, state = p['loop'], p['drive'], p['inbox'], p['sim'], p['state']
         s = loop.stats()

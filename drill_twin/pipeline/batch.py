@@ -280,7 +280,7 @@ class PlotWorker:
         self.wait()
 
     def error(self) -> str:
-        """The child's error (``<path>: <reason>``) after a `wait` that returned 1, else ''."""
+        """Return the child's error, ``<path>: <reason>``, after a `wait` that gave 1 (else '')."""
         if self._status != 1:
             return ''
         n = int.from_bytes(self._buffer[:8], 'little')

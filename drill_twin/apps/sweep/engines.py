@@ -36,7 +36,7 @@ Finished = tuple  # (batch, list of result dicts | exception)
 
 
 def max_workers() -> int:
-    """The most worker processes a sweep starts here: 4 per core (each loads the kernels)."""
+    """Return the most worker processes a sweep starts here: 4 per core (each loads the kernels)."""
     return 4 * default_workers()
 
 
@@ -402,7 +402,7 @@ class DaskEngine(Engine):
 
 
 def _connect(client_class, address: str, timeout: float):
-    """A Client of the scheduler at `address`, or SpecError within about `timeout` [s].
+    """Connect a Client to the scheduler at `address`, or raise SpecError within `timeout` [s].
 
     The connection runs in a thread of its own with a deadline: a peer that accepts and never
     answers (not a Dask scheduler) cannot hold the sweep, and one that answers junk (a frame

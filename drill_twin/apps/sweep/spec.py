@@ -150,7 +150,7 @@ def _number(where: str, value: Any, *, integer: bool = False, low: float | None 
 
 
 def axis_length(where: str, raw: Any) -> int:
-    """The number of values of one axis, without building them (checked as `axis_values`)."""
+    """Count the values of one axis, without building them (checked as `axis_values`)."""
     if isinstance(raw, (list, tuple)):
         return len(raw)
     if isinstance(raw, Mapping) and ('num' in raw) != ('step' in raw) and 'start' in raw \
@@ -317,7 +317,7 @@ def _parse(raw: dict[str, Any], path: Path, max_runs: float) -> Spec:
 
 
 def _base(raw: dict[str, Any], path: Path) -> tuple[str | None, dict[str, Any], Any]:
-    """(base file, overrides, the base Params) of a spec."""
+    """Read the base of a spec: (base file, overrides, the base Params)."""
     base = raw.get('base')
     if base is not None:
         if not isinstance(base, str) or not base:
@@ -340,7 +340,7 @@ def _base(raw: dict[str, Any], path: Path) -> tuple[str | None, dict[str, Any], 
 
 
 def _settings(raw: dict[str, Any]) -> dict[str, Any]:
-    """The run settings of a spec: runs, perturbation, seed, duration, sampling, start, batch."""
+    """Read the run settings of a spec: runs, perturbation, seed, duration, sampling, start."""
     runs = _number('runs', raw.get('runs', 1), integer=True, low=1)
     perturbation = abs(float(_number('perturbation', raw.get('perturbation', 1e-6))))
     seed = _number('seed', raw.get('seed', 0), integer=True, low=0)
@@ -387,7 +387,7 @@ def _check_size(raw: dict[str, Any], runs: int, max_runs: float, base_params,
 
 
 def _grid(raw: dict[str, Any]) -> tuple[dict[str, list], list[dict[str, Any]], list[str]]:
-    """(axes, the points' values, the varied keys) of the axes or the points of a spec."""
+    """Expand the axes or points of a spec: (axes, the points' values, the varied keys)."""
     axes: dict[str, list] = {}
     if 'axes' in raw:
         for key, value in _nonempty('axes', raw['axes'], 'axis').items():
@@ -411,7 +411,7 @@ def _grid(raw: dict[str, Any]) -> tuple[dict[str, list], list[dict[str, Any]], l
 
 def _points(base_params, grid: list[dict[str, Any]], cases: dict[str, dict[str, Any]],
             varied: list[str], settings: dict[str, Any]) -> list[Point]:
-    """Every point's validated parameters; a run the simulator would refuse is refused now."""
+    """Build every point's validated parameters; a run the simulator would refuse is refused now."""
     points: list[Point] = []
     checked: dict[str, None] = {}
     for case in (list(cases) or [None]):
@@ -433,7 +433,7 @@ def _points(base_params, grid: list[dict[str, Any]], cases: dict[str, dict[str, 
 
 
 def _runs(points: list[Point], settings: dict[str, Any]) -> list[Run]:
-    """The runs of every point's ensemble, in table order."""
+    """Build the runs of every point's ensemble, in table order."""
     start, duration = settings['start'], settings['duration']
     sample_period, seed = settings['sample_period'], settings['seed']
     run_list: list[Run] = []

@@ -176,7 +176,7 @@ def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None
 
 
 def _run_row(spec: Spec, r, found: dict[str, str], metrics: list[str]) -> dict[str, Any]:
-    """The table row of one finished run (`found`: its journal line)."""
+    """Build the table row of one finished run (`found`: its journal line)."""
     point = spec.points[r.point]
     row: dict[str, Any] = {'kind': 'run', 'point': r.point, 'run': r.run}
     if spec.cases:
@@ -197,7 +197,7 @@ def _run_row(spec: Spec, r, found: dict[str, str], metrics: list[str]) -> dict[s
 
 def _point_row(spec: Spec, point, done: list[dict[str, Any]], metrics: list[str],
                growth: dict[int, float] | None) -> dict[str, Any]:
-    """The table row of one point: counts and statistics over its finished runs `done`."""
+    """Build the table row of one point: counts and statistics over its finished runs `done`."""
     ok = [r for r in done if r['status'] == 'ok']
     row: dict[str, Any] = {'kind': 'point', 'point': point.index, 'run': None}
     if spec.cases:
