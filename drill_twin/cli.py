@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from drill_twin.errors import DrillTwinError, run_command
+from drill_twin.errors import run_command
 
 __all__ = ['main']
 
@@ -127,7 +127,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                            progress=_Progress(f'{p.model} {args.start}', not args.json),
                            profile_rate=args.profile_rate)
         stem = args.name or f'simulate_{p.model}_{args.start}'
-        paths = write_outputs(result, args.out, stem, parallel=True, plotter=plotter)
+        try:
+            paths = write_outputs(result, args.out, stem, parallel=True, plotter=plotter)
+        except OSError as exc:   # a full disk, a directory gone: one line, nothing half-written
+            why = exc.strerror or str(exc).strip().splitlines()[0]
+            print(f'drill-twin simulate: error: {exc.filename or args.out}: cannot be written '
+                  f'({why}); no file of this run is left half-written', file=sys.stderr)
+            return 1
     finally:
         if plotter is not None:
             plotter.close()
@@ -141,11 +147,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                      'files': {k: str(v) for k, v in paths.items()}})
         return 0
     print(f'{describe(p)}, start: {args.start}, {args.duration:g} s simulated in '
-          f'{result.wall_time:.2f} s ({result.speed_factor:.0f}x real time)')
+          f'{result.wall_time:.2f} s ({_factor(result.speed_factor)} real time)')
     print(result.metrics.format())
     for kind, path in paths.items():
         print(f'wrote {kind}: {path}')
     return 0
+
+
+def _factor(x: float) -> str:
+    """Format a speed factor with the digits it needs: '1234x', '12.3x', '0.106x'."""
+    return f'{x:.0f}x' if x >= 100 else f'{x:.3g}x'
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -208,21 +219,29 @@ def _cmd_live(args: argparse.Namespace) -> int:
     stem = f'out/live_{time.strftime("%Y%m%d_%H%M%S", time.gmtime())}'
     record = None if args.no_record else (args.record or stem)
     _new_bag(record)
-    # the run's parameters: kept inside its bag (drill_twin_run.yaml, after the run), so a run's
-    # files stay together; a temporary file while it runs (the recorder wants a new directory)
-    config = (Path(tempfile.mkdtemp(prefix='drill_twin_live_')) / 'params.yaml' if record
-              else Path(f'{stem}_params.yaml'))
-    if record:   # removed however the run ends
-        atexit.register(shutil.rmtree, config.parent, True)
-    _output_dir(Path(record).parent if record else config.parent, '--record')
+    view = (args.view_address, args.view_port) if args.view else None
+    if view is not None:
+        _check_view(*view)
+    # the run's parameters: a temporary file while it runs (the recorder wants a new directory),
+    # then inside its bag (drill_twin_run.yaml), so a run's files stay together; nothing is
+    # written under out/ without a recording
+    config = Path(tempfile.mkdtemp(prefix='drill_twin_live_')) / 'params.yaml'
+    atexit.register(shutil.rmtree, config.parent, True)   # removed however the run ends
     config.write_text(yaml.safe_dump(params.as_dict(), sort_keys=False))
+    if record is not None:
+        parent = _output_dir(Path(record).parent, '--record')
+        try:   # root may pass os.access where nothing can be created (/proc)
+            tempfile.TemporaryFile(dir=parent).close()
+        except OSError as exc:
+            from drill_twin.errors import ConfigError
+            raise ConfigError('--record', str(record), f'a bag path whose directory is writable '
+                              f'({parent}: {exc.strerror or exc})') from None
 
     def progress(p) -> None:
         if not args.json and sys.stderr.isatty():
             sys.stderr.write('\r' + p.format())
             sys.stderr.flush()
 
-    view = (args.view_address, args.view_port) if args.view else None
     if view is not None:
         print(f'Foxglove: open ws://{args.view_address}:{args.view_port} (layout '
               'config/foxglove/drill_twin.json)', file=sys.stderr)
@@ -237,35 +256,50 @@ def _cmd_live(args: argparse.Namespace) -> int:
         if Path(record).is_dir():
             write_run_info(record, params, start='live')
     clean = all(code == 0 for code in summary.exit_codes.values())
-    recorded = _recorded_states(record) if record else None
-    if recorded is not None and recorded < summary.samples:
+    missing = summary.missing() if record else {}
+    if missing:
         clean = False
-        print(f'drill-twin live: error: the recording is incomplete: {record} holds {recorded} '
-              f'of the {summary.samples} states the run published (the recorder did not keep up; '
-              'record at a finite --rtf)', file=sys.stderr)
+        gaps = ', '.join(f'{t}: {kept} of {n}' for t, (kept, n) in missing.items())
+        print(f'drill-twin live: error: the recording is incomplete: {record} holds {gaps} '
+              'messages the run published (the recorder did not keep up)', file=sys.stderr)
     if args.json:
         _print_json({'metrics': summary.metrics.as_dict() if summary.metrics else None,
                      'samples': summary.samples, 'lost': summary.lost,
                      'sim_time': summary.sim_time, 'wall_time': summary.wall_time,
                      'achieved_rtf': summary.achieved_rtf, 'exit_codes': summary.exit_codes,
                      'diagnostics': summary.diagnostics, 'bag': record,
-                     'recorded_states': recorded, 'note': summary.note})
+                     'recorded_states': summary.recorded.get('joint_states') if record
+                     else None, 'recorded': summary.recorded, 'expected': summary.expected,
+                     'note': summary.note})
     else:
         print(summary.format())
         if record:
-            print(f'recorded bag: {record}  (drill-twin bag info {record})')
+            print(f'recorded bag: {record}  (./run.sh bag info {record}; ./run.sh report {record})')
     return 0 if clean else 1
 
 
-def _recorded_states(bag: str | Path) -> int | None:
-    """Joint-state messages in the bag a live run recorded (None if it cannot be read)."""
-    from drill_twin.bag import bag_info
-    from drill_twin.interface.topics import JOINT_STATES, NAMESPACE
+def _check_view(address: str, port: int) -> None:
+    """Refuse a view port that cannot be bound now; warn when every interface is served."""
+    import socket
+
+    from drill_twin.errors import ConfigError
+    if address in ('0.0.0.0', '::', ''):
+        print(f'drill-twin live: warning: --view-address {address!r} serves every network '
+              'interface: anyone who can reach this host can set parameters and reset the '
+              'twin (127.0.0.1 keeps it on this host)', file=sys.stderr)
     try:
-        topics = {t.name: t.message_count for t in bag_info(bag).topics}
-    except DrillTwinError:
-        return None
-    return topics.get(f'{NAMESPACE}/{JOINT_STATES}', 0)
+        infos = socket.getaddrinfo(address, port, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise ConfigError('--view-address', address, f'an address of this host ({exc})') \
+            from None
+    family, _, _, _, where = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(where)
+        except OSError as exc:
+            raise ConfigError('--view-port', port, f'a port free on {address} ({exc.strerror}; '
+                              'pick another with --view-port)') from None
 
 
 def _cmd_bench_live(args: argparse.Namespace) -> int:
@@ -301,7 +335,16 @@ def _cmd_report(args: argparse.Namespace) -> int:
         params = load_run(args.path).params.replace(**parse_overrides(args.set))
     else:
         params = None
-    report = make_report(args.path, args.out, params=params)
+    _output_dir(args.out)   # a file, a path under a file, /proc/x: one line before any work
+    try:
+        report = make_report(args.path, args.out, params=params)
+    except OSError as exc:   # a full disk while writing the figures (a BagError: as it is)
+        from drill_twin.errors import DrillTwinError
+        if isinstance(exc, DrillTwinError):
+            raise
+        print(f'drill-twin report: error: {exc.filename or args.out}: cannot be written '
+              f'({exc.strerror or exc})', file=sys.stderr)
+        return 1
     return _show(report, args.json)
 
 
@@ -514,12 +557,15 @@ def main(argv: list[str] | None = None) -> int:
     if own_process:
         sys.modules.setdefault('coverage', None)   # `import coverage` fails: numba skips it
         gc.set_threshold(50_000)
+    from drill_twin.nodes.lifeline import sigterm_as_interrupt
     if argv[:1] == ['controllers']:   # its own parser, with its own --help
         from drill_twin.apps.controllers import main as controllers_main
-        return controllers_main(argv[1:])
+        with sigterm_as_interrupt():
+            return controllers_main(argv[1:])
     args = _parser().parse_args(argv)
-    try:
-        return run_command(f'drill-twin {args.command}', lambda: args.func(args))
+    try:   # SIGTERM is Ctrl-C for every command: children stopped, exit 130
+        with sigterm_as_interrupt():
+            return run_command(f'drill-twin {args.command}', lambda: args.func(args))
     finally:
         if own_process:
             gc.freeze()

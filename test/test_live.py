@@ -26,14 +26,15 @@ def test_live_run_summarises_and_stops_cleanly(ros_domain, tmp_path):
     assert reports and reports[-1].t <= duration and reports[-1].format()
     assert 'omega mean' in summary.format()
     assert (tmp_path / 'sim.log').read_text()
-    # factor 4 over 2 s of wall time, measured from the resume call: allow 5 % for start-up, unless
-    # the simulator's own pacing says the host could not give it the time (a busy machine)
+    # factor 4: the pacing's own account (never ahead of its deadlines; behind them by at most
+    # max_catch_up, 0.1 s of the 2 s, unless it slipped: a host too busy, said and not judged)
     d = summary.diagnostics
-    behind = sum(int(float(d.get(key, 0))) for key in ('overruns_total', 'slips_total'))
-    if summary.achieved_rtf < 0.95 * 4.0 and behind:
-        pytest.skip(f'host saturated: factor {summary.achieved_rtf:.2f} for 4, the simulator '
-                    f'counted {behind} overruns and slips')
-    assert summary.achieved_rtf == pytest.approx(4.0, rel=0.05)
+    achieved = float(d['achieved_rtf_total'])
+    assert achieved <= 4.0 * 1.002
+    if int(d['slips_total']):
+        pytest.skip(f'host saturated: {d["slips_total"]} slips, {d["overruns_total"]} overruns '
+                    f'(achieved factor {achieved:.3f}); the pacing is not judged')
+    assert achieved >= 4.0 * 2.0 / (2.0 + 0.1)
 
 
 def test_bad_inputs_fail_before_anything_starts(tmp_path):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -37,6 +38,7 @@ from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Simulator
 from drill_twin.model.top_drive import ControlledRun, grid_period
+from drill_twin.nodes.lifeline import die_with_parent, sigterm_as_interrupt
 
 __all__ = ['StudySpec', 'ScenarioSpec', 'load_spec', 'default_spec_path', 'run_study',
            'format_table', 'main', 'QUICK']
@@ -105,8 +107,28 @@ def load_spec(path: str | Path | None = None, overrides: Optional[dict] = None) 
     from drill_twin.model.params import default_config_path
     base = Path(path).parent / raw['config'] if 'config' in raw else default_config_path()
     limits = MotorLimits.from_dict(raw.get('limits'))
+    start = raw.get('start', 'paper')
+    if start not in STARTS:
+        raise ConfigError('start', start, ' | '.join(STARTS))
+    runs = raw.get('runs', 4)
+    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= 1000:
+        raise ConfigError('runs', runs, 'an integer in [1, 1000]')
+    spec = StudySpec(_scenarios(raw.get('scenarios'), base, limits), _laws(raw.get('laws')),
+                     _number('duration', raw.get('duration', 60.0), 1e-2, 1e5),
+                     _number('settle_time', raw.get('settle_time', 20.0), 0.0, 1e5),
+                     start, runs, _number('perturbation', raw.get('perturbation', 1e-6), 0, 1),
+                     _number('control_period', raw.get('control_period', 2e-3), 1e-3, 1e-2),
+                     limits)
+    for law in spec.laws:   # every law builds on every scenario before anything runs
+        for sc in spec.scenarios:
+            _build_law({**law, **sc.drive}, sc.params, spec, Simulator(sc.params))
+    return spec
+
+
+def _scenarios(listed: Any, base: Path, limits: MotorLimits) -> tuple[ScenarioSpec, ...]:
+    """Read the study's scenarios: each a name, parameter overrides (inertia drive), text, drive."""
     scenarios = []
-    for i, sc in enumerate(raw.get('scenarios') or []):
+    for i, sc in enumerate(listed or []):
         if not isinstance(sc, dict) or 'name' not in sc:
             raise ConfigError(f'scenarios[{i}]', sc, 'a mapping with name, overrides, text')
         over = dict(sc.get('overrides') or {})
@@ -117,30 +139,20 @@ def load_spec(path: str | Path | None = None, overrides: Optional[dict] = None) 
         scenarios.append(ScenarioSpec(str(sc['name']), load_params(base, over),
                                       str(sc.get('text', '')), dict(drive)))
     if not scenarios:
-        raise ConfigError('scenarios', raw.get('scenarios'), 'at least one scenario')
+        raise ConfigError('scenarios', listed, 'at least one scenario')
+    return tuple(scenarios)
+
+
+def _laws(listed: Any) -> tuple[dict, ...]:
+    """Read the study's laws: each a mapping with a law (and name, tuning, ...)."""
     laws = []
-    for i, law in enumerate(raw.get('laws') or []):
+    for i, law in enumerate(listed or []):
         if not isinstance(law, dict) or 'law' not in law:
             raise ConfigError(f'laws[{i}]', law, 'a mapping with law (and name, tuning, ...)')
         laws.append(dict(law))
     if not laws:
-        raise ConfigError('laws', raw.get('laws'), 'at least one law')
-    start = raw.get('start', 'paper')
-    if start not in STARTS:
-        raise ConfigError('start', start, ' | '.join(STARTS))
-    runs = raw.get('runs', 4)
-    if isinstance(runs, bool) or not isinstance(runs, int) or not 1 <= runs <= 1000:
-        raise ConfigError('runs', runs, 'an integer in [1, 1000]')
-    spec = StudySpec(tuple(scenarios), tuple(laws),
-                     _number('duration', raw.get('duration', 60.0), 1e-2, 1e5),
-                     _number('settle_time', raw.get('settle_time', 20.0), 0.0, 1e5),
-                     start, runs, _number('perturbation', raw.get('perturbation', 1e-6), 0, 1),
-                     _number('control_period', raw.get('control_period', 2e-3), 1e-3, 1e-2),
-                     limits)
-    for law in laws:   # every law builds on every scenario before anything runs
-        for sc in spec.scenarios:
-            _build_law({**law, **sc.drive}, sc.params, spec, Simulator(sc.params))
-    return spec
+        raise ConfigError('laws', listed, 'at least one law')
+    return tuple(laws)
 
 
 def _law_name(law: dict) -> str:
@@ -281,11 +293,7 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
              for i in range(spec.runs)]
     results: list[dict] = []
     if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for res in pool.map(_one_run, tasks):
-                results.append(res)
-                if progress:
-                    progress(len(results), len(tasks))
+        _pooled(tasks, jobs, results, progress)
     else:
         for task in tasks:
             results.append(_one_run(task))
@@ -314,6 +322,29 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
         (out / 'table.txt').write_text(format_table(records) + '\n')
         (out / 'records.json').write_text(json.dumps(json_ready(records), indent=1) + '\n')
     return records
+
+
+def _pooled(tasks: list, jobs: int, results: list,
+            progress: Optional[Callable[[int, int], None]]) -> None:
+    """Run `tasks` on `jobs` worker processes into `results`.
+
+    The workers die with this process (`lifeline.die_with_parent`); SIGTERM is taken like Ctrl-C:
+    the workers are ended at once and KeyboardInterrupt goes on up.
+    """
+    with sigterm_as_interrupt():
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
+                                   initargs=(os.getpid(),))
+        try:
+            for res in pool.map(_one_run, tasks):
+                results.append(res)
+                if progress:
+                    progress(len(results), len(tasks))
+        except BaseException:
+            for proc in list((getattr(pool, '_processes', None) or {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
 
 
 # -- figures --------------------------------------------------------------------------------------

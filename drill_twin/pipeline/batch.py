@@ -133,7 +133,7 @@ def write_outputs(result: BatchResult, out_dir: str | Path, stem: str,
         if not drawing:
             _draw(t, omega, paths['png'], p.Omega0, title)
         elif worker.wait() != 0:
-            raise OSError(f'{paths["png"]}: could not be written (see the line above)')
+            raise OSError(worker.error() or f'{paths["png"]}: could not be written')
         if p.well is not None:   # a real well: surface torque and bit speed [rpm] (docs/well.md)
             from drill_twin.analysis.well_plot import plot_well
             paths['well_png'] = out / f'{stem}_well.png'
@@ -163,12 +163,13 @@ def write_csv(path: str | Path, data: np.ndarray, split: bool = False) -> None:
     tail = path.with_name(f'{path.name}.tail')
     child = None
     if half < rows:
+        parent = os.getpid()
         child = os.fork()
         if child == 0:   # the child: the last rows, then leave at once
             def write_tail() -> None:
                 with open(tail, 'w', encoding='utf-8') as fh:
                     _format_rows(fh, data[half:])
-            _exit_child(write_tail, lambda: str(path))
+            _exit_child(write_tail, lambda: str(path), parent, report=lambda text: None)
     try:
         with open(path, 'w', encoding='utf-8') as fh:
             fh.write(csv_header() + '\n')
@@ -176,8 +177,10 @@ def write_csv(path: str | Path, data: np.ndarray, split: bool = False) -> None:
             if child is not None:
                 _, status = os.waitpid(child, 0)
                 child = None
-                if os.waitstatus_to_exitcode(status) != 0:
-                    raise OSError(f'{path}: could not be written (see the line above)')
+                if os.waitstatus_to_exitcode(status) != 0:   # its write failed (ENOSPC ...)
+                    fh.flush()
+                    os.fsync(fh.fileno())   # raises the same error here, if it is the disk
+                    raise OSError(f'{path}: its last rows could not be written')
                 fh.flush()
                 with open(tail, 'rb') as part:
                     shutil.copyfileobj(part, fh.buffer, 1 << 20)
@@ -241,10 +244,11 @@ class PlotWorker:
             return None
         buffer = mmap.mmap(-1, cls._BYTES)   # anonymous and shared: the child sees what we write
         read_fd, write_fd = os.pipe()
+        parent = os.getpid()
         pid = os.fork()
         if pid == 0:
             os.close(write_fd)
-            _plot_child(read_fd, buffer)   # does not return
+            _plot_child(read_fd, buffer, parent)   # does not return
         os.close(read_fd)
         return cls(pid, write_fd, buffer)
 
@@ -280,25 +284,40 @@ class PlotWorker:
         """End the child if it has nothing to draw, and collect it (idempotent)."""
         self.wait()
 
+    def error(self) -> str:
+        """Return the child's error, ``<path>: <reason>``, after a `wait` that gave 1 (else '')."""
+        if self._status != 1:
+            return ''
+        n = int.from_bytes(self._buffer[:8], 'little')
+        return self._buffer[8:8 + n].decode(errors='replace') if 0 < n <= 4000 else ''
 
-def _exit_child(work: Callable[[], None], label: Callable[[], str]) -> None:
+
+def _exit_child(work: Callable[[], None], label: Callable[[], str], parent: int,
+                report: Callable[[str], None] | None = None) -> None:
     """Run `work` in a forked child, then leave at once (no atexit, no buffers flushed twice).
 
-    Exit 0; 130 on Ctrl-C; 1 on any error, reported on stderr as ``<label()>: <error>`` (the
-    parent sees the code and raises).
+    Exit 0; 130 on Ctrl-C; 1 on any error, ``<label()>: <error>`` handed to `report` (default:
+    printed on stderr); the parent sees the code and raises. The child dies with `parent` [pid]
+    (`lifeline`).
     """
+    from drill_twin.nodes.lifeline import die_with_parent
     code = 0
     try:
+        die_with_parent(parent)
         work()
     except KeyboardInterrupt:
         code = 130
     except BaseException as exc:  # noqa: BLE001 (reported on stderr; the parent raises)
-        print(f'{label()}: {exc}', file=sys.stderr, flush=True)
+        text = f'{label()}: {exc}'
+        if report is None:
+            print(text, file=sys.stderr, flush=True)
+        else:
+            report(text)
         code = 1
     os._exit(code)
 
 
-def _plot_child(read_fd: int, buffer: mmap.mmap) -> None:
+def _plot_child(read_fd: int, buffer: mmap.mmap, parent: int) -> None:
     """Run the worker: import the plotting now, then draw what the parent sends; exit."""
     path = ['plot']   # what an error names: the plot's path once it is known
 
@@ -314,7 +333,11 @@ def _plot_child(read_fd: int, buffer: mmap.mmap) -> None:
             n, path[0], omega_nominal, title = pickle.loads(b''.join(chunks))
             points = np.frombuffer(buffer, dtype=np.float64, count=2 * n)
             _draw(points[:n], points[n:], Path(path[0]), omega_nominal, title)
-    _exit_child(draw, lambda: path[0])
+
+    def report(text: str) -> None:   # the parent reads it from the shared buffer
+        data = text.encode(errors='replace')[:4000]
+        buffer[:8 + len(data)] = len(data).to_bytes(8, 'little') + data
+    _exit_child(draw, lambda: path[0], parent, report)
 
 
 def _envelope(t: np.ndarray, x: np.ndarray, bins: int = 2000) -> tuple[np.ndarray, np.ndarray]:
