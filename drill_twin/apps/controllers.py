@@ -35,7 +35,7 @@ from drill_twin.control import (MotorLimits, drive_law_from_dict, pipe_impedance
                                 reflection_coefficient)
 from drill_twin.errors import ConfigError, ModelError, run_command
 from drill_twin.model.modal import natural_frequencies
-from drill_twin.model.params import Params, load_params, read_yaml
+from drill_twin.model.params import Params, check_number, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Simulator
 from drill_twin.model.top_drive import ControlledRun, grid_period
 from drill_twin.nodes.lifeline import die_with_parent, sigterm_as_interrupt
@@ -88,10 +88,7 @@ class StudySpec:
 
 
 def _number(key: str, value: Any, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
-            math.isfinite(value) and low <= value <= high):
-        raise ConfigError(key, value, f'a number in [{low:g}, {high:g}]')
-    return float(value)
+    return check_number(key, value, low=low, high=high)
 
 
 def load_spec(path: str | Path | None = None, overrides: Optional[dict] = None) -> StudySpec:

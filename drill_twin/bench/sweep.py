@@ -22,7 +22,7 @@ from pathlib import Path
 from drill_twin.apps.sweep.driver import run_sweep
 from drill_twin.apps.sweep.engines import DaskEngine, PoolEngine
 from drill_twin.apps.sweep.spec import parse_spec
-from drill_twin.apps.sweep.summary import json_ready
+from drill_twin.pipeline.batch import json_ready
 from drill_twin.apps.sweep.table import TABLE
 
 __all__ = ['bench_spec', 'bench_engine', 'task_overhead', 'main']

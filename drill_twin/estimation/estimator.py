@@ -37,6 +37,7 @@ from drill_twin.estimation import _kernel as K
 from drill_twin.estimation.hindcast import (bit_hindcast, resample, string_grid,
                                             surface_invariants)
 from drill_twin.model.bit_rock import law_vector
+from drill_twin.model.params import check_number
 from drill_twin.model.cutting import SCHEMES, initial_surface
 from drill_twin.model.params import Params
 
@@ -56,10 +57,7 @@ REGIME_CODES = {'cutting': 0, 'stick': 1, 'backward': 2, 'invalid': -1}
 
 
 def _number(key, value, low, high):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or not low <= value <= high:
-        raise ConfigError(key, value, f'a number in [{low:g}, {high:g}]')
-    return float(value)
+    return check_number(key, value, low=low, high=high)
 
 
 @dataclass(frozen=True)

@@ -44,6 +44,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from drill_twin.errors import ConfigError
+from drill_twin.model.spec import check_number
 
 __all__ = ['GRAVITY', 'Section', 'PIDrive', 'Well', 'WellGrid', 'parse_well', 'grid_arrays',
            'grid_step',
@@ -118,19 +119,7 @@ class Well:
 
 def _number(key: str, value: Any, low: float, high: float = math.inf, *, low_open: bool = False,
             unit: str = '') -> float:
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            pass
-    u = f' {unit}' if unit else ''
-    allowed = (f'a number {">" if low_open else ">="} {low:g}{u}' if math.isinf(high) else
-               f'a number in {"(" if low_open else "["}{low:g}, {high:g}]{u}')
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(key, value, allowed)
-    if value < low or (low_open and value == low) or value > high:
-        raise ConfigError(key, value, allowed)
-    return float(value)
+    return check_number(key, value, unit or '-', low, high, low_open=low_open)
 
 
 def _section(i: int, raw: Any) -> Section:

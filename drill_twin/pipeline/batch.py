@@ -16,7 +16,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -82,14 +82,21 @@ def run_batch(params: Params, duration: float, start: str = 'paper', sample_peri
                        profiles=profiles)
 
 
-def json_ready(obj):
-    """`obj` with NaN and infinities as None (JSON has no NaN), tuples as lists."""
+def json_ready(obj: Any) -> Any:
+    """`obj` with NaN and infinities as None (JSON has no NaN), numpy scalars as Python ones."""
+    if hasattr(obj, 'item') and not isinstance(obj, (list, tuple, dict)):
+        try:
+            obj = obj.item()
+        except (TypeError, ValueError):
+            pass
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
-        return {key: json_ready(value) for key, value in obj.items()}
+        return {str(key): json_ready(value) for key, value in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [json_ready(value) for value in obj]
+    if obj is not None and not isinstance(obj, (str, int, float, bool)):
+        return None if str(obj) in ('<NA>', 'nan') else str(obj)
     return obj
 
 

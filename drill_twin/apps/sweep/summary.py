@@ -8,7 +8,9 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
-__all__ = ['Progress', 'write_summary', 'json_ready', 'format_duration', 'KEY_METRICS']
+from drill_twin.pipeline.batch import json_ready
+
+__all__ = ['Progress', 'write_summary', 'format_duration', 'KEY_METRICS']
 
 KEY_METRICS = ('severity', 'stick_fraction', 'backward_fraction', 'bounce_fraction', 'rop_mean',
                'mse_mean', 'omega_mean', 'dominant_frequency_hz')
@@ -80,24 +82,6 @@ class Progress:
         if self.tty:
             self.stream.write('\n')
             self.stream.flush()
-
-
-def json_ready(obj: Any) -> Any:
-    """`obj` with NaN and infinities as None (JSON has no NaN), numpy scalars as Python ones."""
-    if hasattr(obj, 'item') and not isinstance(obj, (list, tuple, dict)):
-        try:
-            obj = obj.item()
-        except (TypeError, ValueError):
-            pass
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {str(key): json_ready(value) for key, value in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_ready(value) for value in obj]
-    if obj is not None and not isinstance(obj, (str, int, float, bool)):
-        return None if str(obj) in ('<NA>', 'nan') else str(obj)
-    return obj
 
 
 def _num(value: Any, spec: str = '.4g') -> str:
