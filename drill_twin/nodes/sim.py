@@ -160,8 +160,7 @@ class SimNode(Node):
         return self._tick_period() * self._stride
 
     def _describe(self, p: Params) -> str:
-        torsion = (f', {p.torsion_scheme}' + (f' N1={p.N1}' if p.torsion_scheme == 'elements'
-                                              else '')) if p.model == 'M2' else ''
+        torsion = f', {self._sim.scheme.describe(p)}' if p.model == 'M2' else ''
         return (f'{p.model}{torsion}, alpha={p.alpha:g}, N2={p.N2}, start={self._sim.start}, '
                 f'Omega0={p.Omega0:g} rad/s, W0={p.W0:g} N')
 
