@@ -47,6 +47,7 @@ from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
 from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS, state_stride
 from drill_twin.model.params import LIVE_KEYS, SPECS, Params, load_params
+from drill_twin.model.schemes import scheme_class
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes import runtime
 from drill_twin.nodes._commands import CommandInbox
@@ -160,7 +161,7 @@ class SimNode(Node):
         return self._tick_period() * self._stride
 
     def _describe(self, p: Params) -> str:
-        torsion = f', {self._sim.scheme.describe(p)}' if p.model == 'M2' else ''
+        torsion = f', {scheme_class(p).describe(p)}' if p.model == 'M2' else ''
         return (f'{p.model}{torsion}, alpha={p.alpha:g}, N2={p.N2}, start={self._sim.start}, '
                 f'Omega0={p.Omega0:g} rad/s, W0={p.W0:g} N')
 
