@@ -1,8 +1,8 @@
-"""The README's interface tables, written from the declarations (a test keeps the README in step).
+"""The interface tables of docs/ros.md, written from the declarations (a test keeps them in step).
 
-``python -m drill_twin.interface.docs`` prints them; paste them between the README's markers
-``<!-- topics:begin -->`` / ``<!-- topics:end -->`` and ``<!-- params:begin -->`` /
-``<!-- params:end -->``.
+``python -m drill_twin.interface.docs`` prints them; ``--update docs/ros.md`` writes them between
+the page's markers ``<!-- topics:begin -->`` / ``<!-- topics:end -->`` and
+``<!-- params:begin -->`` / ``<!-- params:end -->``.
 """
 from __future__ import annotations
 
