@@ -4,8 +4,9 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
 python="${PYTHON:-python3}"
+started=$SECONDS
 if [ ! -x "$venv/bin/python" ]; then
-    echo "drill_twin: creating $venv (first run: about a minute)" >&2
+    echo "drill_twin: creating $venv (first run: a few minutes, most of it pip)" >&2
     "$python" -m venv "$venv"
 fi
 stamp="$venv/.drill_twin-stamp"
@@ -19,6 +20,7 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
         -e "$root" 2>&1 | grep -v "^WARNING: Location" >&2 || true
     "$venv/bin/python" -c "import drill_twin, rclpy, numba" || { echo "drill_twin: install failed" >&2; exit 1; }
     echo "$want" > "$stamp"
+    echo "drill_twin: the venv took $(( SECONDS - started )) s; from now on it is reused" >&2
 fi
 export VIRTUAL_ENV="$venv"
 # lib/drill_twin holds the console scripts, where `ros2 run` looks for them (setup.cfg script_dir)

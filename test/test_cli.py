@@ -173,3 +173,14 @@ def test_a_live_runs_files_stay_in_its_bag_so_report_takes_the_glob(ros_domain, 
                         cwd=tmp_path)
     assert report.returncode == 0, report.stderr
     assert json.loads(report.stdout)
+
+
+def test_a_long_command_shows_progress_in_a_log_too(tmp_path):
+    """`controllers` writes its progress lines on stderr when it is no terminal (a log, CI)."""
+    done = subprocess.run([sys.executable, '-m', 'drill_twin.apps.controllers', '--quick',
+                           '--no-figures'], capture_output=True, text=True, timeout=600,
+                          cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.startswith('controllers: ')]
+    assert lines and lines[-1].startswith('controllers: 48/48 runs done, 0 running, 0 failed')
+    assert 'ETA 0 s' in lines[-1] and 'M1_series' in done.stdout

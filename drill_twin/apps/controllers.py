@@ -441,10 +441,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def run_args(args: argparse.Namespace) -> int:
     """Run the study as the parsed arguments say; print the table or JSON records."""
+    from drill_twin.apps.sweep.summary import Progress
+    line: list[Progress] = []
+    started = time.monotonic()
+
     def progress(done: int, total: int) -> None:
-        if sys.stderr.isatty() and not args.json:
-            print(f'\rcontrollers: {done}/{total} runs', end='' if done < total else '\n',
-                  file=sys.stderr, flush=True)
+        # redrawn on a terminal, a line every 10 s otherwise (a log, CI): the sweep's progress
+        if not line:
+            line.append(Progress(total, 0, enabled=not args.json, label='controllers'))
+            line[0].t0 = started
+        line[0].update(done, 0, min(max(1, args.jobs), total - done))
+        if done == total:
+            line[0].finish()
 
     t0 = time.perf_counter()
     records = run_study(args.scenario, None if args.no_figures else args.out, args.duration,

@@ -36,8 +36,9 @@ class Progress:
     """
 
     def __init__(self, total: int, reused: int, enabled: bool = True, every: float = 10.0,
-                 stream=None) -> None:
+                 stream=None, label: str = 'sweep') -> None:
         self.stream = stream or sys.stderr
+        self.label = label
         self.total, self.reused, self.enabled = total, reused, enabled
         self.tty = bool(getattr(self.stream, 'isatty', lambda: False)())
         self.every = 0.5 if self.tty else every
@@ -56,7 +57,8 @@ class Progress:
         speed = f'{rate:.3g} runs/s' if math.isfinite(rate) else 'starting'
         lost = f', {self.lost} lost (task errors)' if self.lost else ''
         left -= self.lost
-        return (f'sweep: {finished}/{self.total} runs done{earlier}, {self.running} running, '
+        return (f'{self.label}: {finished}/{self.total} runs done{earlier}, '
+                f'{self.running} running, '
                 f'{self.failed} failed{lost}; {speed}, elapsed {format_duration(elapsed)}, '
                 f'ETA {format_duration(eta) if left > 0 else "0 s"}')
 
