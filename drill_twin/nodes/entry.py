@@ -34,7 +34,10 @@ def quiet_start(label: str = '') -> None:
 
 
 def _main(module: str) -> None:
-    quiet_start(module)
+    try:   # a SIGINT may land while the handlers are being installed: Python's own handler
+        quiet_start(module)
+    except KeyboardInterrupt:
+        _quiet_exit()
     try:
         main = importlib.import_module(f'drill_twin.nodes.{module}').main
     except KeyboardInterrupt:
