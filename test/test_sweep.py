@@ -359,3 +359,16 @@ def test_out_dir_that_is_not_a_sweep_is_refused(tmp_path, capsys):
     (tmp_path / 'busy' / 'thesis.tex').write_text('x')
     assert main([str(spec), '--out', str(tmp_path / 'busy'), '--serial']) == 2
     assert 'not a sweep output directory' in capsys.readouterr().err
+
+
+def test_the_table_and_the_summary_carry_their_units(small_reference):
+    import pyarrow.parquet as pq
+    _, out = small_reference
+    schema = pq.read_schema(Path(out) / 'sweep.parquet')
+    units = json.loads(schema.metadata[b'drill_twin.units'])
+    assert units['rop_mean'] == 'm/s' and units['rop_mean_sem'] == 'm/s'
+    assert units['W0'] == 'N' and units['Omega0'] == 'rad/s' and units['mse_mean'] == 'Pa'
+    assert schema.field('stick_fraction').metadata == {b'unit': b'-'}
+    assert table(out).rop_mean.max() < 0.1   # m/s, as said (m/h would read ~30)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['units']['rop_mean'] == 'm/s' and summary['units']['W0'] == 'N'

@@ -160,5 +160,16 @@ class RunMetrics:
         return '\n'.join(f'{q:<{wq}}  {v:>{wv}}  {u}' for q, v, u in rows)
 
 
+#: the SI unit of every `RunMetrics` field (tables and files carry these; plots may rescale)
+METRIC_UNITS: dict[str, str] = {
+    'window': 's', 'dominant_frequency_hz': 'Hz', 'frequency_resolution_hz': 'Hz',
+    'omega_nominal': 'rad/s', 'omega_min': 'rad/s', 'omega_max': 'rad/s', 'omega_mean': 'rad/s',
+    'severity': '-', 'severity_sliding_mean': '-', 'stick_fraction': '-',
+    'backward_fraction': '-', 'bounce_fraction': '-', 'rop_mean': 'm/s', 'mse_mean': 'Pa',
+    'T_mean': 'N m', 'W_mean': 'N', 'd_mean': 'm',
+}
+assert set(METRIC_UNITS) == set(RunMetrics.__dataclass_fields__)
+
+
 def _num(value: float, spec: str, nan_text: str) -> str:
     return nan_text if math.isnan(value) else format(value, spec)

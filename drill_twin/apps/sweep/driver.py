@@ -16,7 +16,7 @@ from typing import Any
 
 from drill_twin.apps.sweep import run as core
 from drill_twin.apps.sweep.engines import BatchSizer, Engine
-from drill_twin.apps.sweep.spec import Spec, SpecError
+from drill_twin.apps.sweep.spec import SweepSpec, SpecError
 from drill_twin.apps.sweep.summary import Progress, write_summary
 from drill_twin.apps.sweep.table import JOURNAL, Journal, build_table, write_table
 
@@ -92,7 +92,7 @@ class OutLock:
                 pass
 
 
-def _write_spec(spec: Spec, out: Path) -> None:
+def _write_spec(spec: SweepSpec, out: Path) -> None:
     import yaml
 
     text = yaml.safe_dump(spec.resolved(), sort_keys=False, default_flow_style=None, width=100)
@@ -100,7 +100,7 @@ def _write_spec(spec: Spec, out: Path) -> None:
                                    + text)
 
 
-def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None = None,
+def run_sweep(spec: SweepSpec, out: str | Path, engine: Engine, *, batch: int | None = None,
               retry_failed: bool = False, maps: bool = True, progress: bool = True
               ) -> dict[str, Any]:
     """Compute what `out` lacks of `spec` on `engine`; return the summary (as summary.json).
@@ -128,7 +128,7 @@ def run_sweep(spec: Spec, out: str | Path, engine: Engine, *, batch: int | None 
 class _Session:
     """One sweep session into a locked output directory (`run_sweep`)."""
 
-    def __init__(self, spec: Spec, out: Path, engine: Engine, batch: int | None,
+    def __init__(self, spec: SweepSpec, out: Path, engine: Engine, batch: int | None,
                  retry_failed: bool, progress: bool) -> None:
         self.spec, self.out, self.engine, self.batch = spec, out, engine, batch
         self.journal = Journal(out)   # reads what is done; writes nothing yet
@@ -253,7 +253,7 @@ class _Session:
         return write_summary(spec, df, info, out)
 
 
-def _draw(spec: Spec, df, out: Path) -> list[Path]:
+def _draw(spec: SweepSpec, df, out: Path) -> list[Path]:
     from drill_twin.apps.sweep.maps import draw_maps
 
     return draw_maps(spec, df, out)

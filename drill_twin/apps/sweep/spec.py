@@ -19,10 +19,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from drill_twin.errors import DrillTwinError
 from drill_twin.apps.sweep import run as core
+from drill_twin.errors import DrillTwinError
+from drill_twin.model.schemes.base import STARTS
 
-__all__ = ['SweepError', 'SpecError', 'Point', 'Run', 'Spec', 'load_spec', 'parse_spec',
+__all__ = ['SweepError', 'SpecError', 'Point', 'Run', 'SweepSpec', 'load_spec', 'parse_spec',
            'axis_values', 'axis_length', 'perturbation_of', 'run_key', 'KEYS', 'MAX_RUNS']
 
 KEYS = {
@@ -43,7 +44,6 @@ KEYS = {
     'maps': 'the two axes of the heat maps, [X, Y] (default: the first two numeric axes)',
     'batch': 'runs per task sent to a worker (default: sized to about a second of work)',
 }
-STARTS = ('paper', 'nominal')
 
 
 class SweepError(DrillTwinError, RuntimeError):
@@ -76,7 +76,7 @@ class Run:
 
 
 @dataclass(frozen=True)
-class Spec:
+class SweepSpec:
     """A validated sweep: its settings, points and runs (in table order)."""
 
     path: Path
@@ -253,7 +253,7 @@ def _describe(values: Mapping[str, Any], case: str | None) -> str:
 MAX_RUNS = 10_000
 
 
-def load_spec(path: str | Path, max_runs: float = MAX_RUNS) -> Spec:
+def load_spec(path: str | Path, max_runs: float = MAX_RUNS) -> SweepSpec:
     """Read and validate SPEC.yaml; SpecError (one line) if anything is wrong.
 
     A non-UTF-8 file or a key given twice is refused; so is a spec of more than `max_runs` runs
@@ -273,7 +273,7 @@ def load_spec(path: str | Path, max_runs: float = MAX_RUNS) -> Spec:
     return parse_spec(raw, path, max_runs)
 
 
-def parse_spec(raw: Any, path: str | Path = 'SPEC', max_runs: float = MAX_RUNS) -> Spec:
+def parse_spec(raw: Any, path: str | Path = 'SPEC', max_runs: float = MAX_RUNS) -> SweepSpec:
     """Validate a spec already read from YAML (`path` names it in errors and anchors `base`)."""
     path = Path(path)
     name = str(path)
@@ -290,7 +290,7 @@ def parse_spec(raw: Any, path: str | Path = 'SPEC', max_runs: float = MAX_RUNS) 
             from None
 
 
-def _parse(raw: dict[str, Any], path: Path, max_runs: float) -> Spec:
+def _parse(raw: dict[str, Any], path: Path, max_runs: float) -> SweepSpec:
     base, overrides, base_params = _base(raw, path)
     settings = _settings(raw)
     _check_size(raw, settings['runs'], max_runs, base_params, settings['duration'])
@@ -307,13 +307,13 @@ def _parse(raw: dict[str, Any], path: Path, max_runs: float) -> Spec:
                             f'keys of config/paper.yaml: {", ".join(known)})')
     points = _points(base_params, grid, cases, varied, settings)
     name = raw.get('name') or path.stem
-    return Spec(path=path, name=str(name), description=str(raw.get('description') or ''),
-                base=base, overrides=overrides, axes=axes, cases=cases,
-                runs_per_point=settings['runs'], perturbation=settings['perturbation'],
-                seed=settings['seed'], duration=settings['duration'], start=settings['start'],
-                sample_period=settings['sample_period'], maps=_maps(raw.get('maps'), axes, points),
-                batch=settings['batch'], varied=varied, points=points,
-                runs=_runs(points, settings))
+    return SweepSpec(
+        path=path, name=str(name), description=str(raw.get('description') or ''), base=base,
+        overrides=overrides, axes=axes, cases=cases, runs_per_point=settings['runs'],
+        perturbation=settings['perturbation'], seed=settings['seed'],
+        duration=settings['duration'], start=settings['start'],
+        sample_period=settings['sample_period'], maps=_maps(raw.get('maps'), axes, points),
+        batch=settings['batch'], varied=varied, points=points, runs=_runs(points, settings))
 
 
 def _base(raw: dict[str, Any], path: Path) -> tuple[str | None, dict[str, Any], Any]:

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
+from drill_twin.apps.sweep.table import column_units
 from drill_twin.pipeline.batch import json_ready
 
 __all__ = ['Progress', 'write_summary', 'format_duration', 'KEY_METRICS']
@@ -123,6 +124,7 @@ def write_summary(spec, df, info: Mapping[str, Any], directory: str | Path) -> d
         'run_cpu_time_total_s': float(runs['cpu_time_s'].sum()),
         'failures': [{'point': int(r['point']), 'run': int(r['run']), 'error': r['error']}
                      for _, r in failed.head(50).iterrows()],
+        'units': column_units(['case', *spec.varied, *KEY_METRICS, 'growth_rate']),
         'metric_ranges_over_points': metric_ranges,
         'point_means': point_list,
     }

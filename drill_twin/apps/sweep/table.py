@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 import os
 import time
@@ -23,9 +24,9 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 from drill_twin.apps.sweep import run as core
-from drill_twin.apps.sweep.spec import Spec, SpecError
+from drill_twin.apps.sweep.spec import SweepSpec, SpecError
 
-__all__ = ['Journal', 'build_table', 'write_table', 'JOURNAL', 'TABLE', 'REGIMES',
+__all__ = ['Journal', 'build_table', 'write_table', 'column_units', 'JOURNAL', 'TABLE', 'REGIMES',
            'STAT_SUFFIXES', 'regime_of']
 
 JOURNAL = 'runs.csv'
@@ -145,7 +146,7 @@ def regime_of(row: Mapping[str, float]) -> str:
     return '+'.join(found) if found else 'smooth'
 
 
-def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None = None):
+def build_table(spec: SweepSpec, journal: Journal, growth: Mapping[int, float] | None = None):
     """Build the tidy table (a DataFrame): the spec's runs found in the journal, and its points."""
     import pandas as pd
 
@@ -175,7 +176,7 @@ def build_table(spec: Spec, journal: Journal, growth: Mapping[int, float] | None
     return df
 
 
-def _run_row(spec: Spec, r, found: dict[str, str], metrics: list[str]) -> dict[str, Any]:
+def _run_row(spec: SweepSpec, r, found: dict[str, str], metrics: list[str]) -> dict[str, Any]:
     """Build the table row of one finished run (`found`: its journal line)."""
     point = spec.points[r.point]
     row: dict[str, Any] = {'kind': 'run', 'point': r.point, 'run': r.run}
@@ -195,7 +196,7 @@ def _run_row(spec: Spec, r, found: dict[str, str], metrics: list[str]) -> dict[s
     return row
 
 
-def _point_row(spec: Spec, point, done: list[dict[str, Any]], metrics: list[str],
+def _point_row(spec: SweepSpec, point, done: list[dict[str, Any]], metrics: list[str],
                growth: dict[int, float] | None) -> dict[str, Any]:
     """Build the table row of one point: counts and statistics over its finished runs `done`."""
     ok = [r for r in done if r['status'] == 'ok']
@@ -230,12 +231,50 @@ def _stats(m: str, values: list[float]) -> dict[str, float]:
             m + '_max': float(x.max()) if n else math.nan}
 
 
+def column_units(columns) -> dict[str, str]:
+    """Return the SI unit of each table column that has one.
+
+    Metrics (and their _std, _sem, _min, _max), parameters (the axes), times, the growth rate.
+    """
+    from drill_twin.analysis.results import METRIC_UNITS
+    from drill_twin.model.params import SPECS
+
+    out = {}
+    for c in columns:
+        base = c
+        for suffix in ('_std', '_sem', '_min', '_max'):
+            if c.endswith(suffix) and c[:-len(suffix)] in METRIC_UNITS:
+                base = c[:-len(suffix)]
+        if base in METRIC_UNITS:
+            out[c] = METRIC_UNITS[base]
+        elif c in SPECS and SPECS[c].unit:
+            out[c] = SPECS[c].unit
+        elif c.endswith('_time_s'):
+            out[c] = 's'
+        elif c == 'growth_rate':
+            out[c] = '1/s'
+    return out
+
+
 def write_table(df, directory: Path) -> Path:
-    """Write the table as Parquet, atomically (a reader never sees half a file)."""
+    """Write the table as Parquet, atomically (a reader never sees half a file).
+
+    The units go into the schema: each field's metadata ``unit`` and the table's
+    ``drill_twin.units`` (a JSON object column -> unit), read back by
+    ``pyarrow.parquet.read_schema(path)``.
+    """
     path = Path(directory) / TABLE
     tmp = path.with_name(path.name + '.tmp')
     try:
-        df.to_parquet(tmp, index=False)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        units = column_units(df.columns)
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        fields = [f.with_metadata({'unit': units[f.name]}) if f.name in units else f
+                  for f in table.schema]
+        meta = {**(table.schema.metadata or {}), b'drill_twin.units': json.dumps(units).encode()}
+        pq.write_table(table.cast(pa.schema(fields, metadata=meta)), tmp)
     except ImportError as exc:
         raise SpecError(f'writing {path} needs pandas and pyarrow ({exc})') from None
     os.replace(tmp, path)
