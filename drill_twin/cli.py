@@ -22,21 +22,33 @@ __all__ = ['main']
 
 
 class _Progress:
-    """A one-line progress bar on stderr for long runs, updated at most every 0.2 s of wall time."""
+    """Progress of a long run on stderr.
+
+    A bar redrawn on a terminal (at most every 0.2 s); else (a log, CI) a plain line every 5 s,
+    and at the end of a run that took that long.
+    """
 
     def __init__(self, label: str, enabled: bool = True) -> None:
-        self.label, self.enabled, self._last = label, enabled and sys.stderr.isatty(), 0.0
+        self.label, self.enabled, self._last = label, enabled, 0.0
+        self.tty = sys.stderr.isatty()
+        self._started = time.monotonic()
 
     def __call__(self, done: float, total: float) -> None:
         now = time.monotonic()
-        if not self.enabled or (now - self._last < 0.2 and done < total):
+        every = 0.2 if self.tty else 5.0
+        if not self.enabled or now - (self._last or self._started) < every and (
+                done < total or not self.tty and not self._last):
             return
         self._last = now
-        filled = int(30 * done / total)
-        sys.stderr.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] '
-                         f'{done:7.1f}/{total:.1f} s')
-        if done >= total:
-            sys.stderr.write('\n')
+        if self.tty:
+            filled = int(30 * done / total)
+            sys.stderr.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] '
+                             f'{done:7.1f}/{total:.1f} s')
+            if done >= total:
+                sys.stderr.write('\n')
+        else:
+            sys.stderr.write(f'{self.label}: {done:.1f} of {total:.1f} s simulated, '
+                             f'{now - self._started:.0f} s elapsed\n')
         sys.stderr.flush()
 
 
@@ -237,10 +249,17 @@ def _cmd_live(args: argparse.Namespace) -> int:
             raise ConfigError('--record', str(record), f'a bag path whose directory is writable '
                               f'({parent}: {exc.strerror or exc})') from None
 
-    def progress(p) -> None:
-        if not args.json and sys.stderr.isatty():
+    last_line = [time.monotonic()]
+
+    def progress(p) -> None:   # redrawn on a terminal; a line every 5 s in a log (or CI)
+        if args.json:
+            return
+        if sys.stderr.isatty():
             sys.stderr.write('\r' + p.format())
-            sys.stderr.flush()
+        elif time.monotonic() - last_line[0] >= 5.0:
+            last_line[0] = time.monotonic()
+            sys.stderr.write('live: ' + p.format().strip() + '\n')
+        sys.stderr.flush()
 
     if view is not None:
         print(f'Foxglove: open ws://{args.view_address}:{args.view_port} (layout '

@@ -59,3 +59,18 @@ def test_a_recording_as_fast_as_possible_is_complete(ros_domain, tmp_path):
     assert summary.samples == int(duration * rate)
     assert counts['/drill/joint_states'] == summary.samples
     assert counts['/drill/bit/depth_of_cut'] == summary.samples
+
+
+def test_live_writes_a_progress_line_every_few_seconds_into_a_log(ros_domain, tmp_path):
+    """Not a terminal (a log, CI): `drill-twin live` still says where it is, every 5 s."""
+    import os
+    import subprocess
+    import sys
+    env = {**os.environ, 'ROS_DOMAIN_ID': ros_domain}
+    done = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'live', '--duration', '12',
+                           '--no-record'], capture_output=True, text=True, timeout=120,
+                          cwd=tmp_path, env=env)
+    assert done.returncode == 0, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.startswith('live: t = ')]
+    assert 1 <= len(lines) <= 3, done.stderr   # 12 s of real time, a line every 5 s
+    assert 'omega mean' in done.stdout
