@@ -354,14 +354,16 @@ def _cmd_report(args: argparse.Namespace) -> int:
         params = load_run(args.path).params.replace(**parse_overrides(args.set))
     else:
         params = None
-    _output_dir(args.out)   # a file, a path under a file, /proc/x: one line before any work
+    # a directory of its own per bag, so reports of several runs do not overwrite each other
+    out = args.out or f'out/report_{Path(args.path.rstrip("/")).name.removesuffix(".mcap")}'
+    _output_dir(out)   # a file, a path under a file, /proc/x: one line before any work
     try:
-        report = make_report(args.path, args.out, params=params)
+        report = make_report(args.path, out, params=params)
     except OSError as exc:   # a full disk while writing the figures (a BagError: as it is)
         from drill_twin.errors import DrillTwinError
         if isinstance(exc, DrillTwinError):
             raise
-        print(f'drill-twin report: error: {exc.filename or args.out}: cannot be written '
+        print(f'drill-twin report: error: {exc.filename or out}: cannot be written '
               f'({exc.strerror or exc})', file=sys.stderr)
         return 1
     return _show(report, args.json)
@@ -531,7 +533,7 @@ def _parser() -> argparse.ArgumentParser:
                         description='figures and a metrics table of any bag (live or batch)')
     sp.set_defaults(func=_cmd_report)
     sp.add_argument('path', help='bag directory or .mcap file')
-    sp.add_argument('--out', default='out/report', help='output directory (default out/report)')
+    sp.add_argument('--out', help='output directory (default out/report_<the bag\'s name>)')
     sp.add_argument('--config', help="parameter file, if the bag does not carry its own")
     sp.add_argument('--set', action='append', metavar='KEY=VALUE', help='override a parameter')
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')

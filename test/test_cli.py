@@ -184,3 +184,11 @@ def test_a_long_command_shows_progress_in_a_log_too(tmp_path):
     lines = [line for line in done.stderr.splitlines() if line.startswith('controllers: ')]
     assert lines and lines[-1].startswith('controllers: 48/48 runs done, 0 running, 0 failed')
     assert 'ETA 0 s' in lines[-1] and 'M1_series' in done.stdout
+
+
+def test_report_writes_into_a_directory_named_after_its_bag(tmp_path):
+    done = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'report', str(BAG)],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / 'out' / f'report_{Path(BAG).name}'
+    assert (out / 'metrics.json').is_file() and (out / 'omega.png').stat().st_size > 10_000
