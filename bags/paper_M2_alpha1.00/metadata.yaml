@@ -5,7 +5,7 @@ rosbag2_bagfile_information:
     nanoseconds: 99990000000
   starting_time:
     nanoseconds_since_epoch: 10000000
-  message_count: 150481
+  message_count: 170481
   topics_with_message_count:
   - topic_metadata:
       name: /drill/joint_states
@@ -316,6 +316,28 @@ rosbag2_bagfile_information:
       type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
     message_count: 10000
   - topic_metadata:
+      name: /drill/top_drive/motor_torque
+      type: std_msgs/msg/Float64
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
+    message_count: 10000
+  - topic_metadata:
       name: /drill/bit/regime
       type: std_msgs/msg/UInt8
       serialization_format: cdr
@@ -336,6 +358,28 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_6138bd83d8c3569cb80a667db03cfc1629f529fee79d944c39c34e352e72f010
+    message_count: 10000
+  - topic_metadata:
+      name: /drill/top_drive/measurement
+      type: sensor_msgs/msg/JointState
+      serialization_format: cdr
+      offered_qos_profiles:
+      - history: keep_last
+        depth: 10
+        reliability: reliable
+        durability: volatile
+        deadline:
+          sec: 9223372036
+          nsec: 854775807
+        lifespan:
+          sec: 9223372036
+          nsec: 854775807
+        liveliness: system_default
+        liveliness_lease_duration:
+          sec: 9223372036
+          nsec: 854775807
+        avoid_ros_namespace_conventions: false
+      type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
     message_count: 10000
   - topic_metadata:
       name: /drill/bit/severity
@@ -501,6 +545,6 @@ rosbag2_bagfile_information:
       nanoseconds_since_epoch: 10000000
     duration:
       nanoseconds: 99990000000
-    message_count: 150481
+    message_count: 170481
   custom_data: {}
   ros_distro: jazzy
