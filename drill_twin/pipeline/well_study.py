@@ -10,6 +10,8 @@ after t_stats, and the analytic int f_s dx and steady dynamic torque at the set-
 from __future__ import annotations
 
 import argparse
+import copy
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -19,9 +21,9 @@ import numpy as np
 from drill_twin.model.params import Params, load_params, parse_overrides
 from drill_twin.model.schemes import scheme_class
 from drill_twin.model.simulator import Simulator
-from drill_twin.model.well import dynamic_torque, static_torque
+from drill_twin.model.well import dynamic_torque, parse_well, static_torque
 
-__all__ = ['well_statistics', 'main']
+__all__ = ['well_statistics', 'trace_statistics', 'peer_statistics', 'VARIANTS', 'main']
 
 _RPM = 30.0 / math.pi
 
@@ -38,22 +40,38 @@ def well_statistics(p: Params, duration: float = 60.0, t_stats: float = 30.0,
     t0 = time.perf_counter()
     traj = sim.run(duration, sample_period=sample_period)
     wall = time.perf_counter() - t0
-    t, om, ts = traj['t'], traj['omega'], traj['surface_torque']
-    th = p.well.omega_th
-    moving = np.nonzero(np.abs(om) > 1e-3)[0]
-    slip = np.nonzero(np.abs(om) >= th)[0]
-    late = t > t_stats
     sp = p.well.drive.setpoint if p.well.drive is not None else p.Omega0
-    # slip onsets: rises through the set-point speed with the bit stuck since the last one
+    stats = trace_statistics(traj['t'], traj['omega'], traj['surface_torque'],
+                             p.well.omega_th, sp, t_stats)
+    return {'cells': float(scheme_class(p).grid_points(p)), 'dt_ms': sim.max_step * 1e3, **stats,
+            'static_torque': static_torque(p.well), 'dynamic_torque': dynamic_torque(p.well, sp),
+            'speed_factor': duration / wall}
+
+
+def trace_statistics(t: np.ndarray, omega: np.ndarray, surface_torque: np.ndarray,
+                     omega_th: float, setpoint: float, t_stats: float = 30.0) -> dict[str, float]:
+    """The start-up statistics of a bit-speed [rad/s] and surface-torque [N m] trace over t [s].
+
+    First motion (|omega| > 1e-3 rad/s) and first slip (|omega| >= omega_th) [s], the peak surface
+    torque [N m], the period [s] (mean time between the bit's rises through `setpoint` after
+    `t_stats`, each after a stick) and the ranges after `t_stats` (speed in rpm, torque in N m).
+    Any solver's trace fits (the peer code's CSV: ``--peer``).
+    """
+    t, om, ts = (np.asarray(a, dtype=float) for a in (t, omega, surface_torque))
+    moving = np.nonzero(np.abs(om) > 1e-3)[0]
+    slip = np.nonzero(np.abs(om) >= omega_th)[0]
+    late = t > t_stats
+    # slip onsets: rises through the set-point speed with the bit stuck since the last one (or
+    # since the start), counted from the start so that a rise late in a slip is not an onset
     stuck = np.abs(om) < 1e-3
-    onsets, last = [], -1
-    for i in np.nonzero((om[1:] >= sp) & (om[:-1] < sp) & late[1:])[0]:
-        if last < 0 or np.any(stuck[last:i]):
-            onsets.append(t[i])
+    onsets, last = [], 0
+    for i in np.nonzero((om[1:] >= setpoint) & (om[:-1] < setpoint))[0]:
+        if np.any(stuck[last:i + 1]):
+            if t[i] > t_stats:
+                onsets.append(t[i])
             last = i
-    period = float(np.mean(np.diff(onsets))) if len(onsets) > 2 else math.nan
+    period = float(np.mean(np.diff(onsets))) if len(onsets) > 1 else math.nan
     return {
-        'cells': float(scheme_class(p).grid_points(p)), 'dt_ms': sim.max_step * 1e3,
         'first_motion_s': float(t[moving[0]]) if moving.size else math.nan,
         'first_slip_s': float(t[slip[0]]) if slip.size else math.nan,
         'peak_surface_torque': float(np.max(ts)),
@@ -61,9 +79,54 @@ def well_statistics(p: Params, duration: float = 60.0, t_stats: float = 30.0,
         'bit_rpm_min': float(np.min(om[late])) * _RPM,
         'bit_rpm_max': float(np.max(om[late])) * _RPM,
         'surface_min': float(np.min(ts[late])), 'surface_max': float(np.max(ts[late])),
-        'static_torque': static_torque(p.well), 'dynamic_torque': dynamic_torque(p.well, sp),
-        'speed_factor': duration / wall,
     }
+
+
+def _bha(raw: dict, **changes: float) -> dict:
+    """A copy of a raw `well:` mapping with its bottom section (the BHA) changed."""
+    out = copy.deepcopy(dict(raw))
+    out['sections'][0].update(changes)
+    return out
+
+
+def _their_bha_J(raw: dict) -> dict:
+    return _bha(raw, J=raw['sections'][0]['J'] * math.pi)
+
+
+def _their_collar(raw: dict) -> dict:
+    # the pipe's wave speed in the collars: rho_c G_p / G_c, area scaled to keep the weight
+    bha, pipe = raw['sections'][0], raw['sections'][-1]
+    rho = bha['rho'] * bha['G'] / pipe['G']
+    return _bha(raw, rho=rho, area=bha['area'] * bha['rho'] / rho)
+
+
+#: the peer code's four differences (docs/well.md), as changes of Well B's raw `well:` mapping
+VARIANTS = {
+    'physical': lambda raw: dict(raw),
+    'BHA J x pi (their averaged polar moment)': _their_bha_J,
+    "their collar (the pipe's wave speed, their joint ratio)": _their_collar,
+    "both (their code's string)": lambda raw: _their_collar(_their_bha_J(raw)),
+    'c_v = 0 (no damping)': lambda raw: {**raw, 'c_v': 0.0},
+    'c_v x 2': lambda raw: {**raw, 'c_v': 2.0 * raw['c_v']},
+}
+
+
+def peer_statistics(csv: str | Path, omega_th: float, setpoint: float,
+                    t_stats: float = 30.0) -> dict[str, float]:
+    """The statistics of a peer's trace: a CSV with columns t [s], omega [rad/s] (the bit) and
+    surface_torque [N m] (the string at the top; scripts/peer/run_wellb.m writes one)."""
+    with open(csv) as f:
+        names = [c.split('[')[0].strip() for c in f.readline().split(',')]
+    data = np.loadtxt(csv, delimiter=',', skiprows=1)
+    col = {n: data[:, k] for k, n in enumerate(names)}
+    return trace_statistics(col['t'], col['omega'], col['surface_torque'], omega_th, setpoint,
+                            t_stats)
+
+
+def _row(label: str, r: dict) -> str:
+    return (f"| {label} | {r['first_motion_s']:.2f} | {r['first_slip_s']:.2f} | "
+            f"{r['peak_surface_torque']:.0f} | {r['period_s']:.2f} | {r['bit_rpm_min']:.1f} .. "
+            f"{r['bit_rpm_max']:.1f} | {r['surface_min']:.0f} .. {r['surface_max']:.0f} |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,7 +137,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--duration', type=float, default=60.0)
     ap.add_argument('--grids', default='1.6e-3,8e-4,4e-4', help='wave_dt values [s]')
     ap.add_argument('--set', action='append', metavar='KEY=VALUE', help='override (repeatable)')
+    ap.add_argument('--variants', action='store_true',
+                    help="run the peer code's differences one by one (VARIANTS) at --grids' first")
+    ap.add_argument('--peer', metavar='CSV', help='add the row of a peer trace (peer_statistics)')
     args = ap.parse_args(argv)
+    if args.variants:
+        dt = float(args.grids.split(',')[0])
+        base = load_params(args.config, {**parse_overrides(args.set), 'wave_dt': dt})
+        sp = base.well.drive.setpoint if base.well.drive is not None else base.Omega0
+        print('| run | first motion [s] | first slip [s] | peak surface torque [N m] | period [s] '
+              '| bit speed after 30 s [rpm] | surface torque after 30 s [N m] |')
+        print('|---|---|---|---|---|---|---|')
+        for label, change in VARIANTS.items():
+            p = dataclasses.replace(base, well=parse_well(change(dict(base.well.raw))))
+            print(_row(label, well_statistics(p, args.duration)), flush=True)
+        if args.peer:
+            print(_row(f'peer code ({Path(args.peer).name})',
+                       peer_statistics(args.peer, base.well.omega_th, sp)))
+        return 0
     rows = []
     for dt in (float(x) for x in args.grids.split(',')):
         p = load_params(args.config, {**parse_overrides(args.set), 'wave_dt': dt})
