@@ -28,8 +28,8 @@ class _Progress:
     and at the end of a run that took that long.
     """
 
-    def __init__(self, label: str, enabled: bool = True) -> None:
-        self.label, self.enabled, self._last = label, enabled, 0.0
+    def __init__(self, label: str, enabled: bool = True, unit: str = 's simulated') -> None:
+        self.label, self.enabled, self._last, self.unit = label, enabled, 0.0, unit
         self.tty = sys.stderr.isatty()
         self._started = time.monotonic()
 
@@ -42,13 +42,15 @@ class _Progress:
         self._last = now
         if self.tty:
             filled = int(30 * done / total)
-            sys.stderr.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] '
-                             f'{done:7.1f}/{total:.1f} s')
+            count = (f'{done:7.1f}/{total:.1f} s' if self.unit == 's simulated'
+                     else f'{done:g}/{total:g} {self.unit}')
+            sys.stderr.write(f'\r{self.label} [{"#" * filled}{"." * (30 - filled)}] {count}')
             if done >= total:
                 sys.stderr.write('\n')
         else:
-            sys.stderr.write(f'{self.label}: {done:.1f} of {total:.1f} s simulated, '
-                             f'{now - self._started:.0f} s elapsed\n')
+            count = (f'{done:.1f} of {total:.1f} s simulated' if self.unit == 's simulated'
+                     else f'{done:g} of {total:g} {self.unit}')
+            sys.stderr.write(f'{self.label}: {count}, {now - self._started:.0f} s elapsed\n')
         sys.stderr.flush()
 
 
@@ -177,12 +179,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     p = _params(args)
     models = [args.model] if args.model else ['M2'] if p.well is not None else ['M1', 'M2']
-    if not args.json and sys.stderr.isatty():   # progress, like the bars: terminals only
-        print(f'benchmarking {", ".join(models)} ...', file=sys.stderr, flush=True)
+    progress = _Progress(f'bench {", ".join(models)}', not args.json, unit='runs')
     if args.model or p.well is not None:   # one model, with the configured torsion scheme
-        benches = [bench_model(p.replace(model=models[0]), args.duration, args.runs)]
+        benches = [bench_model(p.replace(model=models[0]), args.duration, args.runs,
+                               progress=progress)]
     else:            # M1, M2 by characteristics, M2 by elements
-        benches = bench_all(p, args.duration, args.runs)
+        benches = bench_all(p, args.duration, args.runs, progress=progress)
     interpreted = {m: interpreted_speed(m) for m in models} if args.interpreted else None
     if args.json:
         _print_json({'benches': [as_dict(b) for b in benches], 'interpreted_speed': interpreted})
@@ -195,7 +197,8 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
     from drill_twin.bench.simulate import convergence, format_convergence
 
     p = _params(args)
-    rows = convergence(p, args.duration, args.runs)
+    rows = convergence(p, args.duration, args.runs,
+                       progress=_Progress(f'convergence {p.model}', not args.json, unit='runs'))
     if args.json:
         _print_json({'model': p.model, 'alpha': p.alpha, 'duration': args.duration,
                      'runs': args.runs, 'rows': [r.__dict__ for r in rows]})

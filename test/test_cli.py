@@ -192,3 +192,17 @@ def test_report_writes_into_a_directory_named_after_its_bag(tmp_path):
     assert done.returncode == 0, done.stderr
     out = tmp_path / 'out' / f'report_{Path(BAG).name}'
     assert (out / 'metrics.json').is_file() and (out / 'omega.png').stat().st_size > 10_000
+
+
+def test_bench_and_convergence_report_each_run_done():
+    """`bench` and `convergence` call their progress (a line in a log) after every run."""
+    from drill_twin.bench.simulate import bench_model, convergence
+    from drill_twin.model.params import load_params
+    p = load_params(None, {'model': 'M1'})
+    calls = []
+    bench_model(p, duration=0.2, runs=2, progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(1, 4), (2, 4), (3, 4), (4, 4)]   # 2 runs at dt, 2 at dt/4
+    calls.clear()
+    convergence(p, duration=0.2, runs=2, dts=(2e-4,), n2s=(64,),
+                progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(k, 8) for k in range(1, 9)]   # dt, N2, and two upwind settings, 2 runs each

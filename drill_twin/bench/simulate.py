@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 from dataclasses import asdict, dataclass
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -61,25 +62,48 @@ def _refined(p: Params, refine: int) -> Params:
     return p.replace(**{key: getattr(p, key) / refine})
 
 
-def _ensemble(p: Params, duration: float, runs: int) -> tuple:
+class _Tally:
+    """Count finished runs for a ``progress(done, total)`` callback (None: count silently)."""
+
+    def __init__(self, total: int, progress: Optional[Callable[[float, float], None]]) -> None:
+        self.done, self.total, self.progress = 0, total, progress
+
+    def __call__(self) -> None:
+        self.done += 1
+        if self.progress is not None:
+            self.progress(self.done, self.total)
+
+
+def _ensemble(p: Params, duration: float, runs: int, tick: Callable[[], None] = lambda: None
+              ) -> tuple:
     # samples on grid times (every round(1 ms / dt) wave steps; elements: 1 ms): omega max and
     # the stick fraction are read off the samples, and samples interpolated between grid states
     # 1 ms apart would cut the stick fraction by ~3 % at the default grid (waves_bench does so too)
     sample = control_period(p, 1e-3, low=0.0)
-    results = [run_batch(p, duration, 'paper', sample_period=sample, perturbation=1e-6 * i)
-               for i in range(runs)]
+    results = []
+    for i in range(runs):
+        results.append(run_batch(p, duration, 'paper', sample_period=sample,
+                                 perturbation=1e-6 * i))
+        tick()
     stats = np.array([[getattr(r.metrics, s) for s in STATISTICS] for r in results])
     return results[0], stats
 
 
-def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4) -> ModelBench:
-    """Benchmark `p.model` in the paper scenario (compiles the kernel first, untimed)."""
+def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4,
+                progress: Optional[Callable[[float, float], None]] = None,
+                tick: Optional[Callable[[], None]] = None) -> ModelBench:
+    """Benchmark `p.model` in the paper scenario (compiles the kernel first, untimed).
+
+    `progress(done, total)` is called after each of the 2 `runs` runs (`tick()` instead, when
+    a caller counts runs over several benches).
+    """
     if runs < 2:
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
+    tick = tick or _Tally(2 * runs, progress)
     Simulator(p).run(0.01)  # compile and warm up
-    first, stats = _ensemble(p, duration, runs)
+    first, stats = _ensemble(p, duration, runs, tick)
     fine_p = _refined(p, refine)
-    fine_first, fine_stats = _ensemble(fine_p, duration, runs)
+    fine_first, fine_stats = _ensemble(fine_p, duration, runs, tick)
     mean, fine_mean = stats.mean(axis=0), fine_stats.mean(axis=0)
     spread, fine_spread = stats.std(axis=0, ddof=1), fine_stats.std(axis=0, ddof=1)
     std_error = np.sqrt((spread ** 2 + fine_spread ** 2) / runs)
@@ -101,13 +125,17 @@ def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int =
         z_score=dict(zip(STATISTICS, z.tolist())))
 
 
-def bench_all(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4
-              ) -> list[ModelBench]:
-    """`bench_model` for M1, M2 by characteristics and M2 by elements (the other keys of `p`)."""
-    return [bench_model(p.replace(model='M1'), duration, runs, refine),
-            bench_model(p.replace(model='M2', torsion_scheme='characteristics'), duration, runs,
-                        refine),
-            bench_model(p.replace(model='M2', torsion_scheme='elements'), duration, runs, refine)]
+def bench_all(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4,
+              progress: Optional[Callable[[float, float], None]] = None) -> list[ModelBench]:
+    """`bench_model` for M1, M2 by characteristics and M2 by elements (the other keys of `p`);
+    `progress(done, total)` after each of their 6 `runs` runs."""
+    if runs < 2:
+        raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
+    tick = _Tally(6 * runs, progress)
+    return [bench_model(q, duration, runs, refine, tick=tick)
+            for q in (p.replace(model='M1'),
+                      p.replace(model='M2', torsion_scheme='characteristics'),
+                      p.replace(model='M2', torsion_scheme='elements'))]
 
 
 @dataclass(frozen=True)
@@ -122,12 +150,14 @@ class ConvergenceRow:
 def convergence(p: Params, duration: float = 100.0, runs: int = 3,
                 dts: tuple[float, ...] = (4e-4, 2e-4, 1e-4, 5e-5),
                 n2s: tuple[int, ...] = (32, 64, 128, 256),
-                wave_dts: tuple[float, ...] = (2e-3, 1e-3, 5e-4, 2.5e-4)
+                wave_dts: tuple[float, ...] = (2e-3, 1e-3, 5e-4, 2.5e-4),
+                progress: Optional[Callable[[float, float], None]] = None
                 ) -> list[ConvergenceRow]:
     """Statistics of the paper scenario against the step, N2 and the cutting scheme.
 
     The step is dt (`dts`) for M1 and M2 by elements, wave_dt (`wave_dts`) for M2 by
     characteristics (`drill_twin.bench.waves` has the fuller study, with standard errors).
+    `progress(done, total)` is called after each run.
     """
     if runs < 2:
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
@@ -138,9 +168,9 @@ def convergence(p: Params, duration: float = 100.0, runs: int = 3,
     settings += [(f'N2 = {n2}', p.replace(N2=n2)) for n2 in n2s]
     settings += [(f'N2 = {n2}, upwind', p.replace(N2=n2, cutting_scheme='upwind'))
                  for n2 in (64, 256)]
-    rows = []
+    rows, tick = [], _Tally(len(settings) * runs, progress)
     for label, q in settings:
-        _, stats = _ensemble(q, duration, runs)
+        _, stats = _ensemble(q, duration, runs, tick)
         rows.append(ConvergenceRow(label, dict(zip(STATISTICS, stats.mean(axis=0).tolist())),
                                    dict(zip(STATISTICS, stats.std(axis=0, ddof=1).tolist()))))
     return rows
