@@ -159,17 +159,18 @@ def test_batch_bag_with_the_string(tmp_path):
     np.testing.assert_array_equal(traj.data, plain.data)   # the same samples as one run
     assert len(profiles) == 11 and profiles[0][0] == 0.0
     dt = profiles[1][1][1] / p.derived.wave_speed   # the wave step dx / c
-    for k, (t, x, omega, tau) in enumerate(profiles):   # at the grid time of each 0.05 s
-        assert 0.0 <= t - 0.05 * k < dt + 1e-9 and x.size == 385
+    for k, (t, x, omega, tau, stuck) in enumerate(profiles):   # at the grid time of each 0.05 s
+        assert 0.0 <= t - 0.05 * k < dt + 1e-9 and x.size == 385 and not stuck.any()
     bag = write_trajectory_bag(traj, tmp_path / 'string', profiles=profiles)
     with BagReader(bag) as reader:
         counts = {name: t.message_count for name, t in reader.topics.items()}
         records = list(reader)
     assert counts['/drill/profile'] == counts['/drill/markers'] == 11
+    assert counts['/drill/profile/stuck'] == 11
     assert [r.log_time_ns for r in records] == sorted(r.log_time_ns for r in records)
     got = [msgs.profile_values(deserialize(r.data, r.type_name)) for r in records
            if r.topic == '/drill/profile']
-    for (t, x, omega, tau), (t2, x2, omega2, torque) in zip(profiles, got):
+    for (t, x, omega, tau, _), (t2, x2, omega2, torque) in zip(profiles, got):
         assert t2 == pytest.approx(t, abs=1e-9)
         np.testing.assert_array_equal(x2, x)
         np.testing.assert_array_equal(omega2, omega)

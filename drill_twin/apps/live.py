@@ -247,6 +247,10 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     if schedule is not None:
         load_schedule(schedule).check_limits(params)   # validate before starting anything
     if drive is not None:
+        if params.well is not None and params.well.drive is not None:
+            raise ConfigError('drive', str(drive), "nothing with a well that has its own drive "
+                              "(well.drive in the parameter file runs the top drive's PI): "
+                              'remove one of the two')
         if schedule is not None:
             raise ConfigError('schedule', str(schedule), "nothing with a drive law (its "
                               "'setpoint' takes the schedule mapping)")

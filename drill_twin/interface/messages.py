@@ -32,7 +32,8 @@ __all__ = ['MESSAGE_CLASSES', 'PUBLICATIONS', 'stamp_of', 'seconds_of', 'regime_
            'drive_measurement_values', 'torque_command_msg', 'torque_command_values',
            'diagnostics_msg', 'clock_msg',
            'sampled_profile', 'profile_names', 'profile_message', 'profile_values',
-           'StringMarkers', 'z_rotation', 'speed_colour']
+           'stuck_message', 'stuck_values',
+           'StringMarkers', 'z_rotation', 'speed_colour', 'STUCK_COLOUR']
 
 _FIELDS = ('position', 'velocity', 'effort')
 MESSAGE_CLASSES = {'sensor_msgs/msg/JointState': JointState,
@@ -286,6 +287,37 @@ def profile_values(msg) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
             np.asarray(msg.velocity, dtype=np.float64), np.asarray(msg.effort, dtype=np.float64))
 
 
+def stuck_message(t: float, x, stuck, names: Optional[list[str]] = None) -> JointState:
+    """Build a ``profile/stuck`` message: position = depth x [m], effort = 1.0 where `stuck`.
+
+    `stuck` is the boolean mask of `Simulator.stuck` at the profile's points x, stamped at `t`
+    [s] as the profile; `names` as `profile_message`.
+
+    Raises
+    ------
+    ValueError
+        The arrays differ in length, or x holds a non-finite value.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    flags = np.asarray(stuck, dtype=bool).astype(np.float64)
+    if not (x.shape == flags.shape and x.ndim == 1):
+        raise ValueError(f'stuck arrays of shapes {x.shape}, {flags.shape}')
+    if not np.isfinite(x).all():
+        raise ValueError(f'non-finite profile depths at t = {t}: not published')
+    msg = JointState()
+    msg.header.stamp = stamp_of(t)
+    msg.name = profile_names(x) if names is None else names
+    msg.position = array('d', x.tobytes())
+    msg.effort = array('d', flags.tobytes())
+    return msg
+
+
+def stuck_values(msg) -> tuple[float, np.ndarray, np.ndarray]:
+    """Unpack a ``profile/stuck`` message: (t [s], x [m], stuck: a boolean mask)."""
+    return (seconds_of(msg.header.stamp), np.asarray(msg.position, dtype=np.float64),
+            np.asarray(msg.effort, dtype=np.float64) > 0.5)
+
+
 def z_rotation(angle: float) -> Quaternion:
     """Return the unit quaternion of a rotation by `angle` [rad] about z."""
     half = 0.5 * float(angle)
@@ -298,6 +330,8 @@ def speed_colour(omega, omega_red: float) -> np.ndarray:
 
 
 _LEVELS = 256   # colours of the string's palette
+#: the colour of the string's cells beside a stuck point (after the palette's levels)
+STUCK_COLOUR = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
 
 
 class StringMarkers:
@@ -307,8 +341,9 @@ class StringMarkers:
     widths `topics.MARKER_WIDTH_SCALE` times their size. Markers (namespace, id 0 each):
 
     * ``string``: LINE_LIST, one segment per grid cell, both vertices coloured by the cell's mean
-      angular speed, blue at 0 (or backward) to red at 3 Omega0 (`speed_colour`, 256 levels);
-      line width the pipe's outer diameter times the width scale;
+      angular speed, blue at 0 (or backward) to red at 3 Omega0 (`speed_colour`, 256 levels),
+      white (`STUCK_COLOUR`) where a point at either end of the cell is stuck; line width the
+      pipe's outer diameter times the width scale;
     * ``bit`` and ``top_drive``: ARROWs along their local x, at z = -(L1 + L2) and z = 0, turned
       about z by the bit angle phi and the top-drive angle theta (`z_rotation`);
     * ``bit_body`` and ``top_drive_body``: CYLINDERs at the same places.
@@ -328,7 +363,7 @@ class StringMarkers:
         pts = [Point(x=0.0, y=0.0, z=-float(v)) for v in self.x]
         self._points = [p for i in range(len(pts) - 1) for p in (pts[i], pts[i + 1])]
         self._palette = [ColorRGBA(r=float(s), g=0.0, b=float(1.0 - s), a=1.0)
-                         for s in np.linspace(0.0, 1.0, _LEVELS)]
+                         for s in np.linspace(0.0, 1.0, _LEVELS)] + [STUCK_COLOUR]
         self._width = 2.0 * float(params.r_po) * scale
         self._arrow = 3.0 * float(params.a) * scale
         self._body = 2.0 * float(params.a) * scale
@@ -348,8 +383,11 @@ class StringMarkers:
         m.pose.orientation = orientation if orientation is not None else Quaternion(w=1.0)
         return m
 
-    def message(self, t: float, omega, phi: float, theta: float) -> MarkerArray:
+    def message(self, t: float, omega, phi: float, theta: float, stuck=None) -> MarkerArray:
         """Build the MarkerArray at `t` [s] of node speeds `omega` [rad/s] and the two angles [rad].
+
+        `stuck` (optional): the boolean mask of the points held still (`Simulator.stuck`); the
+        cells beside a stuck point are drawn white.
 
         Raises
         ------
@@ -364,10 +402,15 @@ class StringMarkers:
         stamp = stamp_of(t)
         cells = 0.5 * (omega[1:] + omega[:-1])
         level = np.rint(speed_colour(cells, self.omega_red) * (_LEVELS - 1)).astype(np.intp)
-        palette = self._palette
-        string = self._marker(stamp, 'string', Marker.LINE_LIST, 0.0, palette[0])
+        string = self._marker(stamp, 'string', Marker.LINE_LIST, 0.0, self._palette[0])
         string.scale.x = self._width
         string.points = self._points
+        if stuck is not None and np.any(stuck):
+            held = np.asarray(stuck, dtype=bool)
+            if held.shape != self.x.shape:
+                raise ValueError(f'{held.size} stuck flags for {self.x.size} grid points')
+            level = np.where(held[1:] | held[:-1], _LEVELS, level)
+        palette = self._palette
         string.colors = [palette[k] for k in level for _ in (0, 1)]
         bit = self._marker(stamp, 'bit', Marker.ARROW, self.bottom,
                            ColorRGBA(r=1.0, g=0.85, b=0.0, a=1.0), z_rotation(phi))

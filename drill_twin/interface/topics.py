@@ -19,7 +19,8 @@ from drill_twin.interface import qos as Q
 from drill_twin.model.signals import JOINT_NAMES, JOINTS, SCALAR_TOPICS, UNITS, signal
 
 __all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', 'CLOCK',
-           'DIAGNOSTICS', 'DEPTH_OF_CUT', 'WEIGHT_SETPOINT', 'PROFILE', 'MARKERS', 'MARKER_FRAME',
+           'DIAGNOSTICS', 'DEPTH_OF_CUT', 'WEIGHT_SETPOINT', 'PROFILE', 'PROFILE_STUCK', 'MARKERS',
+           'MARKER_FRAME',
            'MARKER_WIDTH_SCALE', 'VIEW_FRAMES', 'STAMPED_HOME', 'PROFILE_TOPICS',
            'SPEED_COMMAND', 'WEIGHT_COMMAND', 'DRIVE_MEASUREMENT', 'TORQUE_COMMAND',
            'DRIVE_JOINTS', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
@@ -44,6 +45,7 @@ DEPTH_OF_CUT = 'bit/depth_of_cut_stamped'      # geometry_msgs/Vector3Stamped, v
 WEIGHT_SETPOINT = 'bit/weight_setpoint_stamped'   # geometry_msgs/WrenchStamped, force.z = W0
 PROFILE = 'profile'     # sensor_msgs/JointState, one entry per grid point along the string
 MARKERS = 'markers'     # visualization_msgs/MarkerArray, the 3-D schematic
+PROFILE_STUCK = 'profile/stuck'   # sensor_msgs/JointState, effort 1 where a grid point is held
 MARKER_FRAME = 'drill'  # the markers' frame: z up, the top drive at the origin
 #: the view's Foxglove channel (not a ROS topic): foxglove.FrameTransforms of frames top_drive and
 #: bit under MARKER_FRAME, so Foxglove's 3-D panel needs no tf
@@ -139,11 +141,17 @@ PROFILE_TOPICS: dict[str, Topic] = {
                    'dPhi/dx (T0 all along at the nominal state; the top drive\'s torque at x = 0). '
                    'JointState: a stamped set of named position/velocity/effort triples, plotted '
                    'by index in Foxglove', _PROFILE_RATE),
+    PROFILE_STUCK: Topic('sensor_msgs/msg/JointState', 'm, -', Q.OUTPUT_QOS,
+                         f'which points of `{PROFILE}` are stuck, stamped as it: the same names '
+                         'and position = depth x, effort = 1 where side friction holds the point '
+                         'still (omega = 0 exactly; a `well:` with mu_s > 0), 0 where it turns '
+                         '(all 0 without side friction); velocity empty', _PROFILE_RATE),
     MARKERS: Topic('visualization_msgs/msg/MarkerArray', 'm', Q.OUTPUT_QOS,
                    f'3-D schematic in frame `{MARKER_FRAME}` (z up, no tf needed): the string '
                    'from z = 0 down to -(L1 + L2) to scale in depth, widths x'
                    f'{MARKER_WIDTH_SCALE:g}, one LINE_LIST segment per grid cell coloured by '
-                   'its angular speed (blue 0 to red 3 Omega0); arrows turning with the bit '
+                   'its angular speed (blue 0 to red 3 Omega0; white where a point of it is '
+                   f'stuck, `{PROFILE_STUCK}`); arrows turning with the bit '
                    'angle phi and the top-drive angle theta about z', _PROFILE_RATE),
 }
 #: everything the simulator publishes.

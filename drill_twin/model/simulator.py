@@ -403,6 +403,19 @@ class Simulator:
         """
         return self.scheme.profile()
 
+    def stuck(self) -> np.ndarray:
+        """Boolean mask at the `profile` nodes: where side friction holds the string still now.
+
+        `TorsionScheme.stuck` (all False without side friction).
+        """
+        return self.scheme.stuck()
+
+    @property
+    def own_drive(self) -> bool:
+        """True if the scheme runs the drive law itself (a well's ``drive:``) with the inertia
+        drive: `set_motor_torque` then holds a torque the scheme does not use."""
+        return self.scheme.own_drive
+
     def rates(self) -> dict[str, np.ndarray | float]:
         """Time derivatives of the state now (the continuous model, not the step).
 

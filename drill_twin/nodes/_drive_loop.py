@@ -60,7 +60,8 @@ class DriveLoop:
         return self.link.lockstep
 
     def configure(self, sim, control_period: float) -> None:
-        """Set up the loop for `sim` (at start and at every reset): none without the inertia drive.
+        """Set up the loop for `sim` (at start and at every reset): none without the inertia drive
+        or when the model runs its own drive law (`Simulator.own_drive`: a well's ``drive:``).
 
         The period is `control_period` [s] moved to a whole number of wave steps (`grid_period`).
         """
@@ -68,7 +69,7 @@ class DriveLoop:
             self.link.reset()
             self._held = None
             self._waiting_since = self._stuck_since = None
-            if sim.params.top_drive != 'inertia':
+            if sim.params.top_drive != 'inertia' or sim.own_drive:   # own_drive: a well's PI
                 self.run = None
                 return
             period = grid_period(sim, control_period)

@@ -3,7 +3,8 @@
 Per published state (``publish_rate``): ``joint_states``, ``bit/wrench``, the stamped depth of cut
 and W0 set-point, the drive measurement, the Float64 scalars and ``bit/regime``; with the inertia
 drive the drive measurement also every control period; every ``metrics_period`` the windowed
-metrics; every 1 / ``profile_rate`` the string (``profile``, ``markers``); ``params`` latched;
+metrics; every 1 / ``profile_rate`` the string (``profile``, ``markers``, ``profile/stuck``);
+``params`` latched;
 /clock.
 """
 from __future__ import annotations
@@ -31,8 +32,9 @@ class StatePublisher:
         self._markers: messages.StringMarkers | None = None
         self._names: list[str] = []
 
-    def profile_messages(self, profile, state, params) -> tuple:
-        """Build ``profile`` and ``markers`` of one (t, x, omega, tau) `sampled_profile`.
+    def profile_messages(self, profile, state, params, stuck=None) -> tuple:
+        """Build ``profile``, ``markers`` and ``profile/stuck`` of one (t, x, omega, tau)
+        `sampled_profile` and its `stuck` mask (`Simulator.stuck`; None: no point stuck).
 
         The profile is stamped with its own time, the markers with the state's (`state`, a
         `BitState`: the angles phi and theta that turn the bit and top-drive arrows). Built
@@ -49,14 +51,18 @@ class StatePublisher:
                 or markers.omega_red != 3.0 * params.Omega0):   # a new grid (a reset)
             markers = self._markers = messages.StringMarkers(x, params)
             self._names = messages.profile_names(x)
+        if stuck is None:
+            stuck = np.zeros(x.shape, dtype=bool)
         return (messages.profile_message(t, x, omega, tau, self._names),
-                markers.message(state.t, omega, state.phi, state.theta))
+                markers.message(state.t, omega, state.phi, state.theta, stuck),
+                messages.stuck_message(t, x, stuck, self._names))
 
     def publish_profile(self, built: tuple) -> None:
         """Publish what `profile_messages` built."""
-        profile_msg, markers_msg = built
+        profile_msg, markers_msg, stuck_msg = built
         self._pubs[topics.PROFILE].publish(profile_msg)
         self._pubs[topics.MARKERS].publish(markers_msg)
+        self._pubs[topics.PROFILE_STUCK].publish(stuck_msg)
 
     def publish_clock(self, t: float) -> None:
         """Publish /clock at simulated time `t` [s]."""

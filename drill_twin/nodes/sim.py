@@ -95,9 +95,10 @@ class SimNode(Node):
         self._stride = 1            # control periods per published state
         self._set_stride()
         if self._cfg['lockstep'] and self._drive.run is None:
-            self.get_logger().warning(f'lockstep has no effect with top_drive: '
-                                      f'{params.top_drive} (no drive loop until a reset with '
-                                      'top_drive: inertia)')
+            self.get_logger().warning(
+                'lockstep has no effect: the well runs its own drive (well.drive)'
+                if self._sim.own_drive else f'lockstep has no effect with top_drive: '
+                f'{params.top_drive} (no drive loop until a reset with top_drive: inertia)')
         self._sim_lock = threading.Lock()
         self._inbox = CommandInbox(self, lambda: self._sim.params)
         self._flow = FlowControl(self, self._cfg['ack_topic'], self._cfg['ack_ticks'],
@@ -287,7 +288,7 @@ class SimNode(Node):
             return None
         self._next_profile = (math.floor(state.t * rate + 1e-6) + 1.0) / rate
         return self._io.profile_messages(messages.sampled_profile(self._sim), state,
-                                         self._sim.params)
+                                         self._sim.params, self._sim.stuck())
 
     def _loop_error(self, exc: BaseException) -> None:
         """Fail the node until a reset: an exception escaped the stepping thread."""

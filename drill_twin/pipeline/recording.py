@@ -9,9 +9,10 @@ no clock to follow and no stepping to diagnose; the log times are the simulated 
 sample becomes one message per state topic, its log time the sample's simulated time; the
 windowed stick-slip metrics follow the sample at which they fall due.
 
-The state along the string (``profile``, ``markers``) is written when the caller gives the
-profiles: a list of (t, x, omega, tau) as `drill_twin.interface.messages.sampled_profile` takes
-them, e.g. from `run_profiled`, which runs a simulator once in chunks of 1 / profile_rate and
+The state along the string (``profile``, ``markers``, ``profile/stuck``) is written when the
+caller gives the profiles: a list of (t, x, omega, tau) as
+`drill_twin.interface.messages.sampled_profile` takes them, optionally with a fifth element, the
+`Simulator.stuck` mask (none stuck without it), e.g. from `run_profiled`, which runs a simulator once in chunks of 1 / profile_rate and
 samples the string between them (the same samples as one `Simulator.run`). Without profiles
 the bag has neither topic.
 """
@@ -111,20 +112,22 @@ def write_trajectory_bag(trajectory: Any, path: Union[str, Path], overwrite: boo
 
 
 def _string_messages(trajectory: Any, profiles: Sequence[tuple]):
-    """Yield (log time [ns], topic, message): ``profile`` and ``markers`` of each profile."""
+    """Yield (log time [ns], topic, message): ``profile``, ``markers``, ``profile/stuck``."""
     if not profiles:
         return
     t = trajectory['t']
     markers, names = None, None
-    for when, x, omega, tau in profiles:
+    for when, x, omega, tau, *held in profiles:
         x = np.asarray(x, dtype=np.float64)
+        stuck = np.asarray(held[0], dtype=bool) if held else np.zeros(x.shape, dtype=bool)
         if markers is None or markers.x.shape != x.shape or not np.array_equal(markers.x, x):
             markers, names = io.StringMarkers(x, trajectory.params), io.profile_names(x)
         phi = float(np.interp(when, t, trajectory['phi'])) if len(t) else 0.0
         theta = float(np.interp(when, t, trajectory['theta'])) if len(t) else 0.0
         ns = int(round(float(when) * 1e9))
         yield ns, topics.PROFILE, io.profile_message(when, x, omega, tau, names)
-        yield ns, topics.MARKERS, markers.message(when, omega, phi, theta)
+        yield ns, topics.MARKERS, markers.message(when, omega, phi, theta, stuck)
+        yield ns, topics.PROFILE_STUCK, io.stuck_message(when, x, stuck, names)
 
 
 def run_profiled(sim: Any, duration: float, sample_period: float, profile_rate: float,
@@ -150,8 +153,9 @@ def run_profiled(sim: Any, duration: float, sample_period: float, profile_rate: 
 
     Returns
     -------
-    (Trajectory, list of (t, x, omega, tau))
-        The sampled outputs, and the string at t = 0, 1 / profile_rate, ...
+    (Trajectory, list of (t, x, omega, tau, stuck))
+        The sampled outputs, and the string at t = 0, 1 / profile_rate, ... (`stuck`: the
+        `Simulator.stuck` mask)
 
     Raises
     ------
@@ -165,13 +169,13 @@ def run_profiled(sim: Any, duration: float, sample_period: float, profile_rate: 
                           f'in (0, {1.0 / sample_period:g}] Hz (at most one per sample)')
     per_chunk = max(1, int(round(1.0 / (profile_rate * sample_period))))
     samples = int(round(duration / sample_period))
-    profiles = [io.sampled_profile(sim)]
+    profiles = [(*io.sampled_profile(sim), sim.stuck())]
     parts, done = [], 0
     while done < samples:
         n = min(per_chunk, samples - done)
         parts.append(sim.run(n * sample_period, sample_period).data)
         done += n
-        profiles.append(io.sampled_profile(sim))
+        profiles.append((*io.sampled_profile(sim), sim.stuck()))
         if progress is not None:
             progress(done * sample_period, duration)
     if not parts:   # too short for one sample: let run name the problem

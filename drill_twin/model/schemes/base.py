@@ -23,7 +23,9 @@ Class attributes:
 Methods: ``__init__(params, start, perturbation)`` (the state at t = 0, `start` one of
 `STARTS`), `advance` (the compiled driver), `profile`, `string_energy`, `node_inertia`,
 `node_torques`, `rock_surface`, `set_damping`, and the class methods `step_for` and
-`grid_points`. Properties: `max_step`, `top_inertia`, `axial`, `bit_angle`.
+`grid_points`. Properties: `max_step`, `top_inertia`, `axial`, `bit_angle`. With defaults a
+scheme may keep: `stuck` (the nodes side friction holds still; none without side friction) and
+`own_drive` (False: the scheme runs no drive law of its own).
 
 Output rows: `advance` writes every column of `signals.SIGNALS` by name (each scheme's row
 writer assigns ``out[row, column(name)]`` once per signal, `test_schemes` checks that no column
@@ -123,6 +125,19 @@ class TorsionScheme(ABC):
 
         tau = G J dPhi/dx (negative while the drive twists the string).
         """
+
+    def stuck(self) -> np.ndarray:
+        """Boolean mask at the `profile` nodes: True where side friction holds the node still now.
+
+        The default: no side friction, so no node is held (all False).
+        """
+        return np.zeros(len(self.profile()[0]), dtype=bool)
+
+    @property
+    def own_drive(self) -> bool:
+        """True if the scheme runs the top drive's law itself under TOP_INERTIA (a well's
+        ``drive:`` PI): the motor-torque command of `advance` is then not used. Default False."""
+        return False
 
     @abstractmethod
     def string_energy(self) -> float:

@@ -417,6 +417,19 @@ class WellCharacteristics(TorsionScheme):
         tau[1:-1] = 0.5 * (tc[1:] + tc[:-1])
         return self.grid.x, self.om.copy(), tau
 
+    def stuck(self) -> np.ndarray:
+        """True at the nodes side friction holds still now: a limit > 0 and a speed of exactly 0.
+
+        The set-valued law gives omega = 0 exactly where friction takes the whole torque that
+        would move the node (|B| <= limit), and nowhere else but by coincidence.
+        """
+        return (self.om == 0.0) & (self.grid.F_s > 0.0)
+
+    @property
+    def own_drive(self) -> bool:
+        """True with a well's ``drive:`` (its PI runs in `advance_well` under TOP_INERTIA)."""
+        return self.coef[_K_PI] > 0.0
+
     def string_energy(self) -> float:
         """Z dt (up^2 + down^2) / 4 over the cells, plus 1/2 I2 omega_b^2 [J]."""
         g = self.grid
