@@ -22,8 +22,8 @@ SIM_NODE_SPECS: dict = {
                                   'long (wall)', 0.01, 3600.0, live=True)),
     'max_catch_up': (0.1, Spec('float', 's', 'largest backlog caught up without sleeping (wall)',
                                0.0, 60.0, live=True)),
-    'profile_rate': (20.0, Spec('float', 'Hz', 'the string (profile, markers), per simulated '
-                                'second; 0 = off', 0.0, 100.0, live=True)),
+    'profile_rate': (20.0, Spec('float', 'Hz', 'the string (profile, profile/stuck, markers), per '
+                                'simulated second; 0 = off', 0.0, 100.0, live=True)),
     'control_period': (0.002, Spec('float', 's', 'the drive loop with the inertia drive '
                                    '(top_drive: inertia): a measurement and a torque command per '
                                    'period; characteristics: the nearest whole number of wave '
