@@ -158,3 +158,65 @@ def test_nominal_start_of_well_b_is_a_fixed_point_at_the_dynamic_torque():
     traj = Simulator(p).run(2.0)
     assert np.ptp(traj['omega']) < 1e-9
     assert np.all(traj['surface_torque'] == pytest.approx(dynamic_torque(p.well, 8.0), rel=1e-6))
+
+
+# -- the lumped elements as the cross-check (schemes/well_elements.py) ---------------------------
+def _first_motion_and_peak(traj) -> tuple[float, float]:
+    """(first time |omega_bit| > 1e-3 rad/s [s], peak surface torque up to 2 s later [N m])."""
+    t, om, s = traj.t, traj['omega'], traj['surface_torque']
+    i = int(np.argmax(np.abs(om) > 1e-3))
+    assert i > 0, 'the bit never turned'
+    return float(t[i]), float(s[t <= t[i] + 2.0].max())
+
+
+def test_elements_carry_the_well_steady_torque_and_a_fixed_point():
+    """Elements with a well: the nominal start at 8 rad/s imposed is a fixed point carrying the
+    torque-and-drag sum ratio int f_s dx + damping (midpoint friction per element: 2e-4)."""
+    p = load_params(WELL_B, {'top_drive': 'ideal', 'Omega0': 8.0, 'well.start': 'nominal',
+                             'torsion_scheme': 'elements', 'N1': 512})
+    assert scheme_class(p).describe(p) == 'elements, 512 (465 + 47)'
+    traj = Simulator(p).run(2.0)
+    assert np.ptp(traj['omega']) < 1e-9
+    assert np.all(traj['surface_torque'] == pytest.approx(dynamic_torque(p.well, 8.0), rel=2e-4))
+
+
+def test_elements_agree_with_characteristics_on_well_b_with_coulomb_friction():
+    """Well B's string, survey, damping and PI with Coulomb side friction (ratio 1): elements at
+    N1 = 2048 and the characteristics give the bit's first motion to a sample (7.60 s both) and
+    the peak surface torque to 0.1 % (22 097 vs 22 099 N m)."""
+    p = load_params(WELL_B, {'well.ratio': 1.0})
+    char = _first_motion_and_peak(Simulator(p).run(10.0, 0.01))
+    elem = _first_motion_and_peak(Simulator(p.replace(torsion_scheme='elements', N1=2048))
+                                  .run(10.0, 0.01))
+    assert elem[0] == pytest.approx(char[0], abs=0.015)
+    assert elem[1] == pytest.approx(char[1], rel=1e-3)
+    assert char[1] > static_torque(p.well)   # the drive overshoots the breakaway torque
+
+
+def test_elements_on_well_b_differ_by_the_laws_velocity_weakening():
+    """Well B as given (ratio 0.65 above omega_th = 1.5 rad/s): elements at N1 = 1024 turn the
+    bit 12 % later (6.71 vs 5.98 s) with a peak 10 % higher (20.9 vs 19.0 kN m): the drop from
+    static to dynamic friction makes the stick front scheme-dependent (docs/well.md). Stated
+    tolerance: 15 % and 12 %; both start the bit only after the surface torque has passed the
+    dynamic torque-and-drag sum."""
+    p = load_params(WELL_B)
+    a, b = Simulator(p).run(8.0, 0.01), Simulator(p.replace(torsion_scheme='elements',
+                                                             N1=1024)).run(8.0, 0.01)
+    char, elem = _first_motion_and_peak(a), _first_motion_and_peak(b)
+    assert elem[0] == pytest.approx(char[0], rel=0.15)
+    assert elem[1] == pytest.approx(char[1], rel=0.12)
+    for traj, (first, _) in ((a, char), (b, elem)):
+        assert traj['surface_torque'][traj.t < first].max() > p.well.ratio * static_torque(p.well)
+
+
+def test_elements_with_a_well_need_an_element_per_section():
+    """Three sections on two elements: refused by N1 before anything runs."""
+    raw = _raw()
+    bha, pipe = raw['well']['sections']
+    raw['well']['sections'] = [bha, {**pipe, 'length': 1000.0}, {**pipe, 'length': 1270.0}]
+    raw.update(torsion_scheme='elements', N1=2)
+    with pytest.raises(ConfigError) as err:
+        Params.from_dict(raw)
+    assert err.value.key == 'N1'
+    assert scheme_class(Params.from_dict({**raw, 'N1': 3})).grid_points(
+        Params.from_dict({**raw, 'N1': 3})) == 3

@@ -250,9 +250,9 @@ def _cross_check(p: Params) -> None:
                           f'<= top_drive_speed_max = {p.top_drive_speed_max:g} rad/s')
     if p.well is not None and p.model != 'M2':
         raise ConfigError('model', p.model, 'M2 with a well: (the wave equation carries it)')
-    if p.well is not None and p.torsion_scheme == 'elements':
-        raise ConfigError('torsion_scheme', p.torsion_scheme, 'characteristics | well with a '
-                          'well: (the elements do not carry side friction yet)')
+    if p.well is not None and p.torsion_scheme == 'elements' and p.N1 < len(p.well.sections):
+        raise ConfigError('N1', p.N1, f'>= {len(p.well.sections)} with torsion_scheme: elements '
+                          'and a well: (an element per section)')
     if p.model == 'M2' and p.torsion_scheme == 'characteristics' and p.well is None:
         common_divisor(p.L1, p.L2)   # ConfigError unless a cell can divide both sections
     w_contact = p.sigma1 * p.a * p.l * p.nb

@@ -13,6 +13,7 @@ from drill_twin.model.schemes.base import (STARTS, TOP_DAMPER, TOP_INERTIA, TOP_
 from drill_twin.model.schemes.characteristics import Characteristics
 from drill_twin.model.schemes.elements import Elements
 from drill_twin.model.schemes.well_characteristics import WellCharacteristics
+from drill_twin.model.schemes.well_elements import WellElements
 
 __all__ = ['SCHEMES', 'TorsionScheme', 'scheme_class', 'STARTS', 'TOP_SPEED', 'TOP_INERTIA',
            'TOP_DAMPER']
@@ -28,9 +29,12 @@ SCHEMES: dict[str, type[TorsionScheme]] = {
 def scheme_class(params: Params) -> type[TorsionScheme]:
     """Return the scheme class for `params`: its ``torsion_scheme`` if that steps the model.
 
-    Else the scheme that steps the model (M1: elements). A `well:` selects 'well'.
+    Else the scheme that steps the model (M1: elements). A `well:` selects 'well', or with
+    ``torsion_scheme: elements`` the well's lumped elements (`well_elements`, the cross-check).
     """
     if params.well is not None:
+        if params.torsion_scheme == Elements.name:
+            return WellElements
         return SCHEMES[WellCharacteristics.name]
     scheme = SCHEMES.get(params.torsion_scheme)
     if scheme is None:
