@@ -137,6 +137,7 @@ def test_live_publishers_send_the_bytes_of_the_batch_bag(tmp_path, trajectory, r
             node.count_publishers(t) and node.count_subscribers(t) for t in topics), 10.0)
         publisher.publish_params(trajectory.params)
         publisher.publish(_state(trajectory, 0), trajectory.params)
+        publisher.publish_measurement(_state(trajectory, 0))   # its own schedule, ideal sensors
         assert spin_until(executor, lambda: len(got) == len(topics), 10.0), sorted(got)
     finally:
         executor.shutdown()

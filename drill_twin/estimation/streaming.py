@@ -19,7 +19,7 @@ from drill_twin.estimation import _kernel as K
 from drill_twin.estimation.estimator import (NUDGE_FLOOR, NUDGE_WINDOW, REGIME_CODES,
                                              EstimatorConfig, _Member, check_delay,
                                              hindcast_std)
-from drill_twin.estimation.hindcast import string_grid
+from drill_twin.estimation.hindcast import profile_at, string_grid
 from drill_twin.estimation.stream import RATE_TOLERANCE
 from drill_twin.model.params import Params
 
@@ -197,3 +197,18 @@ class StreamEstimator:
             out['regime'] = (REGIME_CODES['backward'] if wb < -p.omega_stick else
                              REGIME_CODES['stick'] if stick else REGIME_CODES['cutting'])
         return out
+
+    def profile(self) -> Optional[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
+        """(t [s], x [m], omega [rad/s], tau [N m]) of the string at the newest hindcast time.
+
+        `hindcast.profile_at` over the last stretch (the twin's ``profile`` T behind the newest
+        sample); None until the stretch holds the history it needs (T + 2 L2 / c).
+        """
+        g = self.grid
+        n1, n2 = g.n_pipe, g.n_bha
+        m = self.a.n - 1 - n1 - n2           # the newest hindcast step
+        lo = m - n1 - 2 * n2
+        if self.tau0 is None or lo < 0:
+            return None
+        x, omega, tau = profile_at(self.a.view[lo:], self.b.view[lo:], g, m - lo)
+        return self.tau0 + m * g.dt, x, omega, tau

@@ -25,9 +25,10 @@ def _qos(profile) -> str:
 
 
 def topic_table() -> str:
-    """Return the topic table: every topic the simulator publishes and every command it takes."""
+    """Return the topic table: what the simulator publishes and takes, what the estimator gives."""
     rows = ['| topic | type | content | units | rate | QoS |', '|---|---|---|---|---|---|']
-    for direction, table in (('', T.TOPICS), ('in: ', T.COMMAND_TOPICS)):
+    for direction, table in (('', T.TOPICS), ('in: ', T.COMMAND_TOPICS),
+                             ('estimator: ', T.ESTIMATE_TOPICS)):
         for name, topic in table.items():
             kind = topic.type_name.replace('/msg/', '/')
             rows.append(f'| {direction}`{name}` | {kind} | {_cell(topic.description)} | '

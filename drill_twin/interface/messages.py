@@ -166,8 +166,11 @@ def _measurement(stamp: Time, v: dict[str, float]) -> JointState:
     return msg
 
 
-def drive_measurement_msg(state) -> JointState:
+def drive_measurement_msg(state, read: Optional[dict[str, float]] = None) -> JointState:
     """Build the top_drive/measurement of a `BitState` (`topics.DRIVE_MEASUREMENT`).
+
+    `read`, when given, replaces the state's values by what the sensors read (keys 'theta',
+    'theta_dot', 'motor_torque', 'surface_torque'; the stamp stays the state's).
 
     Raises
     ------
@@ -176,6 +179,7 @@ def drive_measurement_msg(state) -> JointState:
     """
     values = {k: getattr(state, k) for k in ('theta', 'theta_dot', 'motor_torque',
                                              'surface_torque')}
+    values.update(read or {})
     if not all(math.isfinite(x) for x in values.values()):
         raise ValueError(f'non-finite drive measurement at t = {state.t}: not published')
     return _measurement(stamp_of(state.t), values)

@@ -2,7 +2,7 @@
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 
 __all__ = ['OUTPUT_QOS', 'COMMAND_QOS', 'MONITOR_QOS', 'CLOCK_QOS', 'PARAMS_QOS',
-           'DIAGNOSTICS_QOS']
+           'DIAGNOSTICS_QOS', 'ESTIMATOR_INPUT_QOS']
 
 
 def _keep_last(depth: int, reliable: bool = True, latched: bool = False) -> QoSProfile:
@@ -25,3 +25,6 @@ CLOCK_QOS = _keep_last(1, reliable=False)
 PARAMS_QOS = _keep_last(1, latched=True)
 #: /diagnostics as diagnostic_updater publishes it: reliable, volatile, depth 1.
 DIAGNOSTICS_QOS = _keep_last(1)
+#: the estimator node's reading of the measurement: a deep reader queue, so no sample is lost
+#: while it catches up (compatible with OUTPUT_QOS).
+ESTIMATOR_INPUT_QOS = _keep_last(1000)

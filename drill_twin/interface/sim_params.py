@@ -3,10 +3,15 @@
 Pure (no rclpy): the launcher checks a run against these before starting any node, and the node
 derives its ROS parameter descriptors from them.
 """
+import math
+from typing import Any, Mapping
+
+from drill_twin.control.drive import SensorChannel, SensorConfig
 from drill_twin.model.params import Spec
 from drill_twin.model.simulator import STARTS
 
-__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS', 'state_stride']
+__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS', 'MEASUREMENT_SPECS', 'state_stride',
+           'measurement_stride', 'measurement_sensors', 'measurement_noise']
 
 #: name -> (default, Spec) of the node's live and at-reset parameters.
 SIM_NODE_SPECS: dict = {
@@ -49,6 +54,28 @@ SIM_READ_ONLY_SPECS: dict = {
     'ack_timeout': (5.0, Spec('float', 's', 'flow control: without an acknowledgement for this '
                               'long (wall), warn and step on', 0.1, 3600.0)),
 }
+#: name -> (default, Spec) of the surface measurement (``top_drive/measurement``) as a rig's
+#: sensors read it (`control.drive.Sensors`); read-only, so one run has one sensor. The estimator
+#: node takes the same keys (its noise figures and latency follow from them).
+MEASUREMENT_SPECS: dict = {
+    'measurement_rate': (100.0, Spec('float', 'Hz', 'top_drive/measurement per simulated second '
+                                     'with the ideal top drive (every whole number of publish '
+                                     'ticks nearest it: at most publish_rate); with the drive '
+                                     'loop every control period', 1.0, 1000.0)),
+    'measurement_speed_noise': (0.0, Spec('float', 'rad/s', 'measurement: std of the Gaussian '
+                                          'noise on the top-drive speed', 0.0, 100.0)),
+    'measurement_speed_quantum': (0.0, Spec('float', 'rad/s', 'measurement: quantisation step '
+                                            'of the top-drive speed, 0 = none', 0.0, 100.0)),
+    'measurement_torque_noise': (0.0, Spec('float', 'N m', 'measurement: std of the Gaussian '
+                                           'noise on both torque readings', 0.0, 1.0e7)),
+    'measurement_torque_quantum': (0.0, Spec('float', 'N m', 'measurement: quantisation step of '
+                                             'both torque readings, 0 = none', 0.0, 1.0e7)),
+    'measurement_delay': (0.0, Spec('float', 's', 'measurement: latency of the readings (angle '
+                                    'too), whole measurement periods (rounded)', 0.0, 1.0)),
+    'measurement_seed': (0, Spec('int', '-', 'measurement: seed of the noise (same seed, same '
+                                 'readings)', 0, 2 ** 31 - 1)),
+}
+SIM_READ_ONLY_SPECS.update(MEASUREMENT_SPECS)
 
 
 def state_stride(publish_rate: float, control_period: float) -> int:
@@ -57,3 +84,31 @@ def state_stride(publish_rate: float, control_period: float) -> int:
     `publish_rate` [Hz], `control_period` [s]; the states then come at 1 / (stride Ts).
     """
     return max(1, int(round(1.0 / (publish_rate * control_period))))
+
+
+def measurement_stride(publish_rate: float, measurement_rate: float) -> int:
+    """Publish ticks per measurement with the ideal drive: round(publish_rate / rate), >= 1.
+
+    `publish_rate`, `measurement_rate` [Hz]; the measurements then come at publish_rate / stride.
+    """
+    return max(1, int(round(publish_rate / measurement_rate)))
+
+
+def measurement_sensors(cfg: Mapping[str, Any], period: float) -> SensorConfig:
+    """The `SensorConfig` of the ``measurement_*`` keys of `cfg` for samples `period` [s] apart.
+
+    The delay becomes the nearest whole number of periods.
+    """
+    speed = SensorChannel(cfg['measurement_speed_noise'], cfg['measurement_speed_quantum'])
+    torque = SensorChannel(cfg['measurement_torque_noise'], cfg['measurement_torque_quantum'])
+    return SensorConfig(theta_dot=speed, motor_torque=torque, surface_torque=torque,
+                        delay_periods=int(round(cfg['measurement_delay'] / period)),
+                        seed=int(cfg['measurement_seed']))
+
+
+def measurement_noise(cfg: Mapping[str, Any]) -> tuple[float, float]:
+    """(torque std [N m], speed std [rad/s]) of the readings: noise and quantum (q / sqrt 12)."""
+    def std(noise: float, quantum: float) -> float:
+        return math.hypot(noise, quantum / math.sqrt(12.0))
+    return (std(cfg['measurement_torque_noise'], cfg['measurement_torque_quantum']),
+            std(cfg['measurement_speed_noise'], cfg['measurement_speed_quantum']))

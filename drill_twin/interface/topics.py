@@ -23,7 +23,9 @@ __all__ = ['Topic', 'NAMESPACE', 'JOINT_STATES', 'WRENCH', 'REGIME', 'PARAMS', '
            'MARKER_WIDTH_SCALE', 'VIEW_FRAMES', 'STAMPED_HOME', 'PROFILE_TOPICS',
            'SPEED_COMMAND', 'WEIGHT_COMMAND', 'DRIVE_MEASUREMENT', 'TORQUE_COMMAND',
            'DRIVE_JOINTS', 'REGIME_STICK', 'REGIME_BACKWARD', 'REGIME_BOUNCE',
-           'METRICS_TOPICS', 'STATE_TOPICS', 'TOPICS', 'COMMAND_TOPICS']
+           'METRICS_TOPICS', 'STATE_TOPICS', 'TOPICS', 'COMMAND_TOPICS', 'ESTIMATE_BIT',
+           'ESTIMATE_STD', 'ESTIMATE_REGIME', 'ESTIMATE_SEVERITY', 'ESTIMATE_PROFILE',
+           'ESTIMATE_JOINTS', 'ESTIMATE_TOPICS']
 
 NAMESPACE = '/drill'   # the namespace the live twin and batch bags use by default
 JOINT_STATES = 'joint_states'
@@ -126,8 +128,10 @@ STATE_TOPICS: dict[str, Topic] = {
         'that ended at t_k) and torque_sub (the same shaft; effort = the string torque at the '
         'top, as a torque sub measures it); with the inertia drive a controller answers each '
         f'one on `{TORQUE_COMMAND}`, stamped t_k',
-        'every state; with the inertia drive (`top_drive: inertia`) every control period '
-        '(`control_period`)'),
+        'every `measurement_rate` (100 Hz of simulated time; with the ideal drive a whole '
+        'number of publish ticks) through the sensors of the `measurement_*` keys (noise, '
+        'quantum, delay, seeded); with the inertia drive (`top_drive: inertia`) every control '
+        'period (`control_period`)'),
 }
 _PROFILE_RATE = '`profile_rate` (20 Hz of simulated time; 0 = off)'
 #: the state along the string, published every 1 / `profile_rate` of simulated time.
@@ -180,4 +184,43 @@ COMMAND_TOPICS: dict[str, Topic] = {
                           'tau_max), force.z = weight-on-bit set-point W0, NaN = unchanged; '
                           'used with the inertia drive (`top_drive: inertia`)',
                           f'a drive controller, once per `{DRIVE_MEASUREMENT}`'),
+}
+
+
+# -- the estimator node (``ros2 run drill_twin estimator``): the bit from the measurement alone --
+ESTIMATE_BIT = 'estimate/bit'
+ESTIMATE_STD = 'estimate/std'
+ESTIMATE_REGIME = 'estimate/regime'
+ESTIMATE_SEVERITY = 'estimate/severity'
+ESTIMATE_PROFILE = 'estimate/profile'
+#: the joints of ESTIMATE_BIT and ESTIMATE_STD: the nowcast (the bit at the stamp t) and the
+#: hindcast (the bit at t - lag, lag = T + the measurement's delay: /diagnostics `lag`)
+ESTIMATE_JOINTS = ('bit_nowcast', 'bit_hindcast')
+_PER_SAMPLE = f'every `{DRIVE_MEASUREMENT}` sample the estimator takes (`max_rate`, 100 Hz)'
+#: what the estimator node publishes (besides /diagnostics), from `DRIVE_MEASUREMENT` alone.
+ESTIMATE_TOPICS: dict[str, Topic] = {
+    ESTIMATE_BIT: Topic('sensor_msgs/msg/JointState', 'rad, rad/s, N m', Q.OUTPUT_QOS,
+                        'the bit estimated from the surface, stamped t (the sample\'s stamp): '
+                        'joint bit_nowcast = the bit at t, joint bit_hindcast = the bit at '
+                        't - lag (lag = T + measurement_delay, T the travel time down the '
+                        'string); position = bit angle (the estimated speed integrated from the '
+                        'top-drive angle less the static twist), velocity = bit speed, effort = '
+                        'torque on bit; NaN where the estimate is invalid (its first 2 T, a bad '
+                        'sample and 2 T after it)', _PER_SAMPLE),
+    ESTIMATE_STD: Topic('sensor_msgs/msg/JointState', 'rad/s, N m', Q.OUTPUT_QOS,
+                        'standard deviations of `estimate/bit`, same stamp and joints: velocity '
+                        '= std of the bit speed, effort = std of the torque (the ensemble\'s '
+                        'spread in quadrature with the sensor noise; the hindcast: the noise '
+                        'alone); position NaN', _PER_SAMPLE),
+    ESTIMATE_REGIME: Topic('std_msgs/msg/Int8', '-', Q.OUTPUT_QOS,
+                           'the nowcast\'s regime: 0 cutting, 1 stick, 2 backward (the bits of '
+                           f'`{REGIME}`), -1 invalid', _PER_SAMPLE),
+    ESTIMATE_SEVERITY: Topic('std_msgs/msg/Float64', '-', Q.OUTPUT_QOS,
+                             'sliding stick-slip severity (max - min) / (2 mean) of the '
+                             'nowcast bit speed over the last `severity_window`; unstamped',
+                             f'{_PER_SAMPLE}, once the window is full of valid estimates'),
+    ESTIMATE_PROFILE: Topic('sensor_msgs/msg/JointState', 'm, rad/s, N m', Q.OUTPUT_QOS,
+                            f'the string as `{PROFILE}` gives it (same joints and fields), '
+                            'hindcast: stamped with the time it describes, t - lag',
+                            '`profile_rate` (20 Hz of simulated time; 0 = off)'),
 }

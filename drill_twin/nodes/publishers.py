@@ -1,8 +1,9 @@
 """The simulator's publishers: one per topic of `interface.topics.TOPICS`, fed by the pure builders.
 
 Per published state (``publish_rate``): ``joint_states``, ``bit/wrench``, the stamped depth of cut
-and W0 set-point, the drive measurement, the Float64 scalars and ``bit/regime``; with the inertia
-drive the drive measurement also every control period; every ``metrics_period`` the windowed
+and W0 set-point, the Float64 scalars and ``bit/regime``; the drive measurement on its own
+(`publish_measurement`, through the sensors `sensors`: every ``measurement_rate`` with the ideal
+drive, every control period with the drive loop); every ``metrics_period`` the windowed
 metrics; every 1 / ``profile_rate`` the string (``profile``, ``markers``); ``params`` latched;
 /clock.
 """
@@ -12,6 +13,7 @@ import numpy as np
 from rclpy.node import Node
 
 from drill_twin.interface import messages, topics
+from drill_twin.nodes._measurement import SurfaceSensors
 
 __all__ = ['StatePublisher']
 
@@ -30,6 +32,7 @@ class StatePublisher:
                       for topic, (cls, qos) in messages.PUBLICATIONS.items()}
         self._markers: messages.StringMarkers | None = None
         self._names: list[str] = []
+        self.sensors = SurfaceSensors()   # the measurement's sensors (the node configures them)
 
     def profile_messages(self, profile, state, params) -> tuple:
         """Build ``profile`` and ``markers`` of one (t, x, omega, tau) `sampled_profile`.
@@ -73,11 +76,12 @@ class StatePublisher:
         built = messages.state_messages(state, params)
         self.publish_clock(state.t)
         for topic, msg in built:
-            self._pubs[topic].publish(msg)
+            if topic != topics.DRIVE_MEASUREMENT:   # on its own schedule: `publish_measurement`
+                self._pubs[topic].publish(msg)
 
     def publish_measurement(self, state) -> None:
-        """Publish the top_drive/measurement of a `BitState` alone (a control period's)."""
-        self._pubs[topics.DRIVE_MEASUREMENT].publish(messages.drive_measurement_msg(state))
+        """Publish the top_drive/measurement of a `BitState` as `sensors` read it."""
+        self._pubs[topics.DRIVE_MEASUREMENT].publish(self.sensors.message(state))
 
     def publish_metrics(self, metrics) -> None:
         """Publish the windowed stick-slip metrics (`analysis.window.WindowMetrics`)."""

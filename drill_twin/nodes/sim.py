@@ -6,7 +6,9 @@ topics of `drill_twin.interface.topics`) and /clock; the main thread spins for p
 services and the surface commands. The two share the simulator under a lock. With the inertia
 drive (``top_drive: inertia``) a tick is one control period of the drive loop (`_drive_loop`):
 a measurement out and a torque command in per period, lockstep or free-running, and the state
-every few periods.
+every few periods. With the ideal drive the measurement (``top_drive/measurement``) goes out every
+``measurement_rate``, a whole number of ticks; in every mode it is read through the sensor model
+of the ``measurement_*`` keys (`_measurement.SurfaceSensors`: noise, quantum, delay, seeded).
 
 Parameters: every key of `Params` (declared once in `drill_twin.model.params`: range, unit,
 live or at the next reset; defaults from ``config_file``) and the node's own timing keys
@@ -45,7 +47,9 @@ from std_srvs.srv import SetBool, Trigger
 from drill_twin.analysis.window import MetricsWindow
 from drill_twin.errors import ConfigError, DrillTwinError
 from drill_twin.interface import messages, qos, topics
-from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS, state_stride
+from drill_twin.interface.sim_params import (SIM_NODE_SPECS, SIM_READ_ONLY_SPECS,
+                                             measurement_sensors, measurement_stride,
+                                             state_stride)
 from drill_twin.model.params import LIVE_KEYS, SPECS, Params, load_params
 from drill_twin.model.schemes import scheme_class
 from drill_twin.model.simulator import Simulator
@@ -54,6 +58,7 @@ from drill_twin.nodes._commands import CommandInbox
 from drill_twin.nodes._descriptor import descriptor
 from drill_twin.nodes._drive_loop import DriveLoop
 from drill_twin.nodes._flow import FlowControl
+from drill_twin.nodes._measurement import SurfaceSensors
 from drill_twin.nodes._pacing import WAIT, SteppingLoop
 from drill_twin.nodes._sim_diagnostics import SimDiagnostics
 from drill_twin.nodes.publishers import StatePublisher
@@ -93,7 +98,10 @@ class SimNode(Node):
                                 self._cfg['lockstep_timeout'])
         self._drive.configure(self._sim, self._cfg['control_period'])
         self._stride = 1            # control periods per published state
+        self._measure_every = 1     # ideal drive: publish ticks per measurement
+        self._next_measurement: Optional[float] = None   # [s] ideal drive; None: the next tick
         self._set_stride()
+        self._configure_sensors()
         if self._cfg['lockstep'] and self._drive.run is None:
             self.get_logger().warning(f'lockstep has no effect with top_drive: '
                                       f'{params.top_drive} (no drive loop until a reset with '
@@ -150,6 +158,32 @@ class SimNode(Node):
     def _set_stride(self) -> None:
         run = self._drive.run
         self._stride = state_stride(self._cfg['publish_rate'], run.period) if run else 1
+        self._measure_every = measurement_stride(self._cfg['publish_rate'],
+                                                 self._cfg['measurement_rate'])
+
+    def _measurement_period(self) -> float:
+        """Return the simulated time between measurements [s] (a control period with a loop)."""
+        run = self._drive.run
+        return run.period if run else self._measure_every / self._cfg['publish_rate']
+
+    def _configure_sensors(self) -> None:
+        """Read the measurement through new sensors (at start and at every reset)."""
+        period = self._measurement_period()
+        self._io.sensors = SurfaceSensors(measurement_sensors(self._cfg, period))
+        self._next_measurement = None
+        if self._drive.run is None and abs(1.0 / period - self._cfg['measurement_rate']) > 1e-6:
+            self.get_logger().warning(
+                f'measurement_rate {self._cfg["measurement_rate"]:g} Hz -> {1.0 / period:g} Hz '
+                f'(every {self._measure_every} publish ticks at publish_rate '
+                f'{self._cfg["publish_rate"]:g} Hz)')
+
+    def _measurement_due(self, t: float) -> bool:
+        """Tell whether the ideal drive's state at `t` [s] is measured (every `_measure_every`)."""
+        tick = 1.0 / self._cfg['publish_rate']
+        if self._next_measurement is not None and t < self._next_measurement - 0.5 * tick:
+            return False
+        self._next_measurement = t + self._measure_every * tick
+        return True
 
     def _tick_period(self) -> float:
         """Return the simulated time per tick [s]: a control period, else a publish period."""
@@ -198,7 +232,8 @@ class SimNode(Node):
                 self.get_logger().info(f'duration {duration:g} s reached: stepping stops '
                                        '(reset to run again)')
                 return None
-            if self._flow.held_back(self._sim.t + period, self._publish_period()):
+            if self._flow.held_back(self._sim.t + period, max(self._publish_period(),
+                                                              self._measurement_period())):
                 self._inbox.put_back(pending)   # the commands wait for the step they belong to
                 return None
             if pending:
@@ -251,11 +286,12 @@ class SimNode(Node):
             full = (run is None or run.k % self._stride == 0
                     or (end > 0.0 and state.t >= end - 0.5 * run.period))
             try:
-                if full:
-                    self._drive.measured(state)
-                    self._io.publish(state, self._sim.params)
-                else:
+                if run is not None:   # the drive loop's measurement, every control period
                     self._drive.publish_measurement(state)
+                elif self._measurement_due(state.t):
+                    self._io.publish_measurement(state)
+                if full:
+                    self._io.publish(state, self._sim.params)
                 if profile is not None:
                     self._io.publish_profile(profile)
             except ValueError as exc:   # a non-finite state is never published
@@ -327,6 +363,7 @@ class SimNode(Node):
                 self._sim.reset(params, self._cfg['start'])
                 self._drive.configure(self._sim, self._cfg['control_period'])
                 self._set_stride()
+                self._configure_sensors()
                 loop_failed = self._state.startswith(_LOOP_FAILED)
                 self._state = 'running'
                 self._flow.reset()
