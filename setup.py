@@ -31,6 +31,7 @@ setup(
             'recorder = drill_twin.nodes.entry:recorder',
             'replay = drill_twin.nodes.entry:replay',
             'view = drill_twin.nodes.entry:view',
+            'estimator = drill_twin.nodes.entry:estimator',
         ],
     },
 )

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-EXPECTED = {'drill-twin', 'sim', 'controller', 'drive_controller', 'recorder', 'replay', 'view'}
+EXPECTED = {'drill-twin', 'sim', 'controller', 'drive_controller', 'recorder', 'replay', 'view',
+            'estimator'}
 
 
 def ros2_run_resolve(package, executable):

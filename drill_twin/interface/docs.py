@@ -7,7 +7,7 @@ the page's markers ``<!-- topics:begin -->`` / ``<!-- topics:end -->`` and
 from __future__ import annotations
 
 from drill_twin.interface import topics as T
-from drill_twin.interface.sim_params import SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
+from drill_twin.interface.sim_params import ESTIMATOR_SPECS, SIM_NODE_SPECS, SIM_READ_ONLY_SPECS
 from drill_twin.model.params import SPECS
 
 __all__ = ['topic_table', 'parameter_table', 'update']
@@ -51,6 +51,9 @@ def parameter_table() -> str:
         rows.append(f'| `{name}` (node) | {allowed} | read-only (at start) | '
                     f'{_cell(spec.description)} (default '
                     f'{str(default).lower() if isinstance(default, bool) else repr(default)}) |')
+    for name, (default, spec) in ESTIMATOR_SPECS.items():
+        rows.append(f'| `{name}` (estimator) | {_cell(spec.allowed())} | read-only (at start) | '
+                    f'{_cell(spec.description)} (default {default!r}) |')
     return '\n'.join(rows)
 
 

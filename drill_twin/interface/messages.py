@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Quaternion, TwistStamped, Vector3Stamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, Float64, String, UInt8
+from std_msgs.msg import ColorRGBA, Float64, Int8, String, UInt8
 from visualization_msgs.msg import Marker, MarkerArray
 import yaml
 
@@ -30,7 +30,7 @@ __all__ = ['MESSAGE_CLASSES', 'PUBLICATIONS', 'stamp_of', 'seconds_of', 'regime_
            'state_messages', 'joint_values', 'metrics_messages', 'params_message',
            'speed_command_msg', 'weight_command_msg', 'drive_measurement_msg',
            'drive_measurement_values', 'torque_command_msg', 'torque_command_values',
-           'diagnostics_msg', 'clock_msg',
+           'diagnostics_msg', 'clock_msg', 'estimate_messages',
            'sampled_profile', 'profile_names', 'profile_message', 'profile_values',
            'StringMarkers', 'z_rotation', 'speed_colour']
 
@@ -41,6 +41,7 @@ MESSAGE_CLASSES = {'sensor_msgs/msg/JointState': JointState,
                    'geometry_msgs/msg/Vector3Stamped': Vector3Stamped,
                    'visualization_msgs/msg/MarkerArray': MarkerArray,
                    'std_msgs/msg/Float64': Float64, 'std_msgs/msg/UInt8': UInt8,
+                   'std_msgs/msg/Int8': Int8,
                    'std_msgs/msg/String': String, 'rosgraph_msgs/msg/Clock': Clock}
 #: topic -> (message class, offered QoS) of what the simulator publishes from its states (all of
 #: `topics.TOPICS` but /diagnostics, which the node publishes about itself).
@@ -219,6 +220,29 @@ def torque_command_values(msg) -> tuple[float, float, Optional[float]]:
     W0 = msg.wrench.force.z
     return (seconds_of(msg.header.stamp), float(msg.wrench.torque.z),
             None if math.isnan(W0) else float(W0))
+
+
+def estimate_messages(est: dict) -> list[tuple[str, Any]]:
+    """Build the estimator's messages of one estimate (`estimation.online.OnlineEstimator`).
+
+    (relative topic, message) per `topics.ESTIMATE_TOPICS` but the profile: ``estimate/bit`` and
+    ``estimate/std`` stamped at the sample's t, joints `topics.ESTIMATE_JOINTS` (NaN where
+    invalid), ``estimate/regime``, and ``estimate/severity`` once it is defined.
+    """
+    stamp = stamp_of(est['t'])
+    joints = list(T.ESTIMATE_JOINTS)
+    bit = JointState(name=joints, position=[est['now_phi'], est['hind_phi']],
+                     velocity=[est['now_omega'], est['hind_omega']],
+                     effort=[est['now_T'], est['hind_T']])
+    std = JointState(name=joints, position=[math.nan, math.nan],
+                     velocity=[est['now_std_omega'], est['hind_std_omega']],
+                     effort=[est['now_std_T'], est['hind_std_T']])
+    bit.header.stamp = std.header.stamp = stamp
+    out = [(T.ESTIMATE_BIT, bit), (T.ESTIMATE_STD, std),
+           (T.ESTIMATE_REGIME, Int8(data=int(est['regime'])))]
+    if math.isfinite(est['severity']):
+        out.append((T.ESTIMATE_SEVERITY, Float64(data=est['severity'])))
+    return out
 
 
 def diagnostics_msg(name: str, hardware_id: str, level: int, message: str,

@@ -10,7 +10,8 @@ from drill_twin.control.drive import SensorChannel, SensorConfig
 from drill_twin.model.params import Spec
 from drill_twin.model.simulator import STARTS
 
-__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS', 'MEASUREMENT_SPECS', 'state_stride',
+__all__ = ['SIM_NODE_SPECS', 'SIM_READ_ONLY_SPECS', 'MEASUREMENT_SPECS', 'ESTIMATOR_SPECS',
+           'state_stride',
            'measurement_stride', 'measurement_sensors', 'measurement_noise']
 
 #: name -> (default, Spec) of the node's live and at-reset parameters.
@@ -76,6 +77,21 @@ MEASUREMENT_SPECS: dict = {
                                  'readings)', 0, 2 ** 31 - 1)),
 }
 SIM_READ_ONLY_SPECS.update(MEASUREMENT_SPECS)
+#: name -> (default, Spec) of the estimator node's own keys (read-only; besides the `Params` keys
+#: and `MEASUREMENT_SPECS`, which give it the string, the latency and the noise).
+ESTIMATOR_SPECS: dict = {
+    'max_rate': (100.0, Spec('float', 'Hz', 'estimator: the most measurements per simulated second '
+                             'it takes (a faster feed, e.g. a 500 Hz drive loop, is thinned evenly)',
+                             1.0, 1000.0)),
+    'members': (4, Spec('int', '-', 'estimator: ensemble members besides the given model (the '
+                        "nowcast's std), 0 = none", 0, 64)),
+    'ensemble_every': (10, Spec('int', '-', 'estimator: the members predict every this many '
+                                'samples', 1, 1000)),
+    'estimate_profile_rate': (20.0, Spec('float', 'Hz', 'estimator: estimate/profile per simulated '
+                                         'second, 0 = off', 0.0, 100.0)),
+    'estimate_stats_period': (1.0, Spec('float', 's', "estimator: its /diagnostics period (wall)",
+                                        0.1, 3600.0)),
+}
 
 
 def state_stride(publish_rate: float, control_period: float) -> int:

@@ -70,6 +70,11 @@ def replay() -> None:
     _main('replay')
 
 
+def estimator() -> None:
+    """Run ``estimator``, the virtual downhole sensor (the bit from the surface measurement)."""
+    _main('estimator')
+
+
 def view() -> None:
     """``view``: the Foxglove live view node."""
     _main('view')
