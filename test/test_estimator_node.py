@@ -142,3 +142,64 @@ def test_estimator_node_follows_the_bit_live(child_process, ros_context):
     assert x[0] == 0.0 and x[-1] == pytest.approx(p.L1 + p.L2) and np.all(np.diff(x) > 0)
     assert np.all(np.isfinite(omega)) and np.all(np.isfinite(tau))
     assert t[-1] - lag - 0.06 <= t_p <= t[-1] - lag + dt   # 20 Hz, T behind the newest sample
+
+
+def test_measurement_at_its_rate_through_the_sensors_with_the_ideal_drive(ros_context,
+                                                                           child_process):
+    """measurement_rate 50 Hz at publish_rate 100 Hz: every other tick, read through the seeded
+    sensor model (noise, quantum, a 2-period delay) exactly as in-process."""
+    from conftest import record_sim_run
+    cfg = {'measurement_rate': 50.0, 'measurement_torque_noise': 100.0,
+           'measurement_torque_quantum': 0.0, 'measurement_speed_noise': 0.0,
+           'measurement_speed_quantum': 0.01, 'measurement_delay': 0.04, 'measurement_seed': 3}
+    got = record_sim_run(ros_context, child_process, 1.0, params={
+        **cfg, 'real_time_factor': 0.0, 'profile_rate': 0.0},
+        topics={T.DRIVE_MEASUREMENT: JointState})[T.DRIVE_MEASUREMENT]
+    stamps = np.array([msgs.seconds_of(m.header.stamp) for m in got])
+    np.testing.assert_allclose(stamps, 0.01 + 0.02 * np.arange(50), atol=1e-9)
+    sim = Simulator(load_params(), 'paper')
+    sensors = SurfaceSensors(measurement_sensors(cfg, 0.02))
+    want = []
+    for k in range(100):
+        state = sim.step(0.01)
+        if k % 2 == 0:
+            want.append(sensors.message(state))
+    assert got == want
+    # the readings are the truth two periods late, with the noise asked for
+    true = np.array([m.effort[1] for m in want])
+    plain = SurfaceSensors()
+    sim = Simulator(load_params(), 'paper')
+    clean = [plain.message(sim.step(0.01)).effort[1] for _ in range(100)][::2]
+    noise = true[2:] - np.array(clean[:-2])
+    assert 60.0 < np.std(noise) < 140.0   # 100 N m asked; 48 draws
+    assert all(v == pytest.approx(0.01 * round(v / 0.01), abs=1e-12) for m in got
+               for v in m.velocity)
+
+
+def test_a_bad_stream_marks_the_estimate_invalid_and_goes_on():
+    """A NaN, a republication, a stamp going back: one note each but the republication (quiet),
+    the estimate invalid (NaN) for 2 T after each, then valid again; nothing raises."""
+    p = load_params()
+    est = OnlineEstimator(p, EstimatorConfig(members=0))
+    sim = Simulator(p, 'paper')
+    rows = []
+    for k in range(300):
+        s = sim.step(0.01)
+        rows.append((s.t, s.theta, s.theta_dot, s.surface_torque))
+    out = [est.update(*r) for r in rows[:100]]
+    assert est.update(*rows[99]) is None and est.repeats == 1   # the same sample again: quiet
+    bad = list(rows[100])
+    bad[3] = math.nan
+    out.append(est.update(*bad))
+    assert out[-1]['note'] and not out[-1]['valid']
+    out += [est.update(*r) for r in rows[101:200]]
+    back = est.update(*rows[150])                              # a stamp going back (a reset)
+    assert back['note'] and not back['valid']
+    out += [est.update(*r) for r in rows[151:251]]   # and on from there
+    valid = np.array([o['valid'] for o in out])
+    lag = 2 * est.lag
+    assert valid[:int(lag / 0.01) - 1].sum() == 0 and valid[90:100].all()
+    assert not valid[100:100 + int(lag / 0.01) - 1].any() and valid[180:199].all()
+    assert not valid[200:200 + int(lag / 0.01) - 1].any() and valid[-20:].all()
+    assert all(math.isnan(o['now_omega']) for o, v in zip(out, valid) if not v)
+    assert len(est.stream.notes) == 2
