@@ -216,6 +216,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
     # everything checked before anything starts or is written
     check_run(args.duration, args.rtf, args.rate)
     params = _params(args)
+    measurement = _measurement_keys(args, params)
     if args.schedule:
         load_schedule(args.schedule).check_limits(params)
     if args.drive:
@@ -267,7 +268,8 @@ def _cmd_live(args: argparse.Namespace) -> int:
     summary = run_live(args.duration, config=config, schedule=args.schedule,
                        real_time_factor=args.rtf, publish_rate=args.rate, record=record,
                        progress=progress, view=view, drive=args.drive,
-                       lockstep=not args.free_running)
+                       lockstep=not args.free_running, estimate=args.estimate,
+                       sim_params=measurement)
     if not args.json and sys.stderr.isatty():
         sys.stderr.write('\n')
     if record:
@@ -289,12 +291,27 @@ def _cmd_live(args: argparse.Namespace) -> int:
                      'diagnostics': summary.diagnostics, 'bag': record,
                      'recorded_states': summary.recorded.get('joint_states') if record
                      else None, 'recorded': summary.recorded, 'expected': summary.expected,
+                     'estimate': summary.estimate or None,
                      'note': summary.note})
     else:
         print(summary.format())
         if record:
             print(f'recorded bag: {record}  (./run.sh bag info {record}; ./run.sh report {record})')
     return 0 if clean else 1
+
+
+def _measurement_keys(args: argparse.Namespace, params) -> dict:
+    """The sim's ``measurement_*`` keys of ``live --measurement-rate`` / ``--rig-sensors``."""
+    from drill_twin.interface.sim_params import MEASUREMENT_SPECS
+    keys = {'measurement_rate': MEASUREMENT_SPECS['measurement_rate'][1].check(
+        '--measurement-rate', args.measurement_rate)}
+    if args.rig_sensors:   # the benchmark's rig (docs/estimator.md): noise, quantum, latency
+        from drill_twin.estimation.rig import RPM, RigSensors
+        rig = RigSensors()
+        keys.update(measurement_torque_noise=rig.torque_noise * params.derived.T0,
+                    measurement_speed_quantum=rig.speed_quantum_rpm * RPM,
+                    measurement_delay=rig.delay, measurement_seed=rig.seed)
+    return keys
 
 
 def _check_view(address: str, port: int) -> None:
@@ -499,6 +516,15 @@ def _parser() -> argparse.ArgumentParser:
                     'config/drive_soft_torque.yaml) on the surface measurements')
     sp.add_argument('--free-running', action='store_true', help='with --drive: the simulator '
                     'steps on the newest command instead of waiting for each (lockstep)')
+    sp.add_argument('--estimate', action='store_true', help='also run the estimator node (the '
+                    'bit from top_drive/measurement alone) and report its error against the '
+                    'truth')
+    sp.add_argument('--measurement-rate', type=float, default=100.0, metavar='HZ',
+                    help='top_drive/measurement per simulated second with the ideal top drive '
+                    '(default 100; the drive loop measures every control period)')
+    sp.add_argument('--rig-sensors', action='store_true', help="read the measurement as the "
+                    "benchmark's rig does: torque noise 1 %% of T0, speed quantised to 0.1 rpm, "
+                    '20 ms delay (seeded)')
     sp.add_argument('--record', help='bag directory to record (default out/live_<UTC time>)')
     sp.add_argument('--no-record', action='store_true', help='do not start the recorder')
     sp.add_argument('--view', action='store_true', help='serve the run to Foxglove (WebSocket; '

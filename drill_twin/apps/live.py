@@ -5,7 +5,9 @@
 ROS_DOMAIN_ID with discovery on this host; waits until every node sees the others; resumes the
 simulator for `duration` seconds of simulated drilling, reporting progress; stops the children
 with SIGINT (then SIGTERM, SIGKILL); and summarises the bit's behaviour from what it received
-(`drill_twin.analysis.metrics.summarize_run`). The sequence is
+(`drill_twin.analysis.metrics.summarize_run`). With `estimate` the estimator node runs beside
+the simulator (the truth) on ``top_drive/measurement`` alone, and the summary scores its bit
+speed against the simulator's (`drill_twin.estimation.score`). The sequence is
 `drill_twin.pipeline.session.LiveSession`, which the benchmark and the tests use too.
 """
 from __future__ import annotations
@@ -91,6 +93,10 @@ class LiveSummary:
         The messages the run published on the topics whose every message the bag must hold
         (``joint_states``; with a drive loop ``top_drive/measurement`` and
         ``top_drive/torque_command``, one per control period and the t = 0 measurement).
+    estimate : dict
+        With the estimator: its bit-speed RMS errors against the truth [% of Omega0]
+        (``nowcast``, ``hindcast``, ``surface_speed``, the driller's baseline), ``settle`` [s]
+        (scored after it), ``samples`` scored, ``estimates`` received, ``measurements`` received.
     """
 
     metrics: Any
@@ -107,6 +113,7 @@ class LiveSummary:
     signals: dict = field(default_factory=dict, repr=False)
     recorded: dict = field(default_factory=dict)
     expected: dict = field(default_factory=dict)
+    estimate: dict = field(default_factory=dict)
 
     def missing(self) -> dict[str, tuple[int, int]]:
         """Topic -> (kept, published) of every expected topic the bag holds fewer of."""
@@ -137,6 +144,13 @@ class LiveSummary:
                                                     else '')
                 for t, n in self.expected.items()) + f' ({sum(self.recorded.values())} '
                 f'messages on {len(self.recorded)} topics)')
+        e = self.estimate
+        if e:
+            lines.append(f'estimator: bit-speed RMS error {e["nowcast"]:.2f} % of Omega0 '
+                         f'(nowcast), {e["hindcast"]:.2f} % (hindcast), against '
+                         f'{e["surface_speed"]:.2f} % for the surface speed, over '
+                         f'{e["samples"]} samples after t = {e["settle"]:.3f} s; '
+                         f'{e["estimates"]} estimates for {e["measurements"]} measurements')
         if self.metrics is not None:
             lines += ['', self.metrics.format()]
         if self.note:
@@ -172,6 +186,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
              extra_nodes: Sequence[tuple[str, str, Mapping[str, Any]]] = (),
              view: Optional[tuple[str, int]] = None,
              drive: Optional[str | Path] = None, lockstep: bool = True,
+             estimate: bool = False,
              progress: Optional[Callable[[LiveProgress], None]] = None,
              log_dir: Optional[str | Path] = None, domain_id: Optional[int] = None,
              discovery: str = 'LOCALHOST', startup_timeout: float = 30.0) -> LiveSummary:
@@ -207,6 +222,9 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     lockstep : bool
         With `drive`: the simulator waits for each period's command (deterministic at any
         real-time factor); False free-runs on the newest command.
+    estimate : bool
+        Also run the estimator node (``drill_twin.nodes.estimator``) on the surface measurement,
+        with the simulator's parameters and ``measurement_*`` keys, and score it (`LiveSummary`).
     extra_nodes : sequence of (name, module, params)
         More nodes to start in the namespace before the run (each must be up in time).
     progress : callable, optional
@@ -234,7 +252,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     """
     from drill_twin.control import load_schedule
     from drill_twin.errors import ConfigError
-    from drill_twin.interface.sim_params import SIM_NODE_SPECS, state_stride
+    from drill_twin.interface.sim_params import MEASUREMENT_SPECS, SIM_NODE_SPECS, state_stride
     from drill_twin.model.params import SPECS, load_params
     check_run(duration, real_time_factor, publish_rate)
     overrides = dict(sim_params or {})
@@ -244,6 +262,8 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     for key, value in overrides.items():
         if key in SIM_NODE_SPECS:
             SIM_NODE_SPECS[key][1].check(key, value)
+        if key in MEASUREMENT_SPECS:
+            MEASUREMENT_SPECS[key][1].check(key, value)
     if schedule is not None:
         load_schedule(schedule).check_limits(params)   # validate before starting anything
     if drive is not None:
@@ -278,6 +298,14 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
             drive_cfg['config_file'] = sim_cfg['config_file']
         specs[1] = ('drive_controller', 'drill_twin.nodes.drive_controller', drive_cfg)
         publish_rate = 1.0 / (period * state_stride(publish_rate, period))
+    delay = 0.0
+    if estimate:   # the string and the sensors of the simulator (the truth)
+        est_cfg: dict[str, Any] = {k: v for k, v in overrides.items()
+                                   if k in MEASUREMENT_SPECS or (k in SPECS and k != 'top_drive')}
+        if 'config_file' in sim_cfg:
+            est_cfg['config_file'] = sim_cfg['config_file']
+        specs.append(('estimator', 'drill_twin.nodes.estimator', est_cfg))
+        delay = float(overrides.get('measurement_delay', 0.0))
     if record is not None:   # the sim steps only as fast as the recorder writes (flow control)
         sim_cfg['ack_topic'] = 'recorder/ack'
         specs.append(('recorder', 'drill_twin.nodes.recorder',
@@ -288,7 +316,7 @@ def run_live(duration: float = 60.0, config: Optional[str | Path] = None,
     specs += list(extra_nodes)
     with sigterm_as_interrupt():
         summary = _run(duration, params, specs, namespace, progress, log_dir, domain_id,
-                       discovery, startup_timeout, real_time_factor, publish_rate)
+                       discovery, startup_timeout, real_time_factor, publish_rate, delay)
     if record is not None:
         summary = _with_recording(summary, Path(record), drive is not None)
     return summary
@@ -343,7 +371,7 @@ def check_drive(drive: str | Path, params, control_period: Optional[float] = Non
 
 
 def _run(duration, params, specs, namespace, progress, log_dir, domain_id, discovery,
-         startup_timeout, rtf, rate) -> LiveSummary:
+         startup_timeout, rtf, rate, delay=0.0) -> LiveSummary:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import TwistStamped
     from sensor_msgs.msg import JointState
@@ -363,6 +391,11 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
     }
     recording = any(name == 'recorder' for name, _, _ in specs)
     closed_loop = any(name == 'drive_controller' for name, _, _ in specs)
+    estimating = any(name == 'estimator' for name, _, _ in specs)
+    bit, measurement = f'{ns}/{topics.ESTIMATE_BIT}', f'{ns}/{topics.DRIVE_MEASUREMENT}'
+    if estimating:   # its estimates and the surface samples it reads, counted and scored
+        watched[bit] = (JointState, qos.MONITOR_QOS, _estimate_row)
+        watched[measurement] = (JointState, qos.MONITOR_QOS, _measurement_row)
     # the recorder subscribes to every topic; joint_states and depth_of_cut have us too
     subscribers = {f'{ns}/{t}': (2 if f'{ns}/{t}' in (joint, depth, setpoint) else 1)
                    for t in topics.TOPICS if recording and not t.startswith('/')}
@@ -429,9 +462,13 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
             alone()
             return (own_sim_heard() and monitor.matched(joint) and monitor.matched(depth)
-                    and commanding()
+                    and commanding() and estimator_listens()
                     and all(monitor.node.count_subscribers(topic) >= n
                             for topic, n in subscribers.items()) and recorder_on_all())
+
+        def estimator_listens() -> bool:   # the estimator reads the measurement; we see it
+            return not estimating or (monitor.matched(bit) and graph.count_subscribers(
+                measurement) >= 2 + int(closed_loop) + int(recording))
 
         def done() -> bool:   # the last tick, up to half a period early (a drive loop's too)
             return bool(rows) and rows[-1][1][0] >= duration - 0.5 / rate
@@ -454,6 +491,10 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             limit = (duration / rtf * 1.5 + 30.0) if rtf > 0 else 30.0 + 10.0 * duration
             session.wait(done, limit, report, f'simulated time {duration:g} s')
             monitor.spin_for(0.3)   # the last tick's other topics are still on their way
+            if estimating:   # the estimator's answer to the last sample it takes
+                last = monitor.records[measurement]
+                monitor.spin_until(lambda: monitor.records[bit] and last and monitor.records[
+                    bit][-1][1][0] >= last[-1][1][0] - 0.02, 10.0)
             # the sim's /diagnostics of the finished run (it sends one at once on finishing)
             diags = monitor.records['/diagnostics']
             monitor.spin_until(lambda: any(d and d.get('pid') == ours and float(
@@ -461,8 +502,14 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
         except KeyboardInterrupt:
             interrupted = True
         exit_codes = session.stop()
-        return _summary(monitor, joint, depth, setpoint, params, rate, session.t_resume,
-                        exit_codes, interrupted, session.logs, ours)
+        summary = _summary(monitor, joint, depth, setpoint, params, rate, session.t_resume,
+                           exit_codes, interrupted, session.logs, ours)
+        if estimating:
+            import dataclasses
+            summary = dataclasses.replace(summary, estimate=_score_estimate(
+                monitor.records[bit], monitor.records[measurement], summary.signals, params,
+                delay))
+        return summary
 
 
 _JOINT_ROW = ('t',) + tuple(JOINTS.values())   # the columns of a received joint_states row
@@ -472,6 +519,49 @@ def _joint_row(msg) -> tuple:
     values = joint_values(msg)
     t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
     return (t,) + tuple(values.get(name, math.nan) for name in _JOINT_ROW[1:])
+
+
+def _estimate_row(msg) -> tuple:
+    """(t, nowcast, hindcast bit speed) of an estimate/bit message (`topics.ESTIMATE_JOINTS`)."""
+    t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return (t, float(msg.velocity[0]), float(msg.velocity[1]))
+
+
+def _measurement_row(msg) -> tuple:
+    """(t, top-drive speed) of a top_drive/measurement message."""
+    from drill_twin.interface.messages import drive_measurement_values
+    got = drive_measurement_values(msg)
+    return (got[0], got[1]['theta_dot']) if got is not None else (math.nan, math.nan)
+
+
+def _score_estimate(estimates, measurements, signals, params, delay: float) -> dict:
+    """The estimate's bit-speed RMS errors [% of Omega0] against the truth (`LiveSummary`).
+
+    The nowcast describes its stamp t, the hindcast t - lag (lag = T + delay, T the travel time
+    down the string: to within one wave step); scored after the lag (the estimate is invalid
+    before 2 T anyway) with `estimation.score.score`, as the benchmark scores it.
+    """
+    from drill_twin.estimation.hindcast import string_grid
+    from drill_twin.estimation.score import score
+    out = {'estimates': len(estimates), 'measurements': len(measurements)}
+    if not estimates or not signals or len(signals.get('t', ())) < 2:
+        return dict(out, nowcast=math.nan, hindcast=math.nan, surface_speed=math.nan,
+                    samples=0, settle=math.nan)
+    g = string_grid(params)
+    lag = (g.n_pipe + g.n_bha) * g.dt + delay
+    e = np.array([r for _, r in estimates], dtype=float)
+    m = np.array([r for _, r in measurements], dtype=float).reshape(-1, 2)
+    kw = dict(omega_nominal=params.Omega0, omega_stick=params.omega_stick, settle=lag,
+              window=params.severity_window)
+    truth = (signals['t'], signals['omega'])
+    now = score(e[:, 0], e[:, 0], e[:, 1], *truth, **kw)
+    hind = score(e[:, 0], e[:, 0] - lag, e[:, 2], *truth, **kw)
+    # the driller's baseline on the samples the estimator was given a value for
+    ok = np.isin(m[:, 0], e[np.isfinite(e[:, 1]), 0])
+    surface = score(m[ok, 0], m[ok, 0] - delay, m[ok, 1], *truth, **kw) if ok.any() else None
+    return dict(out, nowcast=now.rms_pct, hindcast=hind.rms_pct,
+                surface_speed=surface.rms_pct if surface is not None else math.nan,
+                samples=now.samples, settle=lag)
 
 
 def _diag_values(msg) -> Optional[dict]:
