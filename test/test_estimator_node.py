@@ -203,3 +203,24 @@ def test_a_bad_stream_marks_the_estimate_invalid_and_goes_on():
     assert not valid[200:200 + int(lag / 0.01) - 1].any() and valid[-20:].all()
     assert all(math.isnan(o['now_omega']) for o, v in zip(out, valid) if not v)
     assert len(est.stream.notes) == 2
+
+
+def test_live_estimate_runs_the_estimator_beside_the_sim_and_scores_it(ros_domain, tmp_path):
+    """`drill-twin live --estimate --record`: the estimator's topics in the bag, one estimate per
+    measurement, its error against the truth in the summary (the bound of the first test)."""
+    from drill_twin.apps.live import run_live
+    from drill_twin.bag import bag_info
+    duration = 4.0
+    summary = run_live(duration=duration, real_time_factor=2.0, estimate=True,
+                       record=tmp_path / 'bag', log_dir=tmp_path / 'logs',
+                       domain_id=int(ros_domain))
+    assert set(summary.exit_codes.values()) == {0}, summary.format()
+    e = summary.estimate
+    assert e['measurements'] == e['estimates'] == round(duration * 100.0), summary.format()
+    assert e['nowcast'] < RMS_BOUND and e['hindcast'] < RMS_BOUND, summary.format()
+    assert e['surface_speed'] > 3.0 * max(e['nowcast'], e['hindcast'])
+    assert 'estimator: bit-speed RMS error' in summary.format()
+    counts = {t.name: t.message_count for t in bag_info(tmp_path / 'bag').topics}
+    for topic in (T.ESTIMATE_BIT, T.ESTIMATE_STD, T.ESTIMATE_REGIME):
+        assert counts[f'{T.NAMESPACE}/{topic}'] == e['estimates'], (topic, counts)
+    assert counts[f'{T.NAMESPACE}/{T.ESTIMATE_PROFILE}'] > 0
