@@ -304,7 +304,7 @@ def _cmd_live(args: argparse.Namespace) -> int:
 
 
 def _measurement_keys(args: argparse.Namespace, params) -> dict:
-    """The sim's ``measurement_*`` keys of ``live --measurement-rate`` / ``--rig-sensors``."""
+    """Return the sim's ``measurement_*`` keys of ``live --measurement-rate``, ``--rig-sensors``."""
     from drill_twin.interface.sim_params import MEASUREMENT_SPECS
     keys = {'measurement_rate': MEASUREMENT_SPECS['measurement_rate'][1].check(
         '--measurement-rate', args.measurement_rate)}

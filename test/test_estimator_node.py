@@ -144,8 +144,8 @@ def test_estimator_node_follows_the_bit_live(child_process, ros_context):
     assert t[-1] - lag - 0.06 <= t_p <= t[-1] - lag + dt   # 20 Hz, T behind the newest sample
 
 
-def test_measurement_at_its_rate_through_the_sensors_with_the_ideal_drive(ros_context,
-                                                                           child_process):
+def test_measurement_at_its_rate_through_the_sensors_with_the_ideal_drive(
+        ros_context, child_process):
     """measurement_rate 50 Hz at publish_rate 100 Hz: every other tick, read through the seeded
     sensor model (noise, quantum, a 2-period delay) exactly as in-process."""
     from conftest import record_sim_run

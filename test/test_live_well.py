@@ -1,4 +1,4 @@
-"""A well config in the live twin unchanged: Well B's start-up through the sim node, a bag, a report.
+"""A well config in the live twin unchanged: Well B's start-up through the sim, a bag, a report.
 
 The simulator node steps the `well` scheme with the well's own PI drive (no drive loop: the PI
 runs in the kernel), the recorder writes the usual topics and ``profile/stuck``, and the report

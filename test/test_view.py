@@ -56,6 +56,8 @@ START_TIMEOUT = 30.0   # [s] two node processes importing rclpy (+ numba) on a l
 MARKERS = f'{NS}/{T.MARKERS}'   # the 3-D panel's topic (visualization_msgs/MarkerArray)
 FRAMES = f'{NS}/{T.VIEW_FRAMES}'   # the view's foxglove.FrameTransforms channel
 NPM_DIR = ROOT / 'test' / 'foxglove_npm'
+#: what the layout may draw: the sim's topics, the commands, the estimator node's
+ALL_TOPICS = {**T.TOPICS, **T.COMMAND_TOPICS, **T.ESTIMATE_TOPICS}
 NPM_CACHE = Path(os.environ.get('DRILL_TWIN_NPM_CACHE', ROOT / '.cache' / 'foxglove_npm'))
 
 
@@ -452,7 +454,7 @@ def _panel_ids(node):
 def _check_path(path):
     """Split ``/topic.field.sub[1]`` (or ``[:]``, every element) and walk the fields through the
     topic's message class."""
-    topics = {resolved(n): t.type_name for n, t in {**T.TOPICS, **T.COMMAND_TOPICS}.items()}
+    topics = {resolved(n): t.type_name for n, t in ALL_TOPICS.items()}
     topic = max((t for t in topics if path.startswith(t + '.')), key=len, default=None)
     assert topic is not None, f'{path}: no twin topic'
     cls = message_class(topics[topic])
@@ -485,7 +487,7 @@ def test_the_layout_names_only_topics_and_fields_the_twin_publishes():
             if topic == f'{NS}/{T.JOINT_STATES}':   # joints by index: the label names the joint
                 assert JOINT_NAMES[index].replace('_', ' ') in series['label'], series
             if series.get('timestampMethod') == 'headerStamp':
-                type_name = {**T.TOPICS, **T.COMMAND_TOPICS}[topic[len(NS) + 1:]].type_name
+                type_name = ALL_TOPICS[topic[len(NS) + 1:]].type_name
                 assert message_class(type_name).get_fields_and_field_types().get('header') \
                     == 'std_msgs/Header', series
         if config.get('xAxisVal') == 'currentCustom':   # y against x of the latest message
@@ -519,10 +521,15 @@ def _value(msg, path):
 
 
 def test_every_layout_series_has_data_in_a_running_twin(twin, client):
+    """Every series the sim feeds has data; the estimator's (not running here) are checked
+    field by field by the test above and live by test_estimator_node."""
     layout = json.loads(LAYOUT.read_text())
     series = [s['value'] for c in layout['configById'].values()
               for s in [*c.get('paths', []), *([c['xAxisPath']] if 'xAxisPath' in c else [])]]
-    routes = [(_check_path(path)[0], path) for path in series]
+    estimated = {resolved(name) for name in T.ESTIMATE_TOPICS}
+    routes = [(topic, path) for topic, path in ((_check_path(p)[0], p) for p in series)
+              if topic not in estimated]
+    assert len(routes) < len(series)   # the layout draws the estimate too
     watched = sorted({topic for topic, _ in routes} - {MARKERS})
     client.subscribe(watched)   # the metrics topics publish once a window is full: wait for it
     assert client.pump(lambda: all(client.messages[t] for t in watched), 30.0), \

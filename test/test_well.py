@@ -200,8 +200,8 @@ def test_elements_on_well_b_differ_by_the_laws_velocity_weakening():
     tolerance: 15 % and 12 %; both start the bit only after the surface torque has passed the
     dynamic torque-and-drag sum."""
     p = load_params(WELL_B)
-    a, b = Simulator(p).run(8.0, 0.01), Simulator(p.replace(torsion_scheme='elements',
-                                                             N1=1024)).run(8.0, 0.01)
+    elements = p.replace(torsion_scheme='elements', N1=1024)
+    a, b = Simulator(p).run(8.0, 0.01), Simulator(elements).run(8.0, 0.01)
     char, elem = _first_motion_and_peak(a), _first_motion_and_peak(b)
     assert elem[0] == pytest.approx(char[0], rel=0.15)
     assert elem[1] == pytest.approx(char[1], rel=0.12)

@@ -12,7 +12,7 @@ def approx(value, rel=1e-6):
 
 
 def _stick_slip(period=5.0, slip=2.0, t_end=60.0, dt=1e-3, wobble=False):
-    """Bit speed [rad/s]: stuck at 0 from the start, then slips of `slip` s every `period` s from 6 s."""
+    """Bit speed [rad/s]: stuck at 0, then slips of `slip` s every `period` s from 6 s."""
     t = np.arange(0.0, t_end, dt)
     phase = (t - 6.0) % period
     om = np.where((t >= 6.0) & (phase < slip), 10.0 * np.sin(math.pi * phase / slip), 0.0)
@@ -34,5 +34,3 @@ def test_a_rise_inside_a_slip_is_not_an_onset():
     t, om = _stick_slip(wobble=True)
     stats = trace_statistics(t, om, om, omega_th=1.5, setpoint=4.0, t_stats=31.5)
     assert stats['period_s'] == approx(5.0)
-
-

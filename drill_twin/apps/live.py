@@ -539,7 +539,7 @@ def _measurement_row(msg) -> tuple:
 
 
 def _score_estimate(estimates, measurements, signals, params, delay: float) -> dict:
-    """The estimate's bit-speed RMS errors [% of Omega0] against the truth (`LiveSummary`).
+    """Score the estimate: bit-speed RMS errors [% of Omega0] against the truth (`LiveSummary`).
 
     The nowcast describes its stamp t, the hindcast t - lag (lag = T + delay, T the travel time
     down the string: to within one wave step); scored after the lag (the estimate is invalid

@@ -127,8 +127,10 @@ def bench_model(p: Params, duration: float = 100.0, runs: int = 3, refine: int =
 
 def bench_all(p: Params, duration: float = 100.0, runs: int = 3, refine: int = 4,
               progress: Optional[Callable[[float, float], None]] = None) -> list[ModelBench]:
-    """`bench_model` for M1, M2 by characteristics and M2 by elements (the other keys of `p`);
-    `progress(done, total)` after each of their 6 `runs` runs."""
+    """Run `bench_model` for M1, M2 by characteristics and M2 by elements (the rest of `p`).
+
+    `progress(done, total)` after each of their 6 `runs` runs.
+    """
     if runs < 2:
         raise ConfigError('runs', runs, 'an integer >= 2 (the spread needs two runs)')
     tick = _Tally(6 * runs, progress)

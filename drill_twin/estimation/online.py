@@ -124,7 +124,7 @@ class OnlineEstimator:
         return out
 
     def _anchor(self, t: float) -> float:
-        """The quasi-static bit angle [rad] at `t` [s]: theta - compliance tau_s (interpolated)."""
+        """Return the quasi-static bit angle [rad] at `t` [s]: theta - compliance tau_s."""
         rows = np.array(self._surface)
         i = rows[:, 0].argsort()
         theta = np.interp(t, rows[i, 0], rows[i, 1])
@@ -147,5 +147,8 @@ class OnlineEstimator:
         return float((x.max() - x.min()) / (2.0 * mean)) if mean > 0.0 else math.nan
 
     def profile(self):
-        """(t [s], x [m], omega [rad/s], tau [N m]) of the string at the hindcast's time, or None."""
+        """Return (t [s], x [m], omega [rad/s], tau [N m]) of the string at the hindcast's time.
+
+        None before the first hindcast.
+        """
         return self.stream.profile()

@@ -80,8 +80,9 @@ SIM_READ_ONLY_SPECS.update(MEASUREMENT_SPECS)
 #: name -> (default, Spec) of the estimator node's own keys (read-only; besides the `Params` keys
 #: and `MEASUREMENT_SPECS`, which give it the string, the latency and the noise).
 ESTIMATOR_SPECS: dict = {
-    'max_rate': (100.0, Spec('float', 'Hz', 'estimator: the most measurements per simulated second '
-                             'it takes (a faster feed, e.g. a 500 Hz drive loop, is thinned evenly)',
+    'max_rate': (100.0, Spec('float', 'Hz', 'estimator: the most measurements per simulated '
+                             'second it takes (a faster feed, e.g. a 500 Hz drive loop, is thinned '
+                             'evenly)',
                              1.0, 1000.0)),
     'members': (4, Spec('int', '-', 'estimator: ensemble members besides the given model (the '
                         "nowcast's std), 0 = none", 0, 64)),
@@ -111,7 +112,7 @@ def measurement_stride(publish_rate: float, measurement_rate: float) -> int:
 
 
 def measurement_sensors(cfg: Mapping[str, Any], period: float) -> SensorConfig:
-    """The `SensorConfig` of the ``measurement_*`` keys of `cfg` for samples `period` [s] apart.
+    """Return the `SensorConfig` of the ``measurement_*`` keys of `cfg`, samples `period` [s] apart.
 
     The delay becomes the nearest whole number of periods.
     """

@@ -412,8 +412,10 @@ class Simulator:
 
     @property
     def own_drive(self) -> bool:
-        """True if the scheme runs the drive law itself (a well's ``drive:``) with the inertia
-        drive: `set_motor_torque` then holds a torque the scheme does not use."""
+        """Tell whether the scheme runs the drive law itself (a well's ``drive:``).
+
+        With the inertia drive `set_motor_torque` then holds a torque the scheme does not use.
+        """
         return self.scheme.own_drive
 
     def rates(self) -> dict[str, np.ndarray | float]:

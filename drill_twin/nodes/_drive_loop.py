@@ -60,8 +60,10 @@ class DriveLoop:
         return self.link.lockstep
 
     def configure(self, sim, control_period: float) -> None:
-        """Set up the loop for `sim` (at start and at every reset): none without the inertia drive
-        or when the model runs its own drive law (`Simulator.own_drive`: a well's ``drive:``).
+        """Set up the loop for `sim` (at start and at every reset).
+
+        None without the inertia drive or when the model runs its own drive law
+        (`Simulator.own_drive`: a well's ``drive:``).
 
         The period is `control_period` [s] moved to a whole number of wave steps (`grid_period`).
         """

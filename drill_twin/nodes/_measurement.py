@@ -32,7 +32,10 @@ class SurfaceSensors:
         self._last: Optional[tuple[float, object]] = None
 
     def message(self, state):
-        """The top_drive/measurement of `state` (a `BitState`) as read; ValueError if not finite."""
+        """Return the top_drive/measurement of `state` (a `BitState`) as read.
+
+        ValueError if not finite.
+        """
         if self._last is not None and self._last[0] == state.t:
             return self._last[1]
         msg = messages.drive_measurement_msg(state)   # checks the true values first

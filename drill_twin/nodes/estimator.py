@@ -1,4 +1,4 @@
-"""The estimator node (``ros2 run drill_twin estimator``): the bit from the surface measurement alone.
+"""The estimator node (``ros2 run drill_twin estimator``): the bit from the surface measurement.
 
 An adapter, no estimation here: it subscribes to ``top_drive/measurement`` only, feeds each
 sample to the pure core (`drill_twin.estimation.online.OnlineEstimator` over `StreamEstimator`)
@@ -151,7 +151,7 @@ class EstimatorNode(Node):
 
     # -- diagnostics ----------------------------------------------------------------------------
     def values(self) -> dict:
-        """The node's figures now (the /diagnostics values)."""
+        """Return the node's figures now (the /diagnostics values)."""
         n = min(self._n_cost, _COSTS)
         costs = self._costs[:n]
         period = float(np.median(self._steps)) if self._steps else math.nan
@@ -174,13 +174,11 @@ class EstimatorNode(Node):
             level, text = _WARN, 'no measurement yet'
         elif not v['estimate_valid']:
             level, text = _WARN, ('estimate invalid (the string\'s history not '
-                                                  'measured yet, or a bad sample)')
+                                  'measured yet, or a bad sample)')
         elif v['realtime_margin'] < 1.0:
-            level, text = _WARN, ('slower than real time: '
-                                                  f'{v["realtime_margin"]:.2f} x')
+            level, text = _WARN, f'slower than real time: {v["realtime_margin"]:.2f} x'
         else:
-            level, text = _OK, (f'estimating, {v["realtime_margin"]:.0f} x '
-                                                'real time')
+            level, text = _OK, f'estimating, {v["realtime_margin"]:.0f} x real time'
         self._diag_pub.publish(messages.diagnostics_msg(
             f'{self.get_name()}: estimating', 'none', level, text, v,
             stamp=self.get_clock().now().to_msg()))

@@ -36,8 +36,10 @@ class StatePublisher:
         self.sensors = SurfaceSensors()   # the measurement's sensors (the node configures them)
 
     def profile_messages(self, profile, state, params, stuck=None) -> tuple:
-        """Build ``profile``, ``markers`` and ``profile/stuck`` of one (t, x, omega, tau)
-        `sampled_profile` and its `stuck` mask (`Simulator.stuck`; None: no point stuck).
+        """Build ``profile``, ``markers`` and ``profile/stuck`` of one `sampled_profile`.
+
+        `profile` is (t, x, omega, tau), `stuck` its mask (`Simulator.stuck`; None: no point
+        stuck).
 
         The profile is stamped with its own time, the markers with the state's (`state`, a
         `BitState`: the angles phi and theta that turn the bit and top-drive arrows). Built

@@ -12,9 +12,9 @@ windowed stick-slip metrics follow the sample at which they fall due.
 The state along the string (``profile``, ``markers``, ``profile/stuck``) is written when the
 caller gives the profiles: a list of (t, x, omega, tau) as
 `drill_twin.interface.messages.sampled_profile` takes them, optionally with a fifth element, the
-`Simulator.stuck` mask (none stuck without it), e.g. from `run_profiled`, which runs a simulator once in chunks of 1 / profile_rate and
-samples the string between them (the same samples as one `Simulator.run`). Without profiles
-the bag has neither topic.
+`Simulator.stuck` mask (none stuck without it), e.g. from `run_profiled`, which runs a simulator
+once in chunks of 1 / profile_rate and samples the string between them (the same samples as one
+`Simulator.run`). Without profiles the bag has neither topic.
 """
 import math
 from pathlib import Path

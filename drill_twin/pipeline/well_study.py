@@ -50,7 +50,7 @@ def well_statistics(p: Params, duration: float = 60.0, t_stats: float = 30.0,
 
 def trace_statistics(t: np.ndarray, omega: np.ndarray, surface_torque: np.ndarray,
                      omega_th: float, setpoint: float, t_stats: float = 30.0) -> dict[str, float]:
-    """The start-up statistics of a bit-speed [rad/s] and surface-torque [N m] trace over t [s].
+    """Return the start-up statistics of a bit-speed [rad/s], surface-torque [N m] trace on t [s].
 
     First motion (|omega| > 1e-3 rad/s) and first slip (|omega| >= omega_th) [s], the peak surface
     torque [N m], the period [s] (mean time between the bit's rises through `setpoint` after
@@ -83,7 +83,7 @@ def trace_statistics(t: np.ndarray, omega: np.ndarray, surface_torque: np.ndarra
 
 
 def _bha(raw: dict, **changes: float) -> dict:
-    """A copy of a raw `well:` mapping with its bottom section (the BHA) changed."""
+    """Return a copy of a raw `well:` mapping with its bottom section (the BHA) changed."""
     out = copy.deepcopy(dict(raw))
     out['sections'][0].update(changes)
     return out
@@ -113,8 +113,11 @@ VARIANTS = {
 
 def peer_statistics(csv: str | Path, omega_th: float, setpoint: float,
                     t_stats: float = 30.0) -> dict[str, float]:
-    """The statistics of a peer's trace: a CSV with columns t [s], omega [rad/s] (the bit) and
-    surface_torque [N m] (the string at the top; scripts/peer/run_wellb.m writes one)."""
+    """Return the statistics of a peer's trace (`trace_statistics`).
+
+    A CSV with columns t [s], omega [rad/s] (the bit) and surface_torque [N m] (the string at
+    the top; scripts/peer/run_wellb.m writes one).
+    """
     with open(csv) as f:
         names = [c.split('[')[0].strip() for c in f.readline().split(',')]
     data = np.loadtxt(csv, delimiter=',', skiprows=1)

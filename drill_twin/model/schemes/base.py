@@ -135,8 +135,11 @@ class TorsionScheme(ABC):
 
     @property
     def own_drive(self) -> bool:
-        """True if the scheme runs the top drive's law itself under TOP_INERTIA (a well's
-        ``drive:`` PI): the motor-torque command of `advance` is then not used. Default False."""
+        """Tell whether the scheme runs the top drive's law itself under TOP_INERTIA.
+
+        A well's ``drive:`` PI: the motor-torque command of `advance` is then not used. Default
+        False.
+        """
         return False
 
     @abstractmethod

@@ -418,7 +418,7 @@ class WellCharacteristics(TorsionScheme):
         return self.grid.x, self.om.copy(), tau
 
     def stuck(self) -> np.ndarray:
-        """True at the nodes side friction holds still now: a limit > 0 and a speed of exactly 0.
+        """Mark the nodes side friction holds still now: a limit > 0 and a speed of exactly 0.
 
         The set-valued law gives omega = 0 exactly where friction takes the whole torque that
         would move the node (|B| <= limit), and nowhere else but by coincidence.

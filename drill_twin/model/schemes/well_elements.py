@@ -1,11 +1,12 @@
-"""A real well by lumped elements: the cross-check of `well_characteristics` (``torsion_scheme:
-elements`` with a ``well:``).
+"""A real well by lumped elements, the cross-check of `well_characteristics`.
+
+``torsion_scheme: elements`` with a ``well:``.
 
 The chain (`well_chain`): N1 elements shared among the sections in proportion to their lengths
-(largest remainders, at least one each), each section split into equal elements of its exact length (no rounding);
-element e joining nodes e-1 and e has stiffness G J / h, and half its inertia rho J h, its side
-friction (f_s at the element's middle times h) and its damping (c_v rho J h) go to each of its
-nodes; the bit node carries the bit inertia (1 - alpha) I as well.
+(largest remainders, at least one each), each section split into equal elements of its exact
+length (no rounding); element e joining nodes e-1 and e has stiffness G J / h, and half its
+inertia rho J h, its side friction (f_s at the element's middle times h) and its damping (c_v
+rho J h) go to each of its nodes; the bit node carries the bit inertia (1 - alpha) I as well.
 
 Each step of dt (at most 0.9 of the explicit stability limit and `dt`): the nodes' speeds by
 symplectic Euler from the spring torques, with the damping implicit and the set-valued side
@@ -117,7 +118,7 @@ def advance_well_chain(phi, om, mass, kel, Fs, Fd, D, bnd, ax, surf, cut, law, s
     """
     n = phi.shape[0] - 1
     t, U, v, d, W, T = ax[0], ax[1], ax[2], ax[3], ax[4], ax[5]
-    J_TD, damping, th, ratio = coef[_K_JTD], coef[_K_DAMP], coef[_K_TH], coef[_K_RATIO]
+    J_TD, damping, th = coef[_K_JTD], coef[_K_DAMP], coef[_K_TH]   # ratio: in F_d already
     on_bottom = coef[_K_ONB] > 0.0
     pi_on = coef[_K_PI] > 0.0 and top_mode == TOP_INERTIA
     Kp, Ki, period = coef[_K_KP], coef[_K_KI], coef[_K_PERIOD]
@@ -248,7 +249,7 @@ class WellElements(TorsionScheme):
 
     @classmethod
     def grid_points(cls, params: Params) -> int:
-        """The chain's nodes below the top."""
+        """Return the chain's nodes below the top."""
         return well_chain(params.well, params.N1).n
 
     @classmethod
@@ -301,13 +302,13 @@ class WellElements(TorsionScheme):
         return self.surf, self.cut
 
     def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The chain's nodes; tau the mean of its two elements' torques (ends: one)."""
+        """Return the chain's nodes; tau the mean of its two elements' torques (ends: one)."""
         element = self.chain.stiffness[1:] * (self.phi[1:] - self.phi[:-1])
         tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
         return self.chain.x.copy(), self.om.copy(), tau
 
     def stuck(self) -> np.ndarray:
-        """True at the nodes side friction holds still now (a limit > 0, omega exactly 0)."""
+        """Mark the nodes side friction holds still now (a limit > 0, omega exactly 0)."""
         return (self.om == 0.0) & (self.chain.F_s > 0.0)
 
     def string_energy(self) -> float:
@@ -326,8 +327,10 @@ class WellElements(TorsionScheme):
         return self.chain.mass[1:]
 
     def node_torques(self, T: float) -> np.ndarray:
-        """Spring torques in minus out at nodes 1..n (friction and damping not included), the
-        torque on bit `T` out of the bit [N m]."""
+        """Return the spring torques in minus out at nodes 1..n [N m].
+
+        Friction and damping not included; the torque on bit `T` goes out of the bit.
+        """
         n, phi, k = self.chain.n, self.phi, np.append(self.chain.stiffness, 0.0)
         torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
         torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
