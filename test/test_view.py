@@ -75,8 +75,10 @@ class FoxgloveClient:
     """A minimal Foxglove WebSocket client (enough of the protocol for these tests)."""
 
     def __init__(self, port, subprotocol=SUBPROTOCOL):
+        # max_queue None: the reader thread never stops reading, so the server's close frame is
+        # read behind the data at close() (a full queue of 16 frames held it for close_timeout)
         self.ws = connect(f'ws://127.0.0.1:{port}', subprotocols=[subprotocol],
-                          open_timeout=10, max_size=None, legacy=True)
+                          open_timeout=10, max_size=None, max_queue=None, legacy=True)
         self.pushes = []                     # parameters of parameterValues without an id
         self.info = None
         self.sessions = []                   # sessionId of every serverInfo
