@@ -6,6 +6,7 @@ keeps every message, a second controller or simulator is named, a stuck lockstep
 and a flood of torque commands is dropped and counted.
 """
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -268,10 +269,14 @@ def test_a_second_live_run_in_the_same_domain_and_namespace_refuses(ros_domain, 
         first.send_signal(signal.SIGINT)
         first.communicate(timeout=30)
     assert second.returncode == 2, second.stderr
-    # seen before its nodes started (discovery within 1 s), or by the first's sim's pid on
-    # /diagnostics once its own sim was up: either way before it resumed
+    # seen before its nodes started (discovery within 1 s), by a second publisher of the
+    # states or the commands once its own nodes were up, or by the first's sim's pid on
+    # /diagnostics: any way, before it resumed
     named = [f'another simulator (pid {pid}) runs as /drill/sim' for pid in first_children]
     assert ('publisher(s) on /drill/joint_states' in second.stderr
             and 'another twin runs in namespace /drill' in second.stderr
+            or re.search(r'2 publishers on /drill/(joint_states|top_drive/command) in ROS_DOMAIN_ID'
+                         r' \d+: another twin \(or controller\) runs in namespace /drill',
+                         second.stderr)
             or any(text in second.stderr for text in named)), second.stderr
     assert 'live run:' not in second.stdout          # nothing ran, nothing summarised
