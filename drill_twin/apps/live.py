@@ -545,14 +545,13 @@ def _score_estimate(estimates, measurements, signals, params, delay: float) -> d
     down the string: to within one wave step); scored after the lag (the estimate is invalid
     before 2 T anyway) with `estimation.score.score`, as the benchmark scores it.
     """
-    from drill_twin.estimation.hindcast import string_grid
+    from drill_twin.estimation.estimator import travel_time
     from drill_twin.estimation.score import score
     out = {'estimates': len(estimates), 'measurements': len(measurements)}
     if not estimates or not signals or len(signals.get('t', ())) < 2:
         return dict(out, nowcast=math.nan, hindcast=math.nan, surface_speed=math.nan,
                     samples=0, settle=math.nan)
-    g = string_grid(params)
-    lag = (g.n_pipe + g.n_bha) * g.dt + delay
+    lag = travel_time(params) + delay
     e = np.array([r for _, r in estimates], dtype=float)
     m = np.array([r for _, r in measurements], dtype=float).reshape(-1, 2)
     kw = dict(omega_nominal=params.Omega0, omega_stick=params.omega_stick, settle=lag,

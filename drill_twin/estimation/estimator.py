@@ -42,6 +42,7 @@ from drill_twin.model.cutting import SCHEMES, initial_surface
 from drill_twin.model.params import Params
 
 __all__ = ['EstimatorConfig', 'Estimate', 'estimate', 'estimate_segment', 'hindcast_std',
+           'travel_time',
            'classify', 'severity_of', 'REGIME_CODES',
            'MISMATCH_KEYS']
 
@@ -204,8 +205,15 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
                      p: Params, config: EstimatorConfig = EstimatorConfig()) -> dict:
     """Estimate over one clean stretch of samples (increasing stamps, finite values).
 
-    Returns a dict of the per-sample arrays of `Estimate` (without t, notes, lag).
+    Returns a dict of the per-sample arrays of `Estimate` (without t, notes, lag). With a well
+    (`p.well`) the marching hindcast and the held nowcast of `well_estimator` (and 'hidden':
+    where a stuck point hides the bit).
     """
+    if p.well is not None:
+        from drill_twin.estimation.well_estimator import estimate_well_segment
+        check_delay(config, None, p)
+        return estimate_well_segment(np.asarray(t, dtype=np.float64), theta_dot,
+                                     surface_torque, p, config)
     grid = string_grid(p)
     h, n1, n2 = grid.dt, grid.n_pipe, grid.n_bha
     Zp, Zc, I2 = grid.Z_pipe, grid.Z_bha, grid.I2
@@ -263,13 +271,22 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
     return out
 
 
-def check_delay(config: EstimatorConfig, grid) -> None:
+def travel_time(p: Params) -> float:
+    """The travel time T down the string on the estimator's grid [s] (the well's, with one)."""
+    if p.well is not None:
+        from drill_twin.estimation.well_estimator import well_lag
+        return well_lag(p)
+    g = string_grid(p)
+    return (g.n_pipe + g.n_bha) * g.dt
+
+
+def check_delay(config: EstimatorConfig, grid, p: Params | None = None) -> None:
     """Refuse a latency at or above the travel time T (ConfigError).
 
     The prediction reads the surface's down-going wave T before the stamp, which must have been
-    measured by then.
+    measured by then. `grid` the two-section grid, or None and the parameters `p`.
     """
-    T = (grid.n_pipe + grid.n_bha) * grid.dt
+    T = travel_time(p) if grid is None else (grid.n_pipe + grid.n_bha) * grid.dt
     if config.delay >= T:
         raise ConfigError('delay', config.delay, f'a latency below the travel time to the bit '
                           f'T = {T:.4f} s')
@@ -327,17 +344,22 @@ def estimate(stream, p: Params, config: EstimatorConfig = EstimatorConfig()) -> 
     """
     from drill_twin.estimation.stream import check_stream
     n = stream.t.size
-    grid = string_grid(p)
-    lag = (grid.n_pipe + grid.n_bha) * grid.dt + config.delay
+    lag = travel_time(p) + config.delay
     segments, notes = check_stream(stream)
     keys = ('t_hind', 'hind_omega', 'hind_T', 'hind_std_omega', 'hind_std_T', 'now_omega',
             'now_T', 'now_std_omega', 'now_std_T')
     arrays = {k: np.full(n, np.nan) for k in keys}
+    hidden = 0
     for a, b in segments:
         part = estimate_segment(stream.t[a:b], stream.theta_dot[a:b], stream.surface_torque[a:b],
                                 p, config)
         for k in keys:
             arrays[k][a:b] = part[k]
+        hidden += int(np.count_nonzero(part.get('hidden', ())))
+    if hidden:
+        notes.append(f'{stream.source}: side friction holds the string above the bit: the '
+                     f'hindcast is hidden by a stuck point (invalid) in {hidden} of {n} samples '
+                     f'({100.0 * hidden / max(n, 1):.1f} %)')
     if not segments or not np.isfinite(arrays['now_omega']).any():
         notes.append(f'{stream.source}: no stretch of clean samples lasts the two-way travel time '
                      f'2 T = {2 * (lag - config.delay):.3f} s the hindcast needs: no estimate')

@@ -69,9 +69,8 @@ class OnlineEstimator:
                  max_rate: float = 100.0) -> None:
         self.stream = StreamEstimator(p, config)
         self.params, self.config = p, config
-        g = self.stream.grid
-        #: the string's compliance [rad / N m]: L1 / G J1 + L2 / G J2 (G J = Z c, L = n dx)
-        self.compliance = g.dt * (g.n_pipe / g.Z_pipe + g.n_bha / g.Z_bha)
+        #: the string's compliance [rad / N m]: sum dx / G J over the sections
+        self.compliance = self.stream.compliance
         self.lag = self.stream.lag                  # [s] the hindcast's lag behind the stamp
         self.min_step = 1.0 / max_rate
         self.kept = self.skipped = self.repeats = 0

@@ -51,16 +51,26 @@ class StreamEstimator:
 
     def __init__(self, p: Params, config: EstimatorConfig = EstimatorConfig()) -> None:
         self.params, self.config = p, config
-        self.grid = string_grid(p)
-        g = self.grid
+        self.notes: list[str] = []
+        self.is_well = p.well is not None
+        if self.is_well:   # the marching hindcast and the held nowcast (`well_estimator`)
+            from drill_twin.estimation.well_estimator import well_compliance
+            check_delay(config, None, p)
+            self.grid = None
+            self.compliance = well_compliance(p)
+            self._restart()
+            self.lag = self._ws.lag
+            return
+        self.grid = g = string_grid(p)
         check_delay(config, g)
+        #: the string's compliance [rad / N m]: L1 / G J1 + L2 / G J2 (G J = Z c, L = n dx)
+        self.compliance = g.dt * (g.n_pipe / g.Z_pipe + g.n_bha / g.Z_bha)
         self.lag = (g.n_pipe + g.n_bha) * g.dt + config.delay
         self.std_w, self.std_T = hindcast_std(g, config.torque_noise, config.speed_noise)
         self.gate = max(self.std_w, NUDGE_FLOOR * p.Omega0)
         self.smooth = max(1.0, NUDGE_WINDOW / g.dt)
         self.horizon = g.n_pipe + g.n_bha + int(math.ceil(config.delay / g.dt)) + 2
         self.member_params = config.member_params(p)
-        self.notes: list[str] = []
         self._restart()
 
     def _restart(self) -> None:
@@ -68,6 +78,10 @@ class StreamEstimator:
         self.last: Optional[tuple[float, float, float]] = None   # (tau, up0, down0)
         self.step: Optional[float] = None
         self.k = 0
+        if self.is_well:
+            from drill_twin.estimation.well_estimator import WellStream
+            self._ws = WellStream(self.params, self.config, profile=True)
+            return
         self.a, self.b = _Grow(), _Grow()       # up_0, down_0 on the grid from step 0
         self.downJ = _Grow()                    # BHA down-going at the joint from step n1
         self.down, self.omega, self.T = _Grow(), _Grow(), _Grow()   # the bit from `first`
@@ -83,14 +97,17 @@ class StreamEstimator:
     def update(self, t: float, theta_dot: float, surface_torque: float) -> dict:
         """Take one sample (stamp [s], speed [rad/s], string torque [N m]); its estimate."""
         g, cfg = self.grid, self.config
-        h = g.dt
+        h = g.dt if g is not None else 0.0
         if not all(math.isfinite(x) for x in (t, theta_dot, surface_torque)):
             self.notes.append(f'sample at t = {t}: not finite: estimate restarted')
             self._restart()
             return self._invalid(t)
         tau = t - cfg.delay
-        q = surface_torque / g.Z_pipe
-        up, down = theta_dot - q, theta_dot + q
+        if self.is_well:
+            up, down = theta_dot, surface_torque
+        else:
+            q = surface_torque / g.Z_pipe
+            up, down = theta_dot - q, theta_dot + q
         if self.last is not None:
             dt = tau - self.last[0]
             if dt <= 0.0 or (self.step is not None
@@ -100,6 +117,9 @@ class StreamEstimator:
                 self._restart()
             elif self.step is None:
                 self.step = dt
+        if self.is_well:
+            self.last = (tau, up, down)
+            return self._well(t, theta_dot, surface_torque)
         if self.tau0 is None:
             self.tau0 = tau
             self.a.extend(np.array([up]))
@@ -116,6 +136,24 @@ class StreamEstimator:
         self._extend_hindcast()
         out = self._estimate(t)
         self.k += 1
+        return out
+
+    def _well(self, t: float, theta_dot: float, surface_torque: float) -> dict:
+        """The well's estimate of one clean sample (`well_estimator.WellStream`)."""
+        r = self._ws.update(t, theta_dot, surface_torque)
+        self.k += 1
+        out = self._invalid(t)
+        out.update({k: r[k] for k in ('t_hind', 'hind_omega', 'hind_T', 'hind_std_omega',
+                                      'hind_std_T', 'now_omega', 'now_T', 'now_std_omega',
+                                      'now_std_T')})
+        out['hidden'] = r['hidden']
+        if math.isfinite(out['now_omega']) and math.isfinite(out['hind_omega']):
+            p = self.params
+            wb = out['now_omega']
+            out['valid'] = True
+            out['regime'] = (REGIME_CODES['backward'] if wb < -p.omega_stick else
+                             REGIME_CODES['stick'] if abs(wb) <= p.omega_stick else
+                             REGIME_CODES['cutting'])
         return out
 
     def _extend_hindcast(self) -> None:
@@ -204,6 +242,8 @@ class StreamEstimator:
         `hindcast.profile_at` over the last stretch (the twin's ``profile`` T behind the newest
         sample); None until the stretch holds the history it needs (T + 2 L2 / c).
         """
+        if self.is_well:
+            return self._ws.profile()
         g = self.grid
         n1, n2 = g.n_pipe, g.n_bha
         m = self.a.n - 1 - n1 - n2           # the newest hindcast step

@@ -1,0 +1,181 @@
+"""The estimator for a real well (params with ``well:``): the marching hindcast, a held nowcast.
+
+* **hindcast**: `well_march.WellMarch` on the twin's own grid of the well (exact where every node
+  above the bit turns, to the interpolation of the samples onto the grid; NaN where a stuck
+  point hides the bit, and for the march's start-up);
+* **nowcast**: the hindcast **held** over the lag (the bit state at t - lag given for t), its std
+  the RMS change of the hindcast bit speed over one lag (c(m) = omega(m) - omega(m - N) on the
+  grid, averaged exponentially over `severity_window`, bias-corrected; Omega0 until N changes
+  have been seen: uncalibrated) in quadrature with the hindcast's noise std. The shadow bit of the lossless
+  estimator (`estimator`) models the paper's bit on the paper's two sections; it is not used for
+  a well: a prediction through a string with side friction would have to step the whole string
+  below the known diagonal (about N^2 / 4 node steps per sample), not done yet;
+* **hindcast noise std**: `estimator.hindcast_std`'s four-tap formula with the impedances of the
+  top and bottom sections (exact for two sections without losses, an estimate otherwise);
+* a node is taken stuck where its reconstructed speed is within max(3 std, 1 % Omega0) of zero.
+
+`WellStream` is the per-sample form (for `streaming.StreamEstimator`): over a clean stream it
+gives the numbers of `estimate_well_segment` (the same march fed in pieces, the same recurrences).
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+from drill_twin.estimation.well_march import WellMarch, well_grid
+from drill_twin.model.params import Params
+
+__all__ = ['well_lag', 'well_hindcast_std', 'stick_tolerance', 'estimate_well_segment',
+           'WellStream', 'STICK_FLOOR', 'well_compliance']
+
+#: [-] a node turning slower than this fraction of Omega0 (or 3 hindcast std) counts as stuck
+STICK_FLOOR = 0.01
+
+
+def well_lag(p: Params) -> float:
+    """The travel time to the bit on the well's grid, N dt [s]."""
+    g = well_grid(p)
+    return g.n * g.dt
+
+
+def well_compliance(p: Params) -> float:
+    """The string's compliance sum dx / (G J) = sum dt / Z over the cells [rad / N m]."""
+    g = well_grid(p)
+    return float(np.sum(g.dt / g.Z_down[:-1]))
+
+
+def well_hindcast_std(p: Params, torque_noise: float, speed_noise: float) -> tuple[float, float]:
+    """Std of the hindcast bit speed [rad/s] and torque [N m] from white sensor noise (docstring)."""
+    g = well_grid(p)
+    Zt, Zb = g.Z_down[0], g.Z_up[-1]
+    s2 = speed_noise ** 2 + (torque_noise / Zt) ** 2
+    r = Zt / Zb
+    return 0.5 * math.sqrt((1 + r * r) * s2), 0.5 * Zb * math.sqrt((1 + r * r) * s2)
+
+
+def stick_tolerance(p: Params, std_w: float) -> float:
+    """Speeds within this of zero [rad/s] count as stuck (max(3 std, STICK_FLOOR Omega0))."""
+    return max(3.0 * std_w, STICK_FLOOR * p.Omega0)
+
+
+class _Held:
+    """The held nowcast's spread: an exponential RMS of the bit's change over one lag."""
+
+    def __init__(self, N: int, h: float, window: float) -> None:
+        self.N, self.k = N, min(1.0, h / window)
+        self.var, self.weight, self.count = 0.0, 0.0, 0
+
+    def feed(self, c: float) -> None:
+        """Take one change of the bit speed over a lag [rad/s] (NaN: skipped)."""
+        if math.isfinite(c):
+            k = self.k
+            self.var += k * (c * c - self.var)
+            self.weight += k * (1.0 - self.weight)
+            self.count += 1
+
+    @property
+    def rms(self) -> float:
+        """The RMS change [rad/s]; NaN before N changes."""
+        if self.count < self.N or self.weight <= 0.0:
+            return math.nan
+        return math.sqrt(self.var / self.weight)
+
+
+def estimate_well_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.ndarray,
+                          p: Params, config) -> dict:
+    """`estimator.estimate_segment` for a well (module docstring): the dict of per-sample arrays."""
+    ws = WellStream(p, config)
+    n = t.size
+    keys = ('t_hind', 'hind_omega', 'hind_T', 'hind_std_omega', 'hind_std_T', 'now_omega',
+            'now_T', 'now_std_omega', 'now_std_T')
+    out = {k: np.full(n, np.nan) for k in keys}
+    out['hidden'] = np.zeros(n, dtype=bool)
+    for i in range(n):   # the march is fed in pieces: the same numbers as one piece
+        r = ws.update(float(t[i]), float(theta_dot[i]), float(surface_torque[i]))
+        for k in keys:
+            out[k][i] = r[k]
+        out['hidden'][i] = r['hidden']
+    return out
+
+
+class WellStream:
+    """The well's estimate sample by sample over one clean stretch (module docstring)."""
+
+    def __init__(self, p: Params, config, profile: bool = False) -> None:
+        self.params, self.config = p, config
+        self.std_w, self.std_T = well_hindcast_std(p, config.torque_noise, config.speed_noise)
+        self.march = WellMarch(p, stick_tolerance(p, self.std_w), profile=profile)
+        self.grid = self.march.grid
+        self.N = self.march.n
+        self.lag = self.N * self.grid.dt + config.delay
+        self.tau0: Optional[float] = None
+        self.last: Optional[tuple[float, float, float]] = None
+        self.steps = 0
+        cap = 2 * self.N + 2
+        self._om = np.full(cap, np.nan)    # the bit's speeds at the last 2N + 2 steps (ring)
+        self._T = np.full(cap, np.nan)
+        self._hid = np.zeros(cap, dtype=bool)
+        self._held = _Held(self.N, self.grid.dt, p.severity_window)
+
+    def _feed(self, w: np.ndarray, s: np.ndarray) -> None:
+        om, T, hid = self.march.feed(w, s)
+        N, cap = self.N, self._om.size
+        for q in range(w.size):
+            j = self.steps + q - N     # the bit's step of this top step
+            if j < 0:
+                continue
+            i = j % cap
+            self._om[i], self._T[i], self._hid[i] = om[q], T[q], hid[q]
+            if j >= N:
+                self._held.feed(om[q] - self._om[(j - N) % cap])
+        self.steps += w.size
+
+    def update(self, t: float, theta_dot: float, surface_torque: float) -> dict:
+        """Take one clean sample (the caller checks the stream); its estimate."""
+        h = self.grid.dt
+        tau = t - self.config.delay
+        if self.tau0 is None:
+            self.tau0 = tau
+            self._feed(np.array([theta_dot]), np.array([surface_torque]))
+        else:
+            j0 = self.steps
+            j1 = int(np.floor((tau - self.tau0) / h + 1e-9)) + 1
+            if j1 > j0:
+                x = self.tau0 + h * np.arange(j0, j1)
+                xp = np.array([self.last[0], tau])
+                self._feed(np.interp(x, xp, np.array([self.last[1], theta_dot])),
+                           np.interp(x, xp, np.array([self.last[2], surface_torque])))
+        self.last = (tau, theta_dot, surface_torque)
+        nan = math.nan
+        out = {'t_hind': nan, 'hind_omega': nan, 'hind_T': nan, 'hind_std_omega': nan,
+               'hind_std_T': nan, 'now_omega': nan, 'now_T': nan, 'now_std_omega': nan,
+               'now_std_T': nan, 'hidden': False}
+        m = self.steps - 1 - self.N
+        if m < 0:
+            return out
+        i = m % self._om.size
+        w, T = float(self._om[i]), float(self._T[i])
+        out['t_hind'] = self.tau0 + m * h
+        out['hidden'] = bool(self._hid[i])
+        if math.isfinite(w):
+            out['hind_omega'], out['hind_std_omega'] = w, self.std_w
+            spread = self._held.rms
+            if not math.isfinite(spread):   # uncalibrated: the bit's change over T unknown
+                spread = self.params.Omega0
+            out['now_omega'] = w
+            out['now_std_omega'] = math.hypot(spread, self.std_w)
+        if math.isfinite(T):
+            out['hind_T'], out['hind_std_T'] = T, self.std_T
+            if math.isfinite(out['now_omega']):
+                out['now_T'], out['now_std_T'] = T, self.std_T
+        return out
+
+    def profile(self) -> Optional[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
+        """(t [s], x [m], omega [rad/s], tau [N m]) at the newest hindcast time (NaN: unknown)."""
+        got = self.march.profile()
+        if got is None or self.tau0 is None:
+            return None
+        m, x, om, tau = got
+        return self.tau0 + m * self.grid.dt, x, om, tau
