@@ -73,7 +73,8 @@ def test_well_b_turning_with_damping_and_dynamic_friction_equals_the_twin(case):
     # Well B from 'nominal' (every node at Omega0 > omega_th): damping at every node, dynamic
     # friction over the inclined 2000 m, the set-point's drive or a step of the imposed speed
     if case == 'own PI':
-        p = _well_b(start='nominal', drive={**read_yaml(WELL_B, 'config')['well']['drive'], 'lag': 0.0})
+        drive = read_yaml(WELL_B, 'config')['well']['drive']
+        p = _well_b(start='nominal', drive={**drive, 'lag': 0.0})
     else:
         p = _well_b(start='nominal', top_drive='ideal')
     g = well_grid(p)
@@ -146,7 +147,16 @@ def test_well_estimate_batch_equals_stream_and_is_honest():
         got = np.array([r[key] for r in rows])
         np.testing.assert_array_equal(np.isnan(got), np.isnan(getattr(est, key)))
         np.testing.assert_allclose(got, getattr(est, key), rtol=0, atol=1e-9, equal_nan=True)
-    # invalid wherever the hindcast is: a stuck point above the bit gives no confident number
-    assert not est.valid[np.isnan(est.hind_omega)].any()
-    assert (est.regime[~est.valid] == -1).all()
-    assert 0.0 < est.valid.mean() < 0.2
+    # the hindcast: a stuck point above the bit gives no number (most of a start-up)
+    hind = np.isfinite(est.hind_omega)
+    assert 0.0 < hind.mean() < 0.1
+    # the nowcast (the twin replayed on the measured top speed) covers the rest after T
+    # at the interpolation's error, within its std (the replay's residual to the hindcast)
+    assert est.valid[est.t > est.lag + 0.02].all() and (est.regime[~est.valid] == -1).all()
+    truth = np.interp(est.t[est.valid], tr.t, tr['omega'])
+    err = est.now_omega[est.valid] - truth
+    assert np.sqrt(np.mean(err ** 2)) < 0.05 * p.Omega0
+    assert np.mean(np.abs(err) <= 2.0 * est.now_std_omega[est.valid]) > 0.95
+    # the stuck bit of the start-up is read from the nowcast
+    stuck = est.regime == 1
+    assert stuck.mean() > 0.3 and (np.abs(truth[stuck[est.valid]]) < 0.5).mean() > 0.95

@@ -140,7 +140,8 @@ class Estimate:
     t : numpy.ndarray
         Sample stamps [s] (the nowcast's time).
     valid : numpy.ndarray of bool
-        Both estimates exist and come from good data.
+        Both estimates exist and come from good data (with a well: the nowcast exists; the
+        hindcast may be hidden by a stuck point there, NaN).
     t_hind : numpy.ndarray
         The time the hindcast describes, t - delay - T [s].
     hind_omega, hind_T, hind_std_omega, hind_std_T : numpy.ndarray
@@ -202,18 +203,20 @@ class _Member:
 
 
 def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.ndarray,
-                     p: Params, config: EstimatorConfig = EstimatorConfig()) -> dict:
+                     p: Params, config: EstimatorConfig = EstimatorConfig(),
+                     first: bool = True) -> dict:
     """Estimate over one clean stretch of samples (increasing stamps, finite values).
 
     Returns a dict of the per-sample arrays of `Estimate` (without t, notes, lag). With a well
-    (`p.well`) the marching hindcast and the held nowcast of `well_estimator` (and 'hidden':
-    where a stuck point hides the bit).
+    (`p.well`) the marching hindcast and the nowcast of `well_estimator` (and 'hidden': where a
+    stuck point hides the bit); `first`: the stretch starts the stream (the well's replay starts
+    from its configured start there).
     """
     if p.well is not None:
         from drill_twin.estimation.well_estimator import estimate_well_segment
         check_delay(config, None, p)
         return estimate_well_segment(np.asarray(t, dtype=np.float64), theta_dot,
-                                     surface_torque, p, config)
+                                     surface_torque, p, config, replay=first)
     grid = string_grid(p)
     h, n1, n2 = grid.dt, grid.n_pipe, grid.n_bha
     Zp, Zc, I2 = grid.Z_pipe, grid.Z_bha, grid.I2
@@ -352,7 +355,7 @@ def estimate(stream, p: Params, config: EstimatorConfig = EstimatorConfig()) -> 
     hidden = 0
     for a, b in segments:
         part = estimate_segment(stream.t[a:b], stream.theta_dot[a:b], stream.surface_torque[a:b],
-                                p, config)
+                                p, config, first=a == 0)
         for k in keys:
             arrays[k][a:b] = part[k]
         hidden += int(np.count_nonzero(part.get('hidden', ())))
@@ -363,7 +366,9 @@ def estimate(stream, p: Params, config: EstimatorConfig = EstimatorConfig()) -> 
     if not segments or not np.isfinite(arrays['now_omega']).any():
         notes.append(f'{stream.source}: no stretch of clean samples lasts the two-way travel time '
                      f'2 T = {2 * (lag - config.delay):.3f} s the hindcast needs: no estimate')
-    valid = np.isfinite(arrays['now_omega']) & np.isfinite(arrays['hind_omega'])
+    valid = np.isfinite(arrays['now_omega'])
+    if p.well is None:
+        valid &= np.isfinite(arrays['hind_omega'])
     window = p.severity_window
     return Estimate(t=stream.t.copy(), valid=valid, **arrays,
                     regime=classify(arrays['now_omega'], p),

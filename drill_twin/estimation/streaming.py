@@ -78,9 +78,10 @@ class StreamEstimator:
         self.last: Optional[tuple[float, float, float]] = None   # (tau, up0, down0)
         self.step: Optional[float] = None
         self.k = 0
-        if self.is_well:
+        if self.is_well:   # the replay from the configured start in the first stretch only
             from drill_twin.estimation.well_estimator import WellStream
-            self._ws = WellStream(self.params, self.config, profile=True)
+            first = not hasattr(self, '_ws')
+            self._ws = WellStream(self.params, self.config, profile=True, replay=first)
             return
         self.a, self.b = _Grow(), _Grow()       # up_0, down_0 on the grid from step 0
         self.downJ = _Grow()                    # BHA down-going at the joint from step n1
@@ -147,7 +148,7 @@ class StreamEstimator:
                                       'hind_std_T', 'now_omega', 'now_T', 'now_std_omega',
                                       'now_std_T')})
         out['hidden'] = r['hidden']
-        if math.isfinite(out['now_omega']) and math.isfinite(out['hind_omega']):
+        if math.isfinite(out['now_omega']):   # the hindcast may be hidden (NaN) meanwhile
             p = self.params
             wb = out['now_omega']
             out['valid'] = True

@@ -1,15 +1,19 @@
-"""The estimator for a real well (params with ``well:``): the marching hindcast, a held nowcast.
+"""The estimator for a real well (params with ``well:``): the marching hindcast, a replay nowcast.
 
 * **hindcast**: `well_march.WellMarch` on the twin's own grid of the well (exact where every node
   above the bit turns, to the interpolation of the samples onto the grid; NaN where a stuck
   point hides the bit, and for the march's start-up);
-* **nowcast**: the hindcast **held** over the lag (the bit state at t - lag given for t), its std
-  the RMS change of the hindcast bit speed over one lag (c(m) = omega(m) - omega(m - N) on the
-  grid, averaged exponentially over `severity_window`, bias-corrected; Omega0 until N changes
-  have been seen: uncalibrated) in quadrature with the hindcast's noise std. The shadow bit of the lossless
-  estimator (`estimator`) models the paper's bit on the paper's two sections; it is not used for
-  a well: a prediction through a string with side friction would have to step the whole string
-  below the known diagonal (about N^2 / 4 node steps per sample), not done yet;
+* **nowcast**: the twin's own well **replayed** on the measured top speed: the scheme
+  (`well_characteristics.WellCharacteristics`) stepped from the well's configured start at the
+  first sample, its top node given the measured speed at each grid step (the interior then
+  evolves as the real string's would, exactly so on the grid for the true model: the top's
+  emitted wave is 2 omega_TD - a whatever drives it). It describes the newest reading (t -
+  delay). Its std: the RMS residual of the replayed bit against the hindcast wherever the
+  hindcast is defined (averaged exponentially over `severity_window`), in quadrature with the
+  hindcast's noise std; Omega0 until the hindcast has been seen once (the replay unverified). A
+  stretch after a restart (bad data) does not start from the configured start: there the
+  nowcast is the hindcast held over the lag, its std the RMS change of the hindcast over a lag
+  (Omega0 until N such changes are seen);
 * **hindcast noise std**: `estimator.hindcast_std`'s four-tap formula with the impedances of the
   top and bottom sections (exact for two sections without losses, an estimate otherwise);
 * a node is taken stuck where its reconstructed speed is within max(3 std, 1 % Omega0) of zero.
@@ -26,6 +30,8 @@ import numpy as np
 
 from drill_twin.estimation.well_march import WellMarch, well_grid
 from drill_twin.model.params import Params
+from drill_twin.model.schemes.base import TOP_SPEED
+from drill_twin.model.signals import COLUMNS
 
 __all__ = ['well_lag', 'well_hindcast_std', 'stick_tolerance', 'estimate_well_segment',
            'WellStream', 'STICK_FLOOR', 'well_compliance']
@@ -47,7 +53,7 @@ def well_compliance(p: Params) -> float:
 
 
 def well_hindcast_std(p: Params, torque_noise: float, speed_noise: float) -> tuple[float, float]:
-    """Std of the hindcast bit speed [rad/s] and torque [N m] from white sensor noise (docstring)."""
+    """Std of the hindcast bit speed [rad/s] and torque [N m] from white noise (docstring)."""
     g = well_grid(p)
     Zt, Zb = g.Z_down[0], g.Z_up[-1]
     s2 = speed_noise ** 2 + (torque_noise / Zt) ** 2
@@ -84,9 +90,12 @@ class _Held:
 
 
 def estimate_well_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.ndarray,
-                          p: Params, config) -> dict:
-    """`estimator.estimate_segment` for a well (module docstring): the dict of per-sample arrays."""
-    ws = WellStream(p, config)
+                          p: Params, config, replay: bool = True) -> dict:
+    """`estimator.estimate_segment` for a well (module docstring): the dict of per-sample arrays.
+
+    `replay`: the stretch starts at the well's configured start (the stream's first stretch).
+    """
+    ws = WellStream(p, config, replay=replay)
     n = t.size
     keys = ('t_hind', 'hind_omega', 'hind_T', 'hind_std_omega', 'hind_std_T', 'now_omega',
             'now_T', 'now_std_omega', 'now_std_T')
@@ -103,8 +112,14 @@ def estimate_well_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: 
 class WellStream:
     """The well's estimate sample by sample over one clean stretch (module docstring)."""
 
-    def __init__(self, p: Params, config, profile: bool = False) -> None:
+    def __init__(self, p: Params, config, profile: bool = False, replay: bool = True) -> None:
         self.params, self.config = p, config
+        self.replay = None
+        if replay:
+            from drill_twin.model.schemes.well_characteristics import WellCharacteristics
+            self.replay = WellCharacteristics(p)
+            self._rep_out = np.empty((0, len(COLUMNS)))
+            self._rep_last = np.empty((1, len(COLUMNS)))
         self.std_w, self.std_T = well_hindcast_std(p, config.torque_noise, config.speed_noise)
         self.march = WellMarch(p, stick_tolerance(p, self.std_w), profile=profile)
         self.grid = self.march.grid
@@ -118,14 +133,27 @@ class WellStream:
         self._T = np.full(cap, np.nan)
         self._hid = np.zeros(cap, dtype=bool)
         self._held = _Held(self.N, self.grid.dt, p.severity_window)
+        self._rep_om = np.full(cap, np.nan)     # the replayed bit at the last 2N + 2 steps
+        self._resid = _Held(1, self.grid.dt, p.severity_window)
+        self._rep_now = (math.nan, math.nan)    # the replayed bit (omega, T) at the newest step
 
     def _feed(self, w: np.ndarray, s: np.ndarray) -> None:
         om, T, hid = self.march.feed(w, s)
         N, cap = self.N, self._om.size
+        rep = self.replay
         for q in range(w.size):
-            j = self.steps + q - N     # the bit's step of this top step
+            J = self.steps + q
+            if rep is not None:
+                if J > 0:
+                    rep.advance(1, self.grid.dt, TOP_SPEED, float(w[q]), 0.0, self._rep_out, 0,
+                                self._rep_last)
+                self._rep_now = (float(rep.om[-1]), float(rep.ax[5]))
+                self._rep_om[J % cap] = self._rep_now[0]
+            j = J - N     # the bit's step of this top step
             if j < 0:
                 continue
+            if rep is not None:
+                self._resid.feed(om[q] - self._rep_om[j % cap])
             i = j % cap
             self._om[i], self._T[i], self._hid[i] = om[q], T[q], hid[q]
             if j >= N:
@@ -161,14 +189,24 @@ class WellStream:
         out['hidden'] = bool(self._hid[i])
         if math.isfinite(w):
             out['hind_omega'], out['hind_std_omega'] = w, self.std_w
+        if math.isfinite(T):
+            out['hind_T'], out['hind_std_T'] = T, self.std_T
+        if self.replay is not None:
+            spread = self._resid.rms
+            if not math.isfinite(spread):   # unverified: the hindcast not seen yet
+                spread = self.params.Omega0
+            wn, Tn = self._rep_now
+            if math.isfinite(wn):
+                out['now_omega'] = wn
+                out['now_std_omega'] = math.hypot(spread, self.std_w)
+                out['now_T'], out['now_std_T'] = Tn, self.std_T
+        elif math.isfinite(w):   # the hindcast held over the lag
             spread = self._held.rms
             if not math.isfinite(spread):   # uncalibrated: the bit's change over T unknown
                 spread = self.params.Omega0
             out['now_omega'] = w
             out['now_std_omega'] = math.hypot(spread, self.std_w)
-        if math.isfinite(T):
-            out['hind_T'], out['hind_std_T'] = T, self.std_T
-            if math.isfinite(out['now_omega']):
+            if math.isfinite(T):
                 out['now_T'], out['now_std_T'] = T, self.std_T
         return out
 
