@@ -275,7 +275,7 @@ def estimate_segment(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.nd
 
 
 def travel_time(p: Params) -> float:
-    """The travel time T down the string on the estimator's grid [s] (the well's, with one)."""
+    """Return the travel time T down the string on the estimator's grid [s] (a well's own)."""
     if p.well is not None:
         from drill_twin.estimation.well_estimator import well_lag
         return well_lag(p)

@@ -140,7 +140,7 @@ class StreamEstimator:
         return out
 
     def _well(self, t: float, theta_dot: float, surface_torque: float) -> dict:
-        """The well's estimate of one clean sample (`well_estimator.WellStream`)."""
+        """Return the well's estimate of one clean sample (`well_estimator.WellStream`)."""
         r = self._ws.update(t, theta_dot, surface_torque)
         self.k += 1
         out = self._invalid(t)

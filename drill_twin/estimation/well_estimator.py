@@ -41,13 +41,13 @@ STICK_FLOOR = 0.01
 
 
 def well_lag(p: Params) -> float:
-    """The travel time to the bit on the well's grid, N dt [s]."""
+    """Return the travel time to the bit on the well's grid, N dt [s]."""
     g = well_grid(p)
     return g.n * g.dt
 
 
 def well_compliance(p: Params) -> float:
-    """The string's compliance sum dx / (G J) = sum dt / Z over the cells [rad / N m]."""
+    """Return the string's compliance sum dx / (G J) = sum dt / Z over the cells [rad / N m]."""
     g = well_grid(p)
     return float(np.sum(g.dt / g.Z_down[:-1]))
 

@@ -3,7 +3,7 @@
 The twin's well scheme (`drill_twin.model.schemes.well_characteristics`) is, at node i and step
 n, with b = down[i - 1](n - 1) arriving from above and a = up[i + 1](n - 1) from below,
 
-    A_i omega_i(n) = Z_u b + Z_d a + F_i(n),    up[i](n) = 2 omega_i - b,    down[i](n) = 2 omega_i - a
+    A_i omega_i(n) = Z_u b + Z_d a + F_i(n),  up[i](n) = 2 omega_i - b,  down[i](n) = 2 omega_i - a
 
 (A_i = Z_u + Z_d + D_i, D_i the node's damping, F_i its side friction). Read sideways, the same
 relations give the node below from the node above: the up-going wave node i emitted at step n
@@ -60,7 +60,7 @@ from drill_twin.model.schemes.base import TOP_DAMPER, TOP_INERTIA, TOP_SPEED
 from drill_twin.model.schemes.well_characteristics import well_of
 from drill_twin.model.well import WellGrid, grid_arrays
 
-__all__ = ['WellMarch', 'march', 'well_grid', 'top_mode_of']
+__all__ = ['WellMarch', 'march', 'march_hindcast', 'well_grid', 'top_mode_of']
 
 
 def well_grid(p: Params) -> WellGrid:
@@ -69,7 +69,7 @@ def well_grid(p: Params) -> WellGrid:
 
 
 def top_mode_of(p: Params) -> int:
-    """The twin's top mode for the parameters: TOP_INERTIA for the inertia drive, else TOP_SPEED."""
+    """Return the twin's top mode: TOP_INERTIA for the inertia drive, else TOP_SPEED."""
     return TOP_INERTIA if p.top_drive == 'inertia' else TOP_SPEED
 
 
@@ -254,7 +254,7 @@ class WellMarch:
 
 def march_hindcast(t: np.ndarray, theta_dot: np.ndarray, surface_torque: np.ndarray, p: Params,
                    tol: Optional[float] = None) -> dict:
-    """The bit of a well from surface samples at `t` [s], interpolated onto the twin's grid.
+    """Return the bit of a well from surface samples at `t` [s], interpolated onto the grid.
 
     Returns dict of grid times 't' [s] (step j at t[0] + j dt), the bit 'omega', 'T' and
     'hidden' at those times (NaN before N steps and where a stuck point hides them), 'lag'
