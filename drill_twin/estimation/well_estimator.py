@@ -211,9 +211,15 @@ class WellStream:
         return out
 
     def profile(self) -> Optional[tuple[float, np.ndarray, np.ndarray, np.ndarray]]:
-        """(t [s], x [m], omega [rad/s], tau [N m]) at the newest hindcast time (NaN: unknown)."""
+        """(t [s], x [m], omega [rad/s], tau [N m]) at the newest hindcast time.
+
+        None while any node of it is unknown (a stuck point hides the string below it, or the
+        march's start-up): a profile is given whole or not at all.
+        """
         got = self.march.profile()
         if got is None or self.tau0 is None:
             return None
         m, x, om, tau = got
+        if not (np.isfinite(om).all() and np.isfinite(tau).all()):
+            return None
         return self.tau0 + m * self.grid.dt, x, om, tau
