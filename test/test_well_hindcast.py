@@ -160,3 +160,38 @@ def test_well_estimate_batch_equals_stream_and_is_honest():
     # the stuck bit of the start-up is read from the nowcast
     stuck = est.regime == 1
     assert stuck.mean() > 0.3 and (np.abs(truth[stuck[est.valid]]) < 0.5).mean() > 0.95
+
+
+def _grid_rows(p, duration):
+    """The twin's own output rows, one per grid step (no interpolation onto sample times)."""
+    from drill_twin.model.schemes.base import TOP_INERTIA, TOP_SPEED
+    from drill_twin.model.schemes.well_characteristics import WellCharacteristics
+    from drill_twin.model.signals import COLUMNS, column
+    scheme = WellCharacteristics(p)
+    g = scheme.grid
+    n = int(round(duration / g.dt))
+    rows, last = np.empty((n, len(COLUMNS))), np.empty((1, len(COLUMNS)))
+    mode = TOP_INERTIA if p.top_drive == 'inertia' else TOP_SPEED
+    command = 0.0 if mode == TOP_INERTIA else p.Omega0
+    assert scheme.advance(n, g.dt, mode, command, p.W0, rows, 1, last) == n
+    return {k: rows[:, column(k)] for k in ('t', 'theta_dot', 'surface_torque', 'omega')}
+
+
+@pytest.mark.parametrize('case', ['lossless three sections, bit on bottom', 'Well B start-up'])
+def test_the_replay_nowcast_is_the_twin_on_its_grid(case):
+    # the twin's well stepped from its start on the measured top speed: for the true model the
+    # string itself (the top sends 2 omega_TD - a down whatever drives it), stuck points and all.
+    # Fed the twin's own rows: its sampled table interpolates onto the sample times, 3e-12 rad/s
+    # of round-off on the top speed, which a marginal stick decision turns into a different
+    # stick-slip history after some seconds (0.18 rad/s at 6 s in Well B)
+    p = _lossless_three_sections() if case.startswith('lossless') else load_params(WELL_B)
+    g = well_grid(p)
+    tr = _grid_rows(p, 4.0 if case.startswith('lossless') else 12.0)
+    stream = SurfaceStream(t=tr['t'], theta_dot=tr['theta_dot'],
+                           surface_torque=tr['surface_torque'])
+    est = estimate(stream, p, EstimatorConfig())
+    ok = est.valid
+    assert ok[tr['t'] > g.n * g.dt + 1e-6].all()
+    assert np.abs(est.now_omega[ok] - tr['omega'][ok]).max() < 1e-9 * p.Omega0
+    if not case.startswith('lossless'):
+        assert (tr['omega'][ok] == 0.0).mean() > 0.5   # through the stuck stretches

@@ -5,9 +5,10 @@
   point hides the bit, and for the march's start-up);
 * **nowcast**: the twin's own well **replayed** on the measured top speed: the scheme
   (`well_characteristics.WellCharacteristics`) stepped from the well's configured start at the
-  first sample, its top node given the measured speed at each grid step (the interior then
-  evolves as the real string's would, exactly so on the grid for the true model: the top's
-  emitted wave is 2 omega_TD - a whatever drives it). It describes the newest reading (t -
+  first reading (from t = 0 to it if the stamps are the twin's: 0 < t < T), its top node given
+  the measured speed at each grid step (the interior then evolves as the real string's would,
+  exactly so on the grid for the true model: the top's emitted wave is 2 omega_TD - a whatever
+  drives it). It describes the newest reading (t -
   delay). Its std: the RMS residual of the replayed bit against the hindcast wherever the
   hindcast is defined (averaged exponentially over `severity_window`), in quadrature with the
   hindcast's noise std; Omega0 until the hindcast has been seen once (the replay unverified). A
@@ -118,6 +119,7 @@ class WellStream:
         if replay:
             from drill_twin.model.schemes.well_characteristics import WellCharacteristics
             self.replay = WellCharacteristics(p)
+            self._W0 = float(p.W0)   # on bottom the replayed bit cuts under the given weight
             self._rep_out = np.empty((0, len(COLUMNS)))
             self._rep_last = np.empty((1, len(COLUMNS)))
         self.std_w, self.std_T = well_hindcast_std(p, config.torque_noise, config.speed_noise)
@@ -145,7 +147,7 @@ class WellStream:
             J = self.steps + q
             if rep is not None:
                 if J > 0:
-                    rep.advance(1, self.grid.dt, TOP_SPEED, float(w[q]), 0.0, self._rep_out, 0,
+                    rep.advance(1, self.grid.dt, TOP_SPEED, float(w[q]), self._W0, self._rep_out, 0,
                                 self._rep_last)
                 self._rep_now = (float(rep.om[-1]), float(rep.ax[5]))
                 self._rep_om[J % cap] = self._rep_now[0]
@@ -160,12 +162,29 @@ class WellStream:
                 self._held.feed(om[q] - self._om[(j - N) % cap])
         self.steps += w.size
 
+    def _start_replay(self, tau: float, theta_dot: float) -> None:
+        """Step the replay from the start at t = 0 to the first reading at `tau` [s].
+
+        A stream stamped in the twin's time (0 <= tau < T) began at the configured start at
+        t = 0: the replay takes the round(tau / dt) steps before the first reading, the top speed
+        linear from the start's to the reading's. Otherwise the start is taken at `tau`.
+        """
+        rep, h = self.replay, self.grid.dt
+        if rep is None or not 0.0 < tau < self.N * h:
+            return
+        k = int(round(tau / h))
+        w0 = float(rep.om[0])
+        for j in range(1, k + 1):
+            rep.advance(1, h, TOP_SPEED, w0 + (theta_dot - w0) * j / k, self._W0, self._rep_out,
+                        0, self._rep_last)
+
     def update(self, t: float, theta_dot: float, surface_torque: float) -> dict:
         """Take one clean sample (the caller checks the stream); its estimate."""
         h = self.grid.dt
         tau = t - self.config.delay
         if self.tau0 is None:
             self.tau0 = tau
+            self._start_replay(tau, theta_dot)
             self._feed(np.array([theta_dot]), np.array([surface_torque]))
         else:
             j0 = self.steps
