@@ -8,8 +8,8 @@
   first reading (from t = 0 to it if the stamps are the twin's: 0 < t < T), its top node given
   the measured speed at each grid step (the interior then evolves as the real string's would,
   exactly so on the grid for the true model: the top's emitted wave is 2 omega_TD - a whatever
-  drives it). It describes the newest reading (t -
-  delay). Its std: the RMS residual of the replayed bit against the hindcast wherever the
+  drives it), then stepped on over the readings' latency to the stamp t (a copy, the top speed
+  held at the newest reading's). Its std: the RMS residual of the replayed bit against the hindcast wherever the
   hindcast is defined (averaged exponentially over `severity_window`), in quadrature with the
   hindcast's noise std; Omega0 until the hindcast has been seen once (the replay unverified). A
   stretch after a restart (bad data) does not start from the configured start: there the
@@ -30,15 +30,51 @@ from typing import Optional
 import numpy as np
 
 from drill_twin.estimation.well_march import WellMarch, well_grid
+from drill_twin.model._jit import njit
 from drill_twin.model.params import Params
 from drill_twin.model.schemes.base import TOP_SPEED
+from drill_twin.model.schemes.well_characteristics import advance_well
 from drill_twin.model.signals import COLUMNS
+
+_NO_ROWS = np.empty((0, len(COLUMNS)))
 
 __all__ = ['well_lag', 'well_hindcast_std', 'stick_tolerance', 'estimate_well_segment',
            'WellStream', 'STICK_FLOOR', 'well_compliance']
 
 #: [-] a node turning slower than this fraction of Omega0 (or 3 hindcast std) counts as stuck
 STICK_FLOOR = 0.01
+
+
+@njit
+def _replay_run(commands, down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law,
+                scheme, sector, M, coef, W0, out, last, om_bit, T_bit):
+    """Step the well one grid step per top speed of `commands` (`advance_well`, TOP_SPEED).
+
+    Writes the bit's speed and torque after each step to om_bit, T_bit; returns the steps done.
+    """
+    N = om.shape[0] - 1
+    for k in range(commands.shape[0]):
+        if advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law, scheme,
+                        sector, M, coef, TOP_SPEED, commands[k], W0, 1, 0, out, last) < 1:
+            for j in range(k, commands.shape[0]):
+                om_bit[j] = np.nan
+                T_bit[j] = np.nan
+            return k
+        om_bit[k] = om[N]
+        T_bit[k] = ax[5]
+    return commands.shape[0]
+
+
+def _replay(scheme, commands: np.ndarray, W0: float) -> tuple[np.ndarray, np.ndarray]:
+    """(bit speed, torque) after each step of `scheme` on the top speeds `commands`."""
+    g, p = scheme.grid, scheme.params
+    om_bit, T_bit = np.empty(commands.size), np.empty(commands.size)
+    _replay_run(np.ascontiguousarray(commands, dtype=np.float64), scheme.down, scheme.up,
+                scheme.om, g.Z_up, g.Z_down, g.F_s, scheme.F_d, g.D, scheme.inv_A, scheme.bnd,
+                scheme.ax, scheme.surf, scheme.cut, scheme.law, scheme.cutting,
+                p.derived.sector, p.M, scheme.coef, W0, _NO_ROWS, np.empty((1, len(COLUMNS))),
+                om_bit, T_bit)
+    return om_bit, T_bit
 
 
 def well_lag(p: Params) -> float:
@@ -120,8 +156,7 @@ class WellStream:
             from drill_twin.model.schemes.well_characteristics import WellCharacteristics
             self.replay = WellCharacteristics(p)
             self._W0 = float(p.W0)   # on bottom the replayed bit cuts under the given weight
-            self._rep_out = np.empty((0, len(COLUMNS)))
-            self._rep_last = np.empty((1, len(COLUMNS)))
+            self._ahead = WellCharacteristics(p) if config.delay > 0.0 else None
         self.std_w, self.std_T = well_hindcast_std(p, config.torque_noise, config.speed_noise)
         self.march = WellMarch(p, stick_tolerance(p, self.std_w), profile=profile)
         self.grid = self.march.grid
@@ -143,24 +178,41 @@ class WellStream:
         om, T, hid = self.march.feed(w, s)
         N, cap = self.N, self._om.size
         rep = self.replay
+        if rep is not None:
+            rom = np.empty(w.size)
+            start = 1 if self.steps == 0 else 0   # step 0: the replay's start itself
+            if start:
+                rom[0] = rep.om[-1]
+            rT = np.full(w.size, float(rep.ax[5]))
+            rom[start:], rT[start:] = _replay(rep, w[start:], self._W0)
+            self._rep_now = (float(rom[-1]), float(rT[-1]))
+            self._rep_om[(self.steps + np.arange(w.size)) % cap] = rom
         for q in range(w.size):
-            J = self.steps + q
-            if rep is not None:
-                if J > 0:
-                    rep.advance(1, self.grid.dt, TOP_SPEED, float(w[q]), self._W0, self._rep_out, 0,
-                                self._rep_last)
-                self._rep_now = (float(rep.om[-1]), float(rep.ax[5]))
-                self._rep_om[J % cap] = self._rep_now[0]
-            j = J - N     # the bit's step of this top step
+            j = self.steps + q - N     # the bit's step of this top step
             if j < 0:
                 continue
-            if rep is not None:
-                self._resid.feed(om[q] - self._rep_om[j % cap])
             i = j % cap
             self._om[i], self._T[i], self._hid[i] = om[q], T[q], hid[q]
+            if rep is not None:
+                self._resid.feed(om[q] - self._rep_om[i])
             if j >= N:
                 self._held.feed(om[q] - self._om[(j - N) % cap])
         self.steps += w.size
+
+    def _predict(self, t: float, theta_dot: float) -> tuple[float, float]:
+        """The replayed bit (omega, T) stepped on from the newest grid step to the stamp `t`.
+
+        The readings are `delay` old: a copy of the replay takes the whole steps up to t with
+        the top speed held at the newest reading's.
+        """
+        rep, sc, h = self.replay, self._ahead, self.grid.dt
+        k = int(round((t - (self.tau0 + (self.steps - 1) * h)) / h))
+        if k <= 0:
+            return self._rep_now
+        for name in ('down', 'up', 'om', 'bnd', 'ax', 'surf', 'cut'):
+            getattr(sc, name)[:] = getattr(rep, name)
+        om, T = _replay(sc, np.full(k, float(theta_dot)), self._W0)
+        return float(om[-1]), float(T[-1])
 
     def _start_replay(self, tau: float, theta_dot: float) -> None:
         """Step the replay from the start at t = 0 to the first reading at `tau` [s].
@@ -174,9 +226,8 @@ class WellStream:
             return
         k = int(round(tau / h))
         w0 = float(rep.om[0])
-        for j in range(1, k + 1):
-            rep.advance(1, h, TOP_SPEED, w0 + (theta_dot - w0) * j / k, self._W0, self._rep_out,
-                        0, self._rep_last)
+        if k > 0:
+            _replay(rep, w0 + (theta_dot - w0) * np.arange(1, k + 1) / k, self._W0)
 
     def update(self, t: float, theta_dot: float, surface_torque: float) -> dict:
         """Take one clean sample (the caller checks the stream); its estimate."""
@@ -214,7 +265,7 @@ class WellStream:
             spread = self._resid.rms
             if not math.isfinite(spread):   # unverified: the hindcast not seen yet
                 spread = self.params.Omega0
-            wn, Tn = self._rep_now
+            wn, Tn = self._predict(t, theta_dot) if self._ahead is not None else self._rep_now
             if math.isfinite(wn):
                 out['now_omega'] = wn
                 out['now_std_omega'] = math.hypot(spread, self.std_w)
