@@ -9,9 +9,9 @@
   the measured speed at each grid step (the interior then evolves as the real string's would,
   exactly so on the grid for the true model: the top's emitted wave is 2 omega_TD - a whatever
   drives it), then stepped on over the readings' latency to the stamp t (a copy, the top speed
-  held at the newest reading's). Its std: the RMS residual of the replayed bit against the hindcast wherever the
-  hindcast is defined (averaged exponentially over `severity_window`), in quadrature with the
-  hindcast's noise std; Omega0 until the hindcast has been seen once (the replay unverified). A
+  held at the newest reading's). Its std: the RMS residual of the replayed bit against the
+  hindcast wherever the hindcast is defined (averaged exponentially over `severity_window`), in
+  quadrature with the hindcast's noise std; Omega0 until the hindcast has been seen once (the replay unverified). A
   stretch after a restart (bad data) does not start from the configured start: there the
   nowcast is the hindcast held over the lag, its std the RMS change of the hindcast over a lag
   (Omega0 until N such changes are seen);
