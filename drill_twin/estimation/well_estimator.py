@@ -11,9 +11,9 @@
   drives it), then stepped on over the readings' latency to the stamp t (a copy, the top speed
   held at the newest reading's). Its std: the RMS residual of the replayed bit against the
   hindcast wherever the hindcast is defined (averaged exponentially over `severity_window`), in
-  quadrature with the hindcast's noise std; Omega0 until the hindcast has been seen once (the replay unverified). A
-  stretch after a restart (bad data) does not start from the configured start: there the
-  nowcast is the hindcast held over the lag, its std the RMS change of the hindcast over a lag
+  quadrature with the hindcast's noise std; Omega0 until the hindcast has been seen once (the
+  replay unverified). A stretch after a restart (bad data) does not start from the configured
+  start: there the nowcast is the hindcast held over the lag, its std the RMS change of the hindcast over a lag
   (Omega0 until N such changes are seen);
 * **hindcast noise std**: `estimator.hindcast_std`'s four-tap formula with the impedances of the
   top and bottom sections (exact for two sections without losses, an estimate otherwise);
@@ -200,7 +200,7 @@ class WellStream:
         self.steps += w.size
 
     def _predict(self, t: float, theta_dot: float) -> tuple[float, float]:
-        """The replayed bit (omega, T) stepped on from the newest grid step to the stamp `t`.
+        """Return the replayed bit (omega, T) stepped on from the newest grid step to stamp `t`.
 
         The readings are `delay` old: a copy of the replay takes the whole steps up to t with
         the top speed held at the newest reading's.
