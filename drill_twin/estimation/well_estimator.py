@@ -13,8 +13,8 @@
   hindcast wherever the hindcast is defined (averaged exponentially over `severity_window`), in
   quadrature with the hindcast's noise std; Omega0 until the hindcast has been seen once (the
   replay unverified). A stretch after a restart (bad data) does not start from the configured
-  start: there the nowcast is the hindcast held over the lag, its std the RMS change of the hindcast over a lag
-  (Omega0 until N such changes are seen);
+  start: there the nowcast is the hindcast held over the lag, its std the RMS change of the
+  hindcast over a lag (Omega0 until N such changes are seen);
 * **hindcast noise std**: `estimator.hindcast_std`'s four-tap formula with the impedances of the
   top and bottom sections (exact for two sections without losses, an estimate otherwise);
 * a node is taken stuck where its reconstructed speed is within max(3 std, 1 % Omega0) of zero.
