@@ -195,3 +195,28 @@ def test_the_replay_nowcast_is_the_twin_on_its_grid(case):
     assert np.abs(est.now_omega[ok] - tr['omega'][ok]).max() < 1e-9 * p.Omega0
     if not case.startswith('lossless'):
         assert (tr['omega'][ok] == 0.0).mean() > 0.5   # through the stuck stretches
+
+
+def test_the_marched_profile_is_the_twins_string():
+    # Well B turning (ideal drive, a speed step): the whole string T behind the newest sample,
+    # as the twin's `profile` gives it (tau at a node the mean of the cells beside it)
+    from drill_twin.estimation.well_march import WellMarch
+    p = _well_b(start='nominal', top_drive='ideal')
+    g = well_grid(p)
+    sim = Simulator(p)
+    a = sim.run(1.0, g.dt)
+    sim.set_command(top_drive_speed=1.5 * p.Omega0)
+    b = sim.run(2.0, g.dt)
+    x, om_true, tau_true = sim.profile()
+    c = sim.run(1.0, g.dt)
+    w = np.concatenate((a['theta_dot'], b['theta_dot'], c['theta_dot']))
+    s = np.concatenate((a['surface_torque'], b['surface_torque'], c['surface_torque']))
+    wm = WellMarch(p, 1e-9 * p.Omega0, profile=True)
+    upto = a.t.size + b.t.size + g.n      # the profile at the end of `b`: N steps later
+    wm.feed(w[:upto], s[:upto])
+    step, xe, om, tau = wm.profile()
+    assert step == a.t.size + b.t.size - 1
+    np.testing.assert_allclose(xe, x)
+    assert np.ptp(om_true) > 0.1 * p.Omega0                  # a wave on its way down
+    assert np.abs(om - om_true).max() < 1e-9 * p.Omega0
+    assert np.abs(tau - tau_true).max() < 1e-6 * np.abs(tau_true).max()

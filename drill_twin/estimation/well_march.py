@@ -129,6 +129,8 @@ def march(w_top, s_top, Zu, Zd, Fs, Fd, D, th, tol, I2, dt, on_bottom, top_mode,
         hd = ha
         if keep:
             prof_om[0, J % R] = w
+            if J >= 1:   # the top cell at step J - 1: Z (up[1] - down[0]) / 2
+                prof_tau[0, (J - 1) % R] = 0.5 * Zd[0] * (a - dn_new[0])
         # -- nodes 1 .. N: node i at step J - i from node i - 1 at J - i + 1 and J - i - 1 -----
         for i in range(1, N + 1):
             n = J - i
