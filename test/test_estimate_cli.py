@@ -158,7 +158,7 @@ def test_bench_estimator_quick_json_ranks_the_estimates(tmp_path):
                      '--json')
     assert out.returncode == 0, out.stderr
     cases = json.loads(out.stdout)
-    assert [c['model'] for c in cases] == ['true model', 'true model']
+    assert [c['model'] for c in cases] == ['true model'] * 3
     first_mode = cases[1]['scores']
     assert 'alpha = 0.05' in cases[1]['case']
     # the nowcast within a few % of Omega0, the surface speed off by most of the swing, and
@@ -168,3 +168,13 @@ def test_bench_estimator_quick_json_ranks_the_estimates(tmp_path):
     assert first_mode['surface speed']['recall'] == 0.0
     assert first_mode['nowcast']['recall'] > 0.9
     assert Path(cases[1]['figure']).read_bytes()[:4] == b'\x89PNG'
+    # Well B from rest: the replay nowcast follows the bit through its stuck stretches; the
+    # marching hindcast exists only while the string slides (about 0.5 s of each 7 s cycle),
+    # close to the truth there (measured 0.76 % and 3.1 % on 8.6 % of the samples)
+    assert 'Well B' in cases[2]['case']
+    well = cases[2]['scores']
+    assert well['nowcast']['rms_pct'] < 3.0 and well['nowcast']['coverage'] == 1.0
+    assert well['nowcast']['recall'] > 0.9
+    assert 0.02 < well['hindcast']['coverage'] < 0.3
+    assert well['hindcast']['rms_pct'] < 6.0
+    assert well['surface speed']['rms_pct'] > 50.0

@@ -2,13 +2,25 @@
 
 The twin is the truth; the estimator reads only the surface, as a rig gives it
 (`estimation.rig.RigSensors`: 100 Hz, torque noise 1 % of T0, 0.1 rpm speed quantum, 20 ms
-delay, known to the estimator), with either the true bit-rock parameters and W0 or a twin whose
-are off by 20 %: 'mismatch A' eps1 x 1.2, sigma1 and sigma2 x 0.8, mu x 1.2, W0 x 0.8;
-'mismatch B' the opposite signs (the estimator keeps config/paper.yaml's). Cases: the paper's M2
-(alpha = 1, stick-slip at 6.1 Hz, the fifth mode) and first-mode stick-slip, M2 at alpha = 0.05
-(0.43 Hz), both from the paper's start. Scored over t > `SETTLE` (`estimation.score`), for the
-nowcast, the hindcast and the baselines 'bit speed = surface speed' and the lumped two-inertia
-observer. Cost: simulated seconds per wall second of each estimator alone.
+delay, known to the estimator), with either the true model or a twin whose parameters are off by
+20 % (the estimator keeps its case's config). Cases (`CASES`, each its config, overrides and
+mismatches):
+
+* the paper's M2 (alpha = 1, stick-slip at 6.1 Hz, the fifth mode) and first-mode stick-slip, M2
+  at alpha = 0.05 (0.43 Hz), both from the paper's start, config/paper.yaml; mismatches of the
+  bit-rock parameters and W0: 'mismatch A' eps1 x 1.2, sigma1 and sigma2 x 0.8, mu x 1.2,
+  W0 x 0.8, 'mismatch B' the opposite signs;
+* the Well B start-up (config/well_b.yaml: off bottom, from rest, its inertia drive and PI), where
+  the bit-rock keys do not act: the side friction mu_s x 1.2 and x 0.8 and the damping c_v x 1.2
+  of the twin's well instead. Its estimator is the well's (`well_estimator`: the marching
+  hindcast, NaN where a stuck point hides the bit, and the replay nowcast); the hindcast is
+  scored where it exists, its coverage (the share of scored samples with an estimate) beside it.
+
+Scored over t > `SETTLE` (`estimation.score`), for the nowcast, the hindcast and the baselines
+'bit speed = surface speed' and the lumped two-inertia observer (for a well its lumped k and I
+come from the config's L1, L2 and radii keys, as for the paper's string: it is reported as it
+comes). Cost: simulated seconds per wall second of each estimator alone (the hindcast's: the
+lossless `hindcast`, or for a well the well march `march_hindcast`).
 """
 from __future__ import annotations
 
@@ -20,20 +32,44 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-__all__ = ['CASES', 'MISMATCHES', 'SETTLE', 'run_bench', 'format_table', 'add_arguments']
+__all__ = ['CASES', 'MISMATCHES', 'WELL_MISMATCHES', 'SETTLE', 'Case', 'run_bench',
+           'format_table', 'add_arguments']
 
 SETTLE = 10.0      # [s] scoring starts here (the paper start's transient and the shadow's start)
 DURATION = 60.0    # [s] simulated per case
-#: the scenarios: name -> parameter overrides of config/paper.yaml
-CASES = {'M2 alpha = 1 (paper, 6.1 Hz)': {},
-         'M2 alpha = 0.05 (first mode, 0.43 Hz)': {'alpha': 0.05}}
 #: the twin's bit-rock parameters and W0 against the estimator's: name -> factors
 MISMATCHES = {'true model': {},
               'mismatch A (+-20 %)': {'eps1': 1.2, 'sigma1': 0.8, 'sigma2': 0.8, 'mu': 1.2,
                                       'W0': 0.8},
               'mismatch B (-+20 %)': {'eps1': 0.8, 'sigma1': 1.2, 'sigma2': 1.2, 'mu': 0.8,
                                       'W0': 1.2}}
+#: off bottom the bit-rock keys do not act: the twin's well against the estimator's
+#: ('well.KEY': a key of the `well:` mapping)
+WELL_MISMATCHES = {'true model': {},
+                   'mu_s x 1.2': {'well.mu_s': 1.2},
+                   'mu_s x 0.8': {'well.mu_s': 0.8},
+                   'c_v x 1.2': {'well.c_v': 1.2}}
 ESTIMATES = ('nowcast', 'hindcast', 'surface speed', 'two-inertia observer')
+
+
+@dataclass(frozen=True)
+class Case:
+    """One scenario: its config (a file of the config directory), overrides and mismatches."""
+
+    config: str = 'paper.yaml'
+    overrides: dict = field(default_factory=dict)
+    mismatches: dict = field(default_factory=lambda: dict(MISMATCHES))
+    span: float = 1.0          # [s] the figure's window
+    quick: bool = False        # in ``--quick`` (its true model)
+
+
+#: the scenarios: name -> Case
+CASES = {'M2 alpha = 1 (paper, 6.1 Hz)': Case(quick=True),
+         'M2 alpha = 0.05 (first mode, 0.43 Hz)': Case(overrides={'alpha': 0.05}, span=6.0,
+                                                       quick=True),
+         'Well B start-up (off bottom, from rest)': Case('well_b.yaml',
+                                                          mismatches=dict(WELL_MISMATCHES),
+                                                          span=10.0, quick=True)}
 
 
 @dataclass
@@ -47,7 +83,25 @@ class CaseResult:
     figure: Optional[str] = None
 
 
-def _run_case(name: str, overrides: dict, mismatch: str, factors: dict, duration: float,
+def config_path(case: Case) -> Path:
+    """Return the path of the case's config (beside the default config/paper.yaml)."""
+    from drill_twin.model.params import default_config_path
+    return default_config_path().parent / case.config
+
+
+def mismatched(p, factors: dict):
+    """Return `p` with each key scaled by its factor ('well.KEY' scales the well's KEY)."""
+    flat = {k: getattr(p, k) * f for k, f in factors.items() if not k.startswith('well.')}
+    well = {k[5:]: f for k, f in factors.items() if k.startswith('well.')}
+    if well:
+        raw = dict(p.well.raw)
+        for k, f in well.items():
+            raw[k] = float(raw.get(k, 0.0)) * f
+        flat['well'] = raw
+    return p.replace(**flat) if flat else p
+
+
+def _run_case(name: str, case: Case, mismatch: str, factors: dict, duration: float,
               out: Optional[Path], rate: float = 100.0, members: int = 4) -> CaseResult:
     import numpy as np
 
@@ -58,8 +112,8 @@ def _run_case(name: str, overrides: dict, mismatch: str, factors: dict, duration
     from drill_twin.estimation.score import score
     from drill_twin.model.params import load_params
 
-    p = load_params(overrides=overrides)
-    truth_p = p.replace(**{k: getattr(p, k) * f for k, f in factors.items()})
+    p = load_params(config_path(case), overrides=case.overrides)
+    truth_p = mismatched(p, factors)
     sensors = RigSensors(rate=rate)
     truth, stream = rig_data(truth_p, duration, sensors)
     tn, wn = sensors.noise(p)
@@ -68,7 +122,13 @@ def _run_case(name: str, overrides: dict, mismatch: str, factors: dict, duration
     est = estimate(stream, p, cfg)
     cost_now = duration / (time.perf_counter() - t0)
     t0 = time.perf_counter()
-    hindcast(stream.t - sensors.delay, stream.theta_dot, stream.surface_torque, p)
+    if p.well is None:
+        hindcast(stream.t - sensors.delay, stream.theta_dot, stream.surface_torque, p)
+    else:   # the well's own hindcast, at the estimator's stick tolerance
+        from drill_twin.estimation.well_estimator import stick_tolerance, well_hindcast_std
+        from drill_twin.estimation.well_march import march_hindcast
+        march_hindcast(stream.t - sensors.delay, stream.theta_dot, stream.surface_torque, p,
+                       stick_tolerance(p, well_hindcast_std(p, tn, wn)[0]))
     cost_hind = duration / (time.perf_counter() - t0)
     t0 = time.perf_counter()
     obs = TwoInertiaObserver(p, 1.0 / rate, tn).run(stream.theta_dot, stream.surface_torque)[0]
@@ -78,25 +138,26 @@ def _run_case(name: str, overrides: dict, mismatch: str, factors: dict, duration
     kw = dict(omega_nominal=p.Omega0, omega_stick=p.omega_stick, settle=SETTLE,
               window=p.severity_window)
     res = CaseResult(name, mismatch, rate)
+    scored = stream.t > SETTLE
     for label, t_about, w, cost in (('nowcast', stream.t, est.now_omega, cost_now),
                                     ('hindcast', est.t_hind, est.hind_omega, cost_hind),
                                     ('surface speed', about, surf, math.inf),
                                     ('two-inertia observer', about, obs, cost_obs)):
         s = score(stream.t, t_about, w, truth.t, truth['omega'], **kw).as_dict()
         s['cost_x_real_time'] = cost
+        s['coverage'] = float(np.mean(np.isfinite(w[scored]))) if scored.any() else math.nan
         res.scores[label] = s
     ok = est.valid & (stream.t > SETTLE)
     err = est.now_omega[ok] - np.interp(stream.t[ok], truth.t, truth['omega'])
     std = est.now_std_omega[ok]
     res.scores['nowcast']['within_2_std'] = float(np.mean(np.abs(err) <= 2.0 * std))
     if out is not None:
-        res.figure = str(_figure(out, name, mismatch, rate, truth, stream, est, obs, p))
+        res.figure = str(_figure(out, name, mismatch, rate, truth, stream, est, obs, case.span))
     return res
 
 
-def _figure(out, name, mismatch, rate, truth, stream, est, obs, p):
+def _figure(out, name, mismatch, rate, truth, stream, est, obs, width):
     from drill_twin.analysis.plots import new_figure, save_figure
-    width = 1.0 if p.alpha == 1.0 else 6.0
     start = min(30.0, float(truth.t[-1]) - width)
     span = (start, start + width)
     fig, (ax,) = new_figure(1)
@@ -127,20 +188,29 @@ def _figure(out, name, mismatch, rate, truth, stream, est, obs, p):
 
 def run_bench(duration: float = DURATION, out: Optional[str] = None, quick: bool = False,
               progress=None) -> list[CaseResult]:
-    """Every case (`CASES` x `MISMATCHES`) at the rig's 100 Hz, and the paper's at 1 kHz."""
+    """Every case with each of its mismatches at the rig's 100 Hz, and the paper's at 1 kHz.
+
+    `quick`: the true model of the cases marked quick (all three), at 100 Hz.
+    """
     outdir = Path(out) if out else None
     if outdir is not None:
         outdir.mkdir(parents=True, exist_ok=True)
-    runs = [(c, o, m, f, 100.0) for c, o in CASES.items() for m, f in MISMATCHES.items()]
-    runs.append((*list(CASES.items())[0], 'true model', {}, 1000.0))
-    if quick:
-        runs = runs[:1] + runs[3:4]
+    runs = []
+    for i, (name, case) in enumerate(CASES.items()):
+        if quick:
+            if case.quick:
+                runs.append((name, case, 'true model', {}, 100.0))
+            continue
+        runs += [(name, case, m, f, 100.0) for m, f in case.mismatches.items()]
+        if i == 1:   # the paper's at 1 kHz after the paper string's cases
+            first, paper = next(iter(CASES.items()))
+            runs.append((first, paper, 'true model', {}, 1000.0))
     results = []
-    for name, overrides, mismatch, factors, rate in runs:
+    for name, case, mismatch, factors, rate in runs:
         if progress:
             progress(f'{name}, {mismatch}, {rate:g} Hz')
         dur = duration if rate <= 100.0 else min(duration, 20.0)
-        results.append(_run_case(name, overrides, mismatch, factors, dur, outdir, rate,
+        results.append(_run_case(name, case, mismatch, factors, dur, outdir, rate,
                                  members=4 if rate <= 100.0 else 0))
     return results
 
@@ -152,10 +222,10 @@ def _f(x, spec):
 
 
 def format_table(results: list[CaseResult]) -> str:
-    """Return the Markdown table of the figures."""
-    lines = ['| case | twin vs estimator | estimate | RMS % Omega0 | stick precision | '
-             'recall | onset delay median / p95 s | missed onsets | severity error | '
-             'cost x real time |', '|' + '---|' * 10]
+    """Return the Markdown table of the figures (coverage: scored samples with an estimate)."""
+    lines = ['| case | twin vs estimator | estimate | RMS % Omega0 | coverage % | '
+             'stick precision | recall | onset delay median / p95 s | missed onsets | severity error | '
+             'cost x real time |', '|' + '---|' * 11]
     for r in results:
         for i, label in enumerate(ESTIMATES):
             s = r.scores[label]
@@ -163,6 +233,7 @@ def format_table(results: list[CaseResult]) -> str:
             model = r.model if i == 0 else ''
             lines.append(
                 f'| {case} | {model} | {label} | {_f(s["rms_pct"], ".2f")} | '
+                f'{_f(100.0 * s["coverage"], ".1f")} | '
                 f'{_f(s["precision"], ".3f")} | {_f(s["recall"], ".3f")} | '
                 f'{_f(s["onset_median"], ".3f")} / {_f(s["onset_p95"], ".3f")} | '
                 f'{s["missed"]} of {s["onsets"]} | {_f(s["severity_error"], ".3f")} | '
@@ -199,6 +270,6 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     help=f'simulated time per case [s] (default {DURATION:g})')
     sp.add_argument('--out', default='out/bench_estimator',
                     help='figures here (default out/bench_estimator)')
-    sp.add_argument('--quick', action='store_true', help='two cases only (true model)')
+    sp.add_argument('--quick', action='store_true', help='the true model of each case only, at 100 Hz')
     sp.add_argument('--json', action='store_true', help='print JSON instead of the table')
     return sp
