@@ -67,9 +67,8 @@ class Case:
 CASES = {'M2 alpha = 1 (paper, 6.1 Hz)': Case(quick=True),
          'M2 alpha = 0.05 (first mode, 0.43 Hz)': Case(overrides={'alpha': 0.05}, span=6.0,
                                                        quick=True),
-         'Well B start-up (off bottom, from rest)': Case('well_b.yaml',
-                                                          mismatches=dict(WELL_MISMATCHES),
-                                                          span=10.0, quick=True)}
+         'Well B start-up (off bottom, from rest)': Case(
+             'well_b.yaml', mismatches=dict(WELL_MISMATCHES), span=10.0, quick=True)}
 
 
 @dataclass
@@ -224,8 +223,8 @@ def _f(x, spec):
 def format_table(results: list[CaseResult]) -> str:
     """Return the Markdown table of the figures (coverage: scored samples with an estimate)."""
     lines = ['| case | twin vs estimator | estimate | RMS % Omega0 | coverage % | '
-             'stick precision | recall | onset delay median / p95 s | missed onsets | severity error | '
-             'cost x real time |', '|' + '---|' * 11]
+             'stick precision | recall | onset delay median / p95 s | missed onsets | '
+             'severity error | cost x real time |', '|' + '---|' * 11]
     for r in results:
         for i, label in enumerate(ESTIMATES):
             s = r.scores[label]
@@ -270,6 +269,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     help=f'simulated time per case [s] (default {DURATION:g})')
     sp.add_argument('--out', default='out/bench_estimator',
                     help='figures here (default out/bench_estimator)')
-    sp.add_argument('--quick', action='store_true', help='the true model of each case only, at 100 Hz')
+    sp.add_argument('--quick', action='store_true',
+                    help='the true model of each case only, at 100 Hz')
     sp.add_argument('--json', action='store_true', help='print JSON instead of the table')
     return sp
