@@ -67,10 +67,10 @@ def test_live_writes_a_progress_line_every_few_seconds_into_a_log(ros_domain, tm
     import subprocess
     import sys
     env = {**os.environ, 'ROS_DOMAIN_ID': ros_domain}
-    done = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'live', '--duration', '12',
+    done = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'live', '--duration', '8',
                            '--no-record'], capture_output=True, text=True, timeout=120,
                           cwd=tmp_path, env=env)
     assert done.returncode == 0, done.stderr
     lines = [line for line in done.stderr.splitlines() if line.startswith('live: t = ')]
-    assert 1 <= len(lines) <= 3, done.stderr   # 12 s of real time, a line every 5 s
+    assert 1 <= len(lines) <= 2, done.stderr   # 8 s of real time, a line every 5 s
     assert 'omega mean' in done.stdout
