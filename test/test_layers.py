@@ -2,10 +2,11 @@
 
 Layers, bottom to top (a module may import its own layer and the ones below):
 
-    errors -> model -> analysis, control -> estimation, interface -> bag, nodes, adapters
-    -> pipeline -> apps -> bench -> cli
+    errors -> model -> analysis, control -> estimation, interface, calibration
+    -> bag, nodes, adapters -> pipeline -> apps -> bench -> cli
 
-`estimation` (the virtual downhole sensor) is a pure core over model, analysis and control.
+`estimation` (the virtual downhole sensor) is a pure core over model, analysis and control;
+`calibration` (fitting the twin to logs) one over the model.
 `bag` is storage only: reusable without the twin, it imports nothing of the twin but `errors`.
 `nodes` may use `bag` (the recorder, replay); `pipeline` holds the libraries the commands share
 (batch, recording, runs, session), `apps` the commands (live, report, paper, controllers, sweep),
@@ -21,7 +22,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'drill_twin'
-RANK = {'errors': 0, 'model': 1, 'analysis': 2, 'control': 2, 'estimation': 3, 'interface': 3,
+RANK = {'errors': 0, 'model': 1, 'analysis': 2, 'control': 2, 'estimation': 3, 'interface': 3, 'calibration': 3,
         'bag': 4, 'nodes': 4, 'adapters': 4, 'pipeline': 5, 'apps': 6, 'bench': 7, 'cli': 8}
 ALLOWED_SAME_RANK = {('nodes', 'bag')}   # nodes may use storage, never the reverse
 BAG_MAY_IMPORT = {'bag', 'errors'}

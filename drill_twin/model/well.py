@@ -47,7 +47,7 @@ from drill_twin.errors import ConfigError
 from drill_twin.model.spec import check_number
 
 __all__ = ['GRAVITY', 'Section', 'PIDrive', 'Well', 'WellGrid', 'parse_well', 'grid_arrays',
-           'grid_step',
+           'grid_step', 'WELL_NUMBERS',
            'friction_per_metre', 'inclination', 'static_torque', 'dynamic_torque', 'BITS',
            'WELL_STARTS']
 
@@ -58,6 +58,13 @@ WELL_STARTS = ('rest', 'paper', 'nominal')
 _KEYS = ('md', 'survey', 'sections', 'mud_density', 'c_v', 'mu_s', 'ratio', 'omega_th', 'bit',
          'start', 'drive')
 _SECTION_KEYS = ('name', 'length', 'OD', 'ID', 'area', 'J', 'r_contact', 'G', 'rho')
+#: the well's scalar physical keys: (unit, low, high, low end open, default), checked by
+#: `parse_well` and bounding a calibration's fit (`drill_twin.calibration`)
+WELL_NUMBERS = {'mud_density': ('kg/m^3', 0.0, 3e3, False, 0.0),
+                'c_v': ('1/s', 0.0, 1e3, False, 0.0),
+                'mu_s': ('-', 0.0, 5.0, False, 0.0),
+                'ratio': ('-', 0.0, 1.0, True, 1.0),
+                'omega_th': ('rad/s', 0.0, 100.0, True, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -185,14 +192,12 @@ def parse_well(raw: Any) -> Well:
     if abs(total - md) > 1e-6 * md:
         raise ConfigError('well.sections', f'lengths adding up to {total:g} m',
                           f'lengths adding up to md = {md:g} m')
-    mud = _number('well.mud_density', raw.get('mud_density', 0.0), 0.0, 3e3, unit='kg/m^3')
+    num = {k: _number(f'well.{k}', raw.get(k, default), low, high, low_open=low_open, unit=unit)
+           for k, (unit, low, high, low_open, default) in WELL_NUMBERS.items()}
+    mud, c_v, mu_s, ratio, omega_th = (num[k] for k in ('mud_density', 'c_v', 'mu_s', 'ratio',
+                                                        'omega_th'))
     if any(mud >= s.rho for s in sections):
         raise ConfigError('well.mud_density', mud, '< the density of every section (buoyancy)')
-    c_v = _number('well.c_v', raw.get('c_v', 0.0), 0.0, 1e3, unit='1/s')
-    mu_s = _number('well.mu_s', raw.get('mu_s', 0.0), 0.0, 5.0)
-    ratio = _number('well.ratio', raw.get('ratio', 1.0), 0.0, 1.0, low_open=True)
-    omega_th = _number('well.omega_th', raw.get('omega_th', 1.0), 0.0, 100.0, low_open=True,
-                       unit='rad/s')
     bit = raw.get('bit', 'off_bottom')
     if bit not in BITS:
         raise ConfigError('well.bit', bit, ' | '.join(BITS))

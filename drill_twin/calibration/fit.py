@@ -1,0 +1,357 @@
+"""Fit the twin to logged off-bottom start-ups: bounded least squares on the surface torque.
+
+Method (docs/calibration.md says why). Each log's top-drive speed theta_dot is imposed on the
+twin's top (the ideal drive: between samples k-1 and k the mean of their speeds), from the
+config's start state (a start-up from rest) at the log's first sample, and the twin's surface
+torque is compared with the logged one over the first `window` seconds. The residual is taken on
+block means of `block` samples: (mean model - mean log) / (sigma / sqrt(block)), sigma the
+torque sensor's noise [N m], so that the cost is chi-square for white noise and smooth enough
+for a gradient fit (the set-valued friction switches node by node at grid steps, which makes
+the sample-by-sample cost rough on the scale of a 0.1 % change of mu_s). lmfit's bounded
+trust-region least squares (scipy ``least_squares``, ``trf``) fits, with finite differences of
+`diff_step` (relative, 1 %: larger than that roughness).
+
+Uncertainty: the Jacobian J of the residuals at the fit (central differences), the covariance
+pinv(J^T J) s^2 with s^2 = max(chi2/dof, 1) (1 + rho) / (1 - rho), rho the lag-one
+autocorrelation of the residuals (> 0 where the model's error, not the sensor's noise, is
+left: an AR(1) count of independent blocks); 95 % intervals value +- 1.96 std, clipped to the
+bounds; the correlation matrix. A key is "not identifiable from this log" if a `diff_step`
+change of it moves the cost by less than 1 (flat: no information), or if its 95 % interval is
+wider than half its value or half its bounds.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Optional
+
+import numpy as np
+
+from drill_twin.calibration.keys import FitKey
+from drill_twin.errors import ConfigError
+from drill_twin.model.params import Params
+from drill_twin.model.simulator import Simulator
+
+__all__ = ['Log', 'Calibration', 'calibrate', 'replay', 'fitted_params', 'MIN_WINDOW']
+
+#: the shortest fit window [s]
+MIN_WINDOW = 1.0
+_Z95 = 1.959963984540054
+
+
+class _Stop(Exception):
+    """Raised inside the residual to end the fit (run budget)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Log:
+    """A clean, evenly sampled surface log (SI): stamps [s], speed [rad/s], torque [N m].
+
+    `torque_noise` is the torque sensor's std [N m]; `name` names the log in messages.
+    """
+
+    t: np.ndarray
+    theta_dot: np.ndarray
+    surface_torque: np.ndarray
+    torque_noise: float
+    name: str = 'log'
+
+    @property
+    def step(self) -> float:
+        """Sample period [s]."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+
+@dataclass
+class Calibration:
+    """What `calibrate` found (SI; per key in the order of `keys`)."""
+
+    keys: list[str]
+    units: list[str]
+    start: list[float]
+    values: list[float]
+    std: list[float]
+    low95: list[float]
+    high95: list[float]
+    correlation: list[list[float]]
+    identifiable: list[bool]
+    notes: list[str]
+    cost: float
+    chi2_dof: float
+    rho: float
+    rms: float
+    runs: int
+    converged: bool
+    reason: str
+    elapsed: float
+    window: float
+    block: int
+    logs: list[str]
+    interval_method: str = 'covariance'
+    traces: list[dict] = field(default_factory=list, repr=False)
+
+
+def fitted_params(p: Params, keys: list[FitKey], values) -> Params:
+    """`p` with the keys set to `values` (validated by the schema)."""
+    return p.replace(**{k.name: float(v) for k, v in zip(keys, values)})
+
+
+def replay(p: Params, log: Log, samples: int) -> np.ndarray:
+    """The twin's surface torque [N m] at the log's first `samples` samples, its speed imposed.
+
+    `p` as given but the ideal drive; the twin starts in its start state at t[0].
+    """
+    q = p if p.top_drive == 'ideal' else p.replace(top_drive='ideal')
+    sim = Simulator(q, 'paper')
+    out = np.empty(samples)
+    out[0] = sim.state().surface_torque
+    w, h = log.theta_dot, log.step
+    for k in range(1, samples):
+        sim.set_command(top_drive_speed=0.5 * (w[k - 1] + w[k]))
+        out[k] = sim.step(h).surface_torque
+    return out
+
+
+def _blocks(x: np.ndarray, block: int) -> np.ndarray:
+    n = (x.size // block) * block
+    return x[:n].reshape(-1, block).mean(axis=1)
+
+
+def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10.0,
+              block: int = 25, max_runs: int = 400, diff_step: float = 0.01, scan: int = 16,
+              box: float = 2.0, mcmc_steps: int = 40, seed: int = 0,
+              progress: Optional[Callable[[dict], None]] = None) -> Calibration:
+    """Fit `keys` of `p` to `logs` (module docstring); Ctrl-C returns the best point so far.
+
+    Stages: a scan of `scan` scrambled-Sobol points per key in the box [start / box, start *
+    box] (the start is the config's value), least squares from the best, the Jacobian, then
+    `mcmc_steps` steps of an emcee ensemble (0: covariance intervals only). `max_runs` bounds
+    the scan and the fit. ConfigError (one line) for a log too short for the keys.
+    """
+    import lmfit
+    fastest = max(float(np.max(np.abs(g.theta_dot))) for g in logs)
+    if p.top_drive_speed_max < fastest:
+        raise ConfigError('top_drive_speed_max', p.top_drive_speed_max,
+                          f'above the logs\' fastest top-drive speed {fastest:.4g} rad/s')
+    spans = []
+    for g in logs:
+        n = int(min(g.t.size, math.floor(window / g.step + 1e-9) + 1))
+        if (n - 1) * g.step < MIN_WINDOW or n // block < len(keys) + 2:
+            raise ConfigError('log', g.name, f'at least {MIN_WINDOW:g} s and {len(keys) + 2} '
+                              f'blocks of {block} samples to fit {len(keys)} key(s) (it has '
+                              f'{g.t.size} samples, {(g.t.size - 1) * g.step:.2f} s)')
+        spans.append(n)
+    targets = [_blocks(g.surface_torque[:n], block) for g, n in zip(logs, spans)]
+    scales = [g.torque_noise / math.sqrt(block) for g in logs]
+    start = [k.value(p) for k in keys]
+    kn = len(keys)
+    state = {'runs': 0, 'best': math.inf, 'best_x': list(start), 'phase': 'scan',
+             'of': scan * kn, 'done': 0, 't0': time.monotonic()}
+
+    def residual(x) -> np.ndarray:
+        if state['phase'] in ('scan', 'fit') and state['runs'] >= max_runs:
+            raise _Stop
+        q = fitted_params(p, keys, x)
+        r = np.concatenate([(_blocks(replay(q, g, n), block) - y) / s
+                            for g, n, y, s in zip(logs, spans, targets, scales)])
+        state['runs'] += 1
+        state['done'] += 1
+        c = float(r @ r)
+        if c < state['best'] and state['phase'] in ('scan', 'fit'):
+            state['best'], state['best_x'] = c, [float(v) for v in x]
+        if progress is not None:
+            progress({'runs': state['runs'], 'best_cost': state['best'], 'phase': state['phase'],
+                      'done': state['done'], 'of': state['of'],
+                      'elapsed': time.monotonic() - state['t0']})
+        return r
+
+    def phase(name: str, of: int) -> None:
+        state['phase'], state['done'], state['of'] = name, 0, of
+
+    out = dict(jac=None, samples=None, converged=False, reason='')
+    try:
+        x = _scan(residual, keys, start, scan * kn, box)
+        phase('fit', 0)
+        params = lmfit.Parameters()
+        for i, (k, v) in enumerate(zip(keys, x)):
+            params.add(f'k{i}', value=v, min=k.low, max=k.high)
+        scale = [abs(v) if v != 0.0 else 1e-3 * (k.high - k.low) for k, v in zip(keys, x)]
+        res = lmfit.minimize(lambda ps: residual([ps[f'k{i}'].value for i in range(kn)]),
+                             params, method='least_squares', diff_step=diff_step,
+                             x_scale=scale, max_nfev=max_runs)
+        out['converged'], out['reason'] = bool(res.success), str(res.message)
+    except _Stop:
+        out['reason'] = f'stopped after {max_runs} runs (--max-runs) before the fit converged'
+    except KeyboardInterrupt:
+        out['reason'] = 'interrupted (Ctrl-C) during the ' + state['phase'] + \
+            ': the best point so far'
+    x = list(state['best_x'])   # the lowest cost evaluated (the fit's point, to round-off)
+    if not out['reason'].startswith('interrupted'):
+        try:
+            phase('intervals', 2 * kn + 1)
+            out['jac'] = _jacobian(residual, keys, x, diff_step)
+            if mcmc_steps > 0:
+                s2 = _noise_scale(*out['jac'], kn)[2]
+                cov = np.linalg.pinv(out['jac'][1].T @ out['jac'][1]) * s2
+                walkers = max(8, 2 * kn + 2)
+                phase('mcmc', walkers * mcmc_steps)
+                out['samples'] = _mcmc(residual, keys, x, cov, s2, walkers, mcmc_steps, seed)
+        except KeyboardInterrupt:
+            out['converged'] = False
+            out['reason'] = 'interrupted (Ctrl-C) during the ' + state['phase'] + \
+                ': the fitted point, ' + ('no' if out['jac'] is None else 'covariance') + \
+                ' intervals'
+    return _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step,
+                   residual)
+
+
+def _scan(residual, keys: list[FitKey], start, points: int, box: float) -> list[float]:
+    """The best of the start and `points` scrambled-Sobol points (seed 0) in the scan box.
+
+    The box: per key [start / box, start * box] within its bounds (the bounds if the start is
+    0 or the box leaves none of them); log-uniform where both ends are > 0.
+    """
+    from scipy.stats import qmc
+    r = residual(start)
+    best, best_x = float(r @ r), list(start)
+    if points == 0:
+        return best_x
+    lo, hi = [], []
+    for k, v in zip(keys, start):
+        a, b = (v / box, v * box) if v > 0 else (v * box, v / box) if v < 0 else (k.low, k.high)
+        a, b = max(a, k.low), min(b, k.high)
+        if not a < b:
+            a, b = k.low, k.high
+        lo.append(a)
+        hi.append(b)
+    m = 1 << max(0, math.ceil(math.log2(points)))   # Sobol' balance: a power of 2
+    for row in qmc.Sobol(len(keys), scramble=True, seed=0).random(m)[:points]:
+        x = [math.exp(math.log(a) + f * math.log(b / a)) if a > 0 else a + f * (b - a)
+             for f, a, b in zip(row, lo, hi)]
+        r = residual(x)
+        c = float(r @ r)
+        if c < best:
+            best, best_x = c, x
+    return best_x
+
+
+def _jacobian(residual, keys: list[FitKey], x, diff_step: float):
+    """(r at x, J) by central differences of `diff_step` (one-sided at a bound)."""
+    x = np.asarray(x, dtype=float)
+    r0 = residual(x)
+    J = np.empty((r0.size, x.size))
+    for j, k in enumerate(keys):
+        h = _step(k, x[j], diff_step)
+        lo, hi = max(x[j] - h, k.low), min(x[j] + h, k.high)
+        xa, xb = x.copy(), x.copy()
+        xa[j], xb[j] = lo, hi
+        ra = r0 if lo == x[j] else residual(xa)
+        rb = r0 if hi == x[j] else residual(xb)
+        J[:, j] = (rb - ra) / (hi - lo)
+    return r0, J
+
+
+def _step(k: FitKey, v: float, diff_step: float) -> float:
+    return diff_step * max(abs(v), 1e-3 * (k.high - k.low))
+
+
+def _noise_scale(r0: np.ndarray, J: np.ndarray, kn: int) -> tuple[float, float, float]:
+    """(chi2 / dof, rho, s^2 = max(chi2 / dof, 1) (1 + rho) / (1 - rho)) of the residuals."""
+    m = r0.size
+    chi2 = float(r0 @ r0) / max(1, m - kn)
+    rho = float(np.corrcoef(r0[:-1], r0[1:])[0, 1]) if m > 3 else 0.0
+    rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.95)
+    return chi2, rho, max(chi2, 1.0) * (1.0 + rho) / (1.0 - rho)
+
+
+def _mcmc(residual, keys: list[FitKey], x, cov, s2: float, walkers: int, steps: int, seed: int):
+    """emcee samples (the second half of the chain) of exp(-cost / (2 s^2)) in the bounds.
+
+    The walkers start in a ball of the covariance around the fit (a tenth of each key's
+    step where the covariance is flat).
+    """
+    import emcee
+    lo = np.array([k.low for k in keys])
+    hi = np.array([k.high for k in keys])
+    x = np.asarray(x, dtype=float)
+
+    def log_prob(v):
+        if np.any(v < lo) or np.any(v > hi):
+            return -np.inf
+        r = residual(v)
+        return -0.5 * float(r @ r) / s2
+
+    rng = np.random.default_rng(seed)
+    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    floor = np.array([0.1 * _step(k, v, 0.01) for k, v in zip(keys, x)])
+    sd = np.where(np.isfinite(sd) & (sd > 0), sd, floor)
+    p0 = np.clip(x + rng.standard_normal((walkers, x.size)) * sd, lo, hi)
+    sampler = emcee.EnsembleSampler(walkers, x.size, log_prob)
+    sampler.random_state = np.random.RandomState(seed).get_state()
+    sampler.run_mcmc(p0, steps, progress=False)
+    return sampler.get_chain(discard=steps // 2, flat=True)
+
+
+def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step,
+            residual) -> Calibration:
+    kn = len(keys)
+    nan = [math.nan] * kn
+    std, low, high, corr = list(nan), list(nan), list(nan), [list(nan) for _ in range(kn)]
+    ident, notes = [False] * kn, []
+    rho, method = math.nan, 'none'
+    if out['jac'] is not None:
+        r0, J = out['jac']
+        cost = float(r0 @ r0)
+        chi2, rho, s2 = _noise_scale(r0, J, kn)
+        cov = np.linalg.pinv(J.T @ J) * s2
+        sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+        samples = out['samples']
+        method = 'covariance' if samples is None else 'covariance and emcee'
+        for j, k in enumerate(keys):
+            flat = float(np.sum((J[:, j] * _step(k, x[j], diff_step)) ** 2)) < 1.0
+            std[j] = math.nan if flat else float(sd[j])
+            if flat:
+                low[j], high[j] = k.low, k.high
+            else:
+                low[j] = max(k.low, x[j] - _Z95 * sd[j])
+                high[j] = min(k.high, x[j] + _Z95 * sd[j])
+                if samples is not None and len(samples):
+                    a, b = np.percentile(samples[:, j], [2.5, 97.5])
+                    low[j], high[j] = min(low[j], float(a)), max(high[j], float(b))
+            half = 0.5 * (high[j] - low[j])
+            wide = half > 0.5 * abs(x[j]) or half > 0.25 * (k.high - k.low)
+            ident[j] = not (flat or wide)
+            for i in range(kn):
+                ok = sd[j] > 0 and sd[i] > 0 and not flat
+                corr[j][i] = float(cov[j, i] / (sd[j] * sd[i])) if ok else math.nan
+            if flat:
+                notes.append(f'{k.name}: not identifiable from this log (flat: a '
+                             f'{100 * diff_step:g} % change moves the cost by less than 1)')
+            elif wide:
+                others = [i for i in range(kn) if i != j and math.isfinite(corr[j][i])]
+                partner = max(others, key=lambda i: abs(corr[j][i]), default=None)
+                with_ = '' if partner is None else \
+                    f', correlation {corr[j][partner]:+.2f} with {keys[partner].name}'
+                notes.append(f'{k.name}: not identifiable from this log (its 95 % interval '
+                             f'{low[j]:.4g} .. {high[j]:.4g} {k.unit}{with_})')
+    else:
+        r0 = residual(x)
+        cost = float(r0 @ r0)
+        chi2 = cost / max(1, r0.size - kn)
+    q = fitted_params(p, keys, x)
+    traces, sq, count = [], 0.0, 0
+    for g, n in zip(logs, spans):
+        model = replay(q, g, n)
+        d = model - g.surface_torque[:n]
+        sq += float(d @ d)
+        count += n
+        traces.append({'name': g.name, 't': g.t[:n], 'theta_dot': g.theta_dot[:n],
+                       'log': g.surface_torque[:n], 'model': model})
+    return Calibration(
+        keys=[k.name for k in keys], units=[k.unit for k in keys], start=list(start),
+        values=[float(v) for v in x], std=std, low95=low, high95=high, correlation=corr,
+        identifiable=ident, notes=notes, cost=cost, chi2_dof=chi2, rho=rho,
+        rms=math.sqrt(sq / max(1, count)), runs=state['runs'], converged=out['converged'],
+        reason=out['reason'], elapsed=time.monotonic() - state['t0'], window=window,
+        block=block, logs=[g.name for g in logs], interval_method=method, traces=traces)
