@@ -464,6 +464,17 @@ def _parser() -> argparse.ArgumentParser:
     bench_estimator_arguments(sub.add_parser(
         'bench-estimator', help='the virtual downhole sensor against the twin: errors, stick '
         'detection, cost', description='the virtual downhole sensor against the twin'))
+    # calibration from logs (issue 20): the fit and its synthetic recovery benchmark
+    from drill_twin.apps.calibrate import add_arguments as calibrate_arguments
+    from drill_twin.bench.calibrate import add_arguments as bench_calibrate_arguments
+    calibrate_arguments(sub.add_parser(
+        'calibrate', help='fit the twin to logged surface data (off-bottom start-ups): values, '
+        '95 %% intervals, calibration.yaml', description='fit well and schema keys to rig CSVs '
+        'or bags of off-bottom start-ups; 95 % intervals, correlation, identifiability'))
+    bench_calibrate_arguments(sub.add_parser(
+        'bench-calibrate', help='calibrate on seeded synthetic Well B start-ups: recovery, '
+        'interval coverage, time per fit', description='calibrate on seeded synthetic Well B '
+        'start-ups through the rig sensor model'))
     add('modes', 'linearised natural frequencies [Hz], lowest first', _cmd_modes).add_argument(
         '--count', type=int, default=6, help='how many (default 6)')
     sp = add('simulate', 'batch run of a scenario: summary, CSV, JSON, PNG', _cmd_simulate)
