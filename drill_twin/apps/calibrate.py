@@ -190,6 +190,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     if args.window <= 0 or not math.isfinite(args.window):
         raise ConfigError('--window', args.window, 'a time > 0 s')
     for key, value, low in (('--block', args.block, 1), ('--max-runs', args.max_runs, 10),
+                            ('--generations', args.generations, 0),
                             ('--mcmc-steps', args.mcmc_steps, 0)):
         if value < low:
             raise ConfigError(key, value, f'an integer >= {low}')
@@ -207,12 +208,14 @@ def run_calibrate(args: argparse.Namespace) -> int:
     outdir = _out_dir(args.out, args.logs)
     logs = read_logs(args.logs, args.torque_noise)
     walkers = max(8, 2 * len(keys) + 2)
-    expected = 16 * len(keys) + 1 + 12 * (len(keys) + 1) + 2 * len(keys) + 1 \
+    members = 1 << max(0, math.ceil(math.log2(10 * len(keys))))   # scipy's Sobol population
+    expected = min(args.max_runs, members * (args.generations + 1) + 40) + 2 * len(keys) + 1 \
         + walkers * args.mcmc_steps
     progress = _Progress(expected, not args.json)
     try:
         result = calibrate(p, logs, keys, window=args.window, block=args.block,
-                           max_runs=args.max_runs, mcmc_steps=args.mcmc_steps,
+                           max_runs=args.max_runs, generations=args.generations,
+                           mcmc_steps=args.mcmc_steps,
                            progress=progress)
     finally:
         progress.close()
@@ -256,8 +259,11 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     'residual (default 25: 0.25 s at 100 Hz)')
     sp.add_argument('--torque-noise', type=float, metavar='N_M', help='std of the torque '
                     'reading [N m] (default: estimated from each log)')
-    sp.add_argument('--max-runs', type=int, default=400, help='runs of the twin for the scan '
-                    'and the fit at most (default 400); beyond: not converged, exit 1')
+    sp.add_argument('--generations', type=int, default=25, help='generations of the global '
+                    'search (differential evolution, 10 members per key; default 25; 0: least '
+                    'squares from the config\'s values only)')
+    sp.add_argument('--max-runs', type=int, default=1500, help='runs of the twin for the search '
+                    'and the fit at most (default 1500); beyond: not converged, exit 1')
     sp.add_argument('--mcmc-steps', type=int, default=40, help='emcee steps for the intervals '
                     '(default 40; 0: the covariance only)')
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')

@@ -95,6 +95,7 @@ def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0
         half = [(r['high95'][j] - r['low95'][j]) / 2 / abs(truth) * 100 for r in rows]
         table.append({'key': name, 'truth': truth, 'mean': sum(vals) / len(vals),
                       'max_error_pct': max(err), 'mean_error_pct': sum(err) / len(err),
+                      'within_5pct': sum(e <= 5.0 for e in err),
                       'covered': cover, 'logs': len(rows),
                       'median_half_width_pct': sorted(half)[len(half) // 2],
                       'identifiable': sum(r['identifiable'][j] for r in rows)})
@@ -113,11 +114,14 @@ def format_table(b: dict) -> str:
            + ', '.join(f'{k} = {v:g}' for k, v in b['truth'].items())
            + f'), fitted over the first {b["window_s"]:g} s, {b["mcmc_steps"]} emcee steps',
            f'{"key":12s} {"truth":>8s} {"mean fit":>10s} {"max |err|":>10s} {"mean |err|":>11s}'
-           f' {"95 % covers":>12s} {"median half-width":>18s}']
+           f' {"within 5 %":>11s} {"95 % covers":>12s} {"median half-width":>18s}'
+           f' {"identifiable":>13s}']
     for r in b['table']:
         out.append(f'{r["key"]:12s} {r["truth"]:8.4g} {r["mean"]:10.5g} '
                    f'{r["max_error_pct"]:9.2f}% {r["mean_error_pct"]:10.2f}% '
-                   f'{r["covered"]:5d} of {r["logs"]:<3d} {r["median_half_width_pct"]:17.2f}%')
+                   f'{r["within_5pct"]:4d} of {r["logs"]:<3d}'
+                   f'{r["covered"]:5d} of {r["logs"]:<3d} {r["median_half_width_pct"]:17.2f}%'
+                   f' {r["identifiable"]:6d} of {r["logs"]:<3d}')
     out.append(f'converged {b["converged"]} of {len(b["rows"])}; {b["runs_per_fit_mean"]:.0f} '
                f'runs per fit; wall time per fit {b["wall_per_fit_mean_s"]:.1f} s mean, '
                f'{b["wall_per_fit_max_s"]:.1f} s max ({b["workers"]} fit(s) side by side); '
@@ -141,7 +145,8 @@ def _cmd(args: argparse.Namespace) -> int:
             print(f'bench-calibrate: {done} of {total} logs fitted', file=sys.stderr, flush=True)
     b = run_bench(args.logs, args.fit, args.window, args.mcmc_steps, args.workers,
                   args.write_logs, progress)
-    print(json.dumps(b, indent=2) if args.json else format_table(b))
+    from drill_twin.pipeline.batch import json_ready
+    print(json.dumps(json_ready(b), indent=2) if args.json else format_table(b))
     return 0
 
 

@@ -5,19 +5,26 @@ twin's top (the ideal drive: between samples k-1 and k the mean of their speeds)
 config's start state (a start-up from rest) at the log's first sample, and the twin's surface
 torque is compared with the logged one over the first `window` seconds. The residual is taken on
 block means of `block` samples: (mean model - mean log) / (sigma / sqrt(block)), sigma the
-torque sensor's noise [N m], so that the cost is chi-square for white noise and smooth enough
-for a gradient fit (the set-valued friction switches node by node at grid steps, which makes
-the sample-by-sample cost rough on the scale of a 0.1 % change of mu_s). lmfit's bounded
-trust-region least squares (scipy ``least_squares``, ``trf``) fits, with finite differences of
-`diff_step` (relative, 1 %: larger than that roughness).
+torque sensor's noise [N m], so that the cost is chi-square for white noise and smoother than
+the sample-by-sample one. It stays rough: the set-valued friction switches node by node at grid
+steps and the start-up's brief stick-slip amplifies it, so that a 0.1 % change of mu_s can move
+the cost by hundreds, and it has a long valley (mu_s against c_v: both set the torque the string
+carries once turning). Hence a global stage first: scipy's differential evolution (a Sobol start
+population, fixed seed) in a box around the config's values, then lmfit's bounded trust-region
+least squares (scipy ``least_squares``, ``trf``) from its best, with finite differences of
+`diff_step` (relative, 3 %: larger than that roughness).
 
 Uncertainty: the Jacobian J of the residuals at the fit (central differences), the covariance
 pinv(J^T J) s^2 with s^2 = max(chi2/dof, 1) (1 + rho) / (1 - rho), rho the lag-one
 autocorrelation of the residuals (> 0 where the model's error, not the sensor's noise, is
 left: an AR(1) count of independent blocks); 95 % intervals value +- 1.96 std, clipped to the
-bounds; the correlation matrix. A key is "not identifiable from this log" if a `diff_step`
-change of it moves the cost by less than 1 (flat: no information), or if its 95 % interval is
-wider than half its value or half its bounds.
+bounds, widened to the 2.5-97.5 % percentiles of a short emcee run on exp(-cost / 2 s^2) and
+to the range of every run evaluated (search, fit, emcee) inside the 95 % goodness-of-fit region
+(`_region_limit`: cost under the chi-square quantile of the blocks, AR(1)-corrected; it holds
+the truth in 95 % of logs however rough the cost, where a local quadratic model of a jagged
+minimum is over-confident); the correlation matrix (of the covariance). A key is "not identifiable from this log" if a
+`diff_step` change of it moves the cost by less than 1 (flat: no information), or if its 95 %
+interval is wider than half its value or half its bounds.
 """
 from __future__ import annotations
 
@@ -119,15 +126,18 @@ def _blocks(x: np.ndarray, block: int) -> np.ndarray:
 
 
 def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10.0,
-              block: int = 25, max_runs: int = 400, diff_step: float = 0.01, scan: int = 16,
-              box: float = 2.0, mcmc_steps: int = 40, seed: int = 0,
+              block: int = 25, max_runs: int = 1500, diff_step: float = 0.03,
+              popsize: int = 10, generations: int = 25, box: float = 2.0,
+              mcmc_steps: int = 40, seed: int = 0,
               progress: Optional[Callable[[dict], None]] = None) -> Calibration:
     """Fit `keys` of `p` to `logs` (module docstring); Ctrl-C returns the best point so far.
 
-    Stages: a scan of `scan` scrambled-Sobol points per key in the box [start / box, start *
-    box] (the start is the config's value), least squares from the best, the Jacobian, then
-    `mcmc_steps` steps of an emcee ensemble (0: covariance intervals only). `max_runs` bounds
-    the scan and the fit. ConfigError (one line) for a log too short for the keys.
+    Stages: a differential evolution (scipy, `popsize` x keys members, Sobol start, seed
+    `seed`, at most `generations` generations) in the box [start / box, start * box] (the start
+    is the config's value, the box within the bounds), least squares (lmfit) from its best
+    within the bounds, the Jacobian, then `mcmc_steps` steps of an emcee ensemble (0:
+    covariance intervals only). `max_runs` bounds the search and the fit: beyond it the fit
+    stops, not converged. ConfigError (one line) for a log too short for the keys.
     """
     import lmfit
     fastest = max(float(np.max(np.abs(g.theta_dot))) for g in logs)
@@ -146,11 +156,13 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
     scales = [g.torque_noise / math.sqrt(block) for g in logs]
     start = [k.value(p) for k in keys]
     kn = len(keys)
-    state = {'runs': 0, 'best': math.inf, 'best_x': list(start), 'phase': 'scan',
-             'of': scan * kn, 'done': 0, 't0': time.monotonic()}
+    members = popsize * kn
+    state = {'runs': 0, 'best': math.inf, 'best_x': list(start), 'phase': 'search',
+             'of': members * (generations + 1), 'done': 0, 't0': time.monotonic(),
+             'evals': []}
 
     def residual(x) -> np.ndarray:
-        if state['phase'] in ('scan', 'fit') and state['runs'] >= max_runs:
+        if state['phase'] in ('search', 'fit') and state['runs'] >= max_runs:
             raise _Stop
         q = fitted_params(p, keys, x)
         r = np.concatenate([(_blocks(replay(q, g, n), block) - y) / s
@@ -158,7 +170,8 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
         state['runs'] += 1
         state['done'] += 1
         c = float(r @ r)
-        if c < state['best'] and state['phase'] in ('scan', 'fit'):
+        state['evals'].append((c, [float(v) for v in x]))
+        if c < state['best'] and state['phase'] in ('search', 'fit'):
             state['best'], state['best_x'] = c, [float(v) for v in x]
         if progress is not None:
             progress({'runs': state['runs'], 'best_cost': state['best'], 'phase': state['phase'],
@@ -171,7 +184,7 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
 
     out = dict(jac=None, samples=None, converged=False, reason='')
     try:
-        x = _scan(residual, keys, start, scan * kn, box)
+        x = _search(residual, keys, start, popsize, generations, box, seed)
         phase('fit', 0)
         params = lmfit.Parameters()
         for i, (k, v) in enumerate(zip(keys, x)):
@@ -191,9 +204,11 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
         try:
             phase('intervals', 2 * kn + 1)
             out['jac'] = _jacobian(residual, keys, x, diff_step)
+            chi2, rho, s2 = _noise_scale(*out['jac'], kn)
+            cov = np.linalg.pinv(out['jac'][1].T @ out['jac'][1]) * s2
+            phase('region', 2 * len(_MULTIPLES) * kn)
+            _explore(residual, keys, x, cov, _region_limit(out['jac'][0].size, chi2, rho))
             if mcmc_steps > 0:
-                s2 = _noise_scale(*out['jac'], kn)[2]
-                cov = np.linalg.pinv(out['jac'][1].T @ out['jac'][1]) * s2
                 walkers = max(8, 2 * kn + 2)
                 phase('mcmc', walkers * mcmc_steps)
                 out['samples'] = _mcmc(residual, keys, x, cov, s2, walkers, mcmc_steps, seed)
@@ -206,34 +221,33 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
                    residual)
 
 
-def _scan(residual, keys: list[FitKey], start, points: int, box: float) -> list[float]:
-    """The best of the start and `points` scrambled-Sobol points (seed 0) in the scan box.
+def _search(residual, keys: list[FitKey], start, popsize: int, generations: int, box: float,
+            seed: int) -> list[float]:
+    """The best point of a differential evolution (scipy) in the search box, or the start.
 
     The box: per key [start / box, start * box] within its bounds (the bounds if the start is
-    0 or the box leaves none of them); log-uniform where both ends are > 0.
+    0 or the box leaves none of them). `popsize` x keys members start on a scrambled Sobol
+    design; `generations` 0: the start only. The cost is rough on the scale of 0.1 % of mu_s
+    (module docstring) and has long valleys (mu_s against c_v): a population search finds the
+    valley's floor where a gradient fit from one start stops on a ridge.
     """
-    from scipy.stats import qmc
-    r = residual(start)
-    best, best_x = float(r @ r), list(start)
-    if points == 0:
-        return best_x
-    lo, hi = [], []
+    from scipy.optimize import differential_evolution
+    if generations <= 0:
+        return list(start)
+    bounds = []
     for k, v in zip(keys, start):
         a, b = (v / box, v * box) if v > 0 else (v * box, v / box) if v < 0 else (k.low, k.high)
         a, b = max(a, k.low), min(b, k.high)
         if not a < b:
             a, b = k.low, k.high
-        lo.append(a)
-        hi.append(b)
-    m = 1 << max(0, math.ceil(math.log2(points)))   # Sobol' balance: a power of 2
-    for row in qmc.Sobol(len(keys), scramble=True, seed=0).random(m)[:points]:
-        x = [math.exp(math.log(a) + f * math.log(b / a)) if a > 0 else a + f * (b - a)
-             for f, a, b in zip(row, lo, hi)]
+        bounds.append((a, b))
+
+    def cost(x) -> float:
         r = residual(x)
-        c = float(r @ r)
-        if c < best:
-            best, best_x = c, x
-    return best_x
+        return float(r @ r)
+    res = differential_evolution(cost, bounds, popsize=popsize, maxiter=generations,
+                                 seed=seed, polish=False, tol=1e-3, init='sobol')
+    return [float(v) for v in res.x]
 
 
 def _jacobian(residual, keys: list[FitKey], x, diff_step: float):
@@ -263,6 +277,51 @@ def _noise_scale(r0: np.ndarray, J: np.ndarray, kn: int) -> tuple[float, float, 
     rho = float(np.corrcoef(r0[:-1], r0[1:])[0, 1]) if m > 3 else 0.0
     rho = min(max(rho if math.isfinite(rho) else 0.0, 0.0), 0.95)
     return chi2, rho, max(chi2, 1.0) * (1.0 + rho) / (1.0 - rho)
+
+
+#: multiples of a principal standard deviation that `_explore` tries on each side
+_MULTIPLES = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0)
+
+
+def _explore(residual, keys: list[FitKey], x, cov, limit: float) -> None:
+    """Runs along the covariance's principal axes from the fit, out to the region's edge.
+
+    On each side of each axis, `_MULTIPLES` of its standard deviation (within the bounds),
+    until two in a row cost more than `limit`: the runs (recorded by `residual`) sample the
+    goodness-of-fit region along its valley, which a local covariance of a jagged minimum
+    under-states by orders of magnitude.
+    """
+    lo = np.array([k.low for k in keys])
+    hi = np.array([k.high for k in keys])
+    x = np.asarray(x, dtype=float)
+    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
+    floor = np.array([_step(k, v, 0.001) for k, v in zip(keys, x)])
+    for lam, vec in zip(values, vectors.T):
+        d = vec * math.sqrt(max(float(lam), 0.0))
+        if not np.all(np.isfinite(d)) or np.all(np.abs(d) < floor * 1e-3):
+            d = vec * floor
+        for sign in (1.0, -1.0):
+            outside = 0
+            for m in _MULTIPLES:
+                y = np.clip(x + sign * m * d, lo, hi)
+                r = residual(y)
+                outside = outside + 1 if float(r @ r) > limit else 0
+                if outside == 2 or np.any(y == lo) or np.any(y == hi):
+                    break
+
+
+def _region_limit(m: int, chi2_dof: float, rho: float) -> float:
+    """The cost below which a point is not rejected at 95 % by a goodness-of-fit test.
+
+    At the true parameters the cost is a sum of `m` squared block residuals of variance
+    max(chi2/dof, 1) (the sensor's, or the fit's if larger) with lag-one autocorrelation
+    `rho`: about (m / m_eff) chi2(m_eff), m_eff = m (1 - rho) / (1 + rho). The region of
+    points under its 95 % quantile holds the truth in 95 % of logs whatever the cost's
+    roughness (a test inversion, not a local quadratic model of the cost).
+    """
+    from scipy.stats import chi2
+    m_eff = max(1.0, m * (1.0 - rho) / (1.0 + rho))
+    return float(max(chi2_dof, 1.0) * chi2.ppf(0.95, m_eff) * m / m_eff)
 
 
 def _mcmc(residual, keys: list[FitKey], x, cov, s2: float, walkers: int, steps: int, seed: int):
@@ -307,18 +366,27 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         cov = np.linalg.pinv(J.T @ J) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
         samples = out['samples']
-        method = 'covariance' if samples is None else 'covariance and emcee'
+        method = ('covariance' if samples is None else 'covariance, emcee') + \
+            ' and the runs inside the goodness-of-fit region'
+        # the runs inside the 95 % goodness-of-fit region (`_region_limit`): each key's range
+        # over them, an inner bound of the region's projection, which the local covariance
+        # misses where the cost is rough or its valley long
+        limit = _region_limit(r0.size, chi2, rho)
+        near = np.array([v for c, v in state['evals'] if c <= limit], dtype=float)
         for j, k in enumerate(keys):
             flat = float(np.sum((J[:, j] * _step(k, x[j], diff_step)) ** 2)) < 1.0
             std[j] = math.nan if flat else float(sd[j])
             if flat:
                 low[j], high[j] = k.low, k.high
             else:
-                low[j] = max(k.low, x[j] - _Z95 * sd[j])
-                high[j] = min(k.high, x[j] + _Z95 * sd[j])
+                low[j] = float(max(k.low, x[j] - _Z95 * sd[j]))
+                high[j] = float(min(k.high, x[j] + _Z95 * sd[j]))
                 if samples is not None and len(samples):
                     a, b = np.percentile(samples[:, j], [2.5, 97.5])
                     low[j], high[j] = min(low[j], float(a)), max(high[j], float(b))
+                if near.size:
+                    low[j] = min(low[j], float(near[:, j].min()))
+                    high[j] = max(high[j], float(near[:, j].max()))
             half = 0.5 * (high[j] - low[j])
             wide = half > 0.5 * abs(x[j]) or half > 0.25 * (k.high - k.low)
             ident[j] = not (flat or wide)
