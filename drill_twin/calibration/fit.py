@@ -17,14 +17,17 @@ least squares (scipy ``least_squares``, ``trf``) from its best, with finite diff
 Uncertainty: the Jacobian J of the residuals at the fit (central differences), the covariance
 pinv(J^T J) s^2 with s^2 = max(chi2/dof, 1) (1 + rho) / (1 - rho), rho the lag-one
 autocorrelation of the residuals (> 0 where the model's error, not the sensor's noise, is
-left: an AR(1) count of independent blocks); 95 % intervals value +- 1.96 std, clipped to the
-bounds, widened to the 2.5-97.5 % percentiles of a short emcee run on exp(-cost / 2 s^2) and
-to the range of every run evaluated (search, fit, emcee) inside the 95 % goodness-of-fit region
-(`_region_limit`: cost under the chi-square quantile of the blocks, AR(1)-corrected; it holds
-the truth in 95 % of logs however rough the cost, where a local quadratic model of a jagged
-minimum is over-confident); the correlation matrix (of the covariance). A key is "not identifiable from this log" if a
-`diff_step` change of it moves the cost by less than 1 (flat: no information), or if its 95 %
-interval is wider than half its value or half its bounds.
+left: an AR(1) count of independent blocks), gives the correlation between keys and a first
+95 % interval, value +- 1.96 std. On this jagged cost that local interval is over-confident
+(the fit sits in one narrow dip; the truth's cost is a chi-square draw away), so the interval
+is widened to the 95 % goodness-of-fit region (`_region_limit`): the points whose cost is
+under the chi-square quantile of the blocks (AR(1)-corrected, scaled by max(chi2/dof, 1)), a
+test inversion that holds the truth in 95 % of logs however rough the cost. Its extent is
+sampled by runs along the covariance's principal axes out to its edge (`_explore`) and by a
+short emcee run uniform on it (`_mcmc`); each key's interval is the range of all runs inside
+it (an inner bound of its projection), clipped to the bounds. A key is "not identifiable from
+this log" if a `diff_step` change of it moves the cost by less than 1 (flat: no information),
+or if its 95 % interval is wider than half its value or half its bounds.
 """
 from __future__ import annotations
 
@@ -206,12 +209,15 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
             out['jac'] = _jacobian(residual, keys, x, diff_step)
             chi2, rho, s2 = _noise_scale(*out['jac'], kn)
             cov = np.linalg.pinv(out['jac'][1].T @ out['jac'][1]) * s2
+            limit = _region_limit(out['jac'][0].size, chi2, rho)
             phase('region', 2 * len(_MULTIPLES) * kn)
-            _explore(residual, keys, x, cov, _region_limit(out['jac'][0].size, chi2, rho))
+            _explore(residual, keys, x, cov, limit)
             if mcmc_steps > 0:
                 walkers = max(8, 2 * kn + 2)
                 phase('mcmc', walkers * mcmc_steps)
-                out['samples'] = _mcmc(residual, keys, x, cov, s2, walkers, mcmc_steps, seed)
+                region = [x] + [v for c, v in state['evals'] if c <= limit and v != x]
+                out['samples'] = _mcmc(residual, keys, x, region, limit, walkers, mcmc_steps,
+                                       seed)
         except KeyboardInterrupt:
             out['converged'] = False
             out['reason'] = 'interrupted (Ctrl-C) during the ' + state['phase'] + \
@@ -324,32 +330,35 @@ def _region_limit(m: int, chi2_dof: float, rho: float) -> float:
     return float(max(chi2_dof, 1.0) * chi2.ppf(0.95, m_eff) * m / m_eff)
 
 
-def _mcmc(residual, keys: list[FitKey], x, cov, s2: float, walkers: int, steps: int, seed: int):
-    """emcee samples (the second half of the chain) of exp(-cost / (2 s^2)) in the bounds.
+def _mcmc(residual, keys: list[FitKey], x, region: list, limit: float, walkers: int,
+          steps: int, seed: int):
+    """emcee samples of the goodness-of-fit region: uniform inside (cost <= `limit`), 0 out.
 
-    The walkers start in a ball of the covariance around the fit (a tenth of each key's
-    step where the covariance is flat).
+    The walkers start on the region's runs found so far (`region`: points, the fit first;
+    copies, nudged by 1e-6 relative, where there are fewer than walkers); the stretch move
+    spreads them over the region, along its valleys. All samples, the first steps too, are
+    points of the region (`residual` records them).
     """
     import emcee
     lo = np.array([k.low for k in keys])
     hi = np.array([k.high for k in keys])
-    x = np.asarray(x, dtype=float)
 
     def log_prob(v):
         if np.any(v < lo) or np.any(v > hi):
             return -np.inf
         r = residual(v)
-        return -0.5 * float(r @ r) / s2
+        return 0.0 if float(r @ r) <= limit else -np.inf
 
     rng = np.random.default_rng(seed)
-    sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    floor = np.array([0.1 * _step(k, v, 0.01) for k, v in zip(keys, x)])
-    sd = np.where(np.isfinite(sd) & (sd > 0), sd, floor)
-    p0 = np.clip(x + rng.standard_normal((walkers, x.size)) * sd, lo, hi)
-    sampler = emcee.EnsembleSampler(walkers, x.size, log_prob)
+    pts = np.asarray(region if len(region) else [x], dtype=float)
+    pick = rng.permutation(len(pts))[:walkers] if len(pts) >= walkers else \
+        rng.integers(0, len(pts), walkers)
+    p0 = pts[pick] * (1.0 + 1e-6 * rng.standard_normal((walkers, pts.shape[1])))
+    p0 = np.clip(p0, lo, hi)
+    sampler = emcee.EnsembleSampler(walkers, pts.shape[1], log_prob)
     sampler.random_state = np.random.RandomState(seed).get_state()
-    sampler.run_mcmc(p0, steps, progress=False)
-    return sampler.get_chain(discard=steps // 2, flat=True)
+    sampler.run_mcmc(p0, steps, progress=False, skip_initial_state_check=True)
+    return sampler.get_chain(flat=True)
 
 
 def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step,
@@ -366,8 +375,8 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         cov = np.linalg.pinv(J.T @ J) * s2
         sd = np.sqrt(np.clip(np.diag(cov), 0.0, None))
         samples = out['samples']
-        method = ('covariance' if samples is None else 'covariance, emcee') + \
-            ' and the runs inside the goodness-of-fit region'
+        method = 'covariance and the goodness-of-fit region (' + \
+            ('principal axes' if samples is None else 'principal axes and emcee') + ')'
         # the runs inside the 95 % goodness-of-fit region (`_region_limit`): each key's range
         # over them, an inner bound of the region's projection, which the local covariance
         # misses where the cost is rough or its valley long
@@ -381,9 +390,6 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
             else:
                 low[j] = float(max(k.low, x[j] - _Z95 * sd[j]))
                 high[j] = float(min(k.high, x[j] + _Z95 * sd[j]))
-                if samples is not None and len(samples):
-                    a, b = np.percentile(samples[:, j], [2.5, 97.5])
-                    low[j], high[j] = min(low[j], float(a)), max(high[j], float(b))
                 if near.size:
                     low[j] = min(low[j], float(near[:, j].min()))
                     high[j] = max(high[j], float(near[:, j].max()))
