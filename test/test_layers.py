@@ -22,8 +22,9 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'drill_twin'
-RANK = {'errors': 0, 'model': 1, 'analysis': 2, 'control': 2, 'estimation': 3, 'interface': 3, 'calibration': 3,
-        'bag': 4, 'nodes': 4, 'adapters': 4, 'pipeline': 5, 'apps': 6, 'bench': 7, 'cli': 8}
+RANK = {'errors': 0, 'model': 1, 'analysis': 2, 'control': 2, 'estimation': 3, 'interface': 3,
+        'calibration': 3, 'bag': 4, 'nodes': 4, 'adapters': 4, 'pipeline': 5, 'apps': 6,
+        'bench': 7, 'cli': 8}
 ALLOWED_SAME_RANK = {('nodes', 'bag')}   # nodes may use storage, never the reverse
 BAG_MAY_IMPORT = {'bag', 'errors'}
 

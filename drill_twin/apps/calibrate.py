@@ -1,4 +1,4 @@
-"""Fit the twin to recorded surface logs (``drill-twin calibrate LOG [LOG ...]``), with 95 % intervals.
+"""Fit the twin to recorded surface logs (``drill-twin calibrate LOG ...``), with 95 % intervals.
 
 Input: rig CSVs or bags, read as ``drill-twin estimate`` reads them (`apps.estimate.read_input`:
 ``t [s]``, ``theta_dot [rad/s | rpm]``, ``surface_torque [N m | kN m]``, or a bag's
@@ -31,7 +31,7 @@ __all__ = ['add_arguments', 'run_calibrate', 'read_logs', 'write_outputs', 'form
 
 
 def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limit: float = 0.5):
-    """The logs as `calibration.Log`s (clean, evenly sampled), or ConfigError (one line).
+    """Return the logs as `calibration.Log`s (clean, evenly sampled), or ConfigError (one line).
 
     Each log's torque noise [N m] is `torque_noise` or estimated from it (`noise_level`). A log
     must start at rest: |theta_dot| <= `start_limit` [rad/s] at its first sample.
@@ -111,7 +111,7 @@ def write_outputs(result, p_fit, config: str, outdir: Path, logs) -> dict:
              'figure': outdir / 'calibration.png'}
     head = (f'# drill-twin calibrate: {config} with {", ".join(result.keys)} fitted to '
             f'{", ".join(result.logs)}\n# ({"converged" if result.converged else "NOT converged"}'
-            f': {result.reason}; calibration.json has the intervals)\n')
+            f': {result.reason.rstrip(".")}; calibration.json has the intervals)\n')
     raw = p_fit.as_dict()
     text = head + yaml.safe_dump(raw, sort_keys=False, default_flow_style=None, width=100)
     files['yaml'].write_text(text, encoding='utf-8')
@@ -184,7 +184,7 @@ def format_result(result, files: dict) -> str:
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
-    """The command: check everything, fit, write; the exit code (module docstring)."""
+    """Run the command: check everything, fit, write; return the exit code (module docstring)."""
     from drill_twin.calibration import calibrate, fit_keys, fitted_params, parse_bounds
     from drill_twin.model.params import load_params
     if args.window <= 0 or not math.isfinite(args.window):

@@ -109,7 +109,7 @@ def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0
 
 
 def format_table(b: dict) -> str:
-    """The recovery table as text."""
+    """Return the recovery table as text."""
     out = [f'{len(b["rows"])} synthetic Well B start-ups ({b["config"]}, truth '
            + ', '.join(f'{k} = {v:g}' for k, v in b['truth'].items())
            + f'), fitted over the first {b["window_s"]:g} s, {b["mcmc_steps"]} emcee steps',

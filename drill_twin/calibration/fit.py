@@ -108,7 +108,7 @@ def fitted_params(p: Params, keys: list[FitKey], values) -> Params:
 
 
 def replay(p: Params, log: Log, samples: int) -> np.ndarray:
-    """The twin's surface torque [N m] at the log's first `samples` samples, its speed imposed.
+    """Return the twin's surface torque [N m] at the log's first `samples` samples, speed imposed.
 
     `p` as given but the ideal drive; the twin starts in its start state at t[0].
     """
@@ -229,7 +229,7 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
 
 def _search(residual, keys: list[FitKey], start, popsize: int, generations: int, box: float,
             seed: int) -> list[float]:
-    """The best point of a differential evolution (scipy) in the search box, or the start.
+    """Return the best point of a differential evolution (scipy) in the box, or the start.
 
     The box: per key [start / box, start * box] within its bounds (the bounds if the start is
     0 or the box leaves none of them). `popsize` x keys members start on a scrambled Sobol
@@ -290,7 +290,7 @@ _MULTIPLES = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0)
 
 
 def _explore(residual, keys: list[FitKey], x, cov, limit: float) -> None:
-    """Runs along the covariance's principal axes from the fit, out to the region's edge.
+    """Run the twin along the covariance's principal axes from the fit, out to the region's edge.
 
     On each side of each axis, `_MULTIPLES` of its standard deviation (within the bounds),
     until two in a row cost more than `limit`: the runs (recorded by `residual`) sample the
@@ -317,7 +317,7 @@ def _explore(residual, keys: list[FitKey], x, cov, limit: float) -> None:
 
 
 def _region_limit(m: int, chi2_dof: float, rho: float) -> float:
-    """The cost below which a point is not rejected at 95 % by a goodness-of-fit test.
+    """Return the cost below which a point is not rejected at 95 % by a goodness-of-fit test.
 
     At the true parameters the cost is a sum of `m` squared block residuals of variance
     max(chi2/dof, 1) (the sensor's, or the fit's if larger) with lag-one autocorrelation
@@ -332,7 +332,7 @@ def _region_limit(m: int, chi2_dof: float, rho: float) -> float:
 
 def _mcmc(residual, keys: list[FitKey], x, region: list, limit: float, walkers: int,
           steps: int, seed: int):
-    """emcee samples of the goodness-of-fit region: uniform inside (cost <= `limit`), 0 out.
+    """Sample the goodness-of-fit region with emcee: uniform inside (cost <= `limit`), 0 out.
 
     The walkers start on the region's runs found so far (`region`: points, the fit first;
     copies, nudged by 1e-6 relative, where there are fewer than walkers); the stretch move

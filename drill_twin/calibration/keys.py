@@ -47,7 +47,7 @@ class FitKey:
         return self.name.startswith('well.')
 
     def value(self, p: Params) -> float:
-        """This key's value in `p`."""
+        """Return this key's value in `p`."""
         if self.is_well:
             if p.well is None:
                 raise ConfigError('--fit', self.name, 'a key of a config with a well: mapping')
@@ -56,7 +56,7 @@ class FitKey:
 
 
 def _schema_range(name: str) -> tuple[str, float, float]:
-    """(unit, low, high) of a fittable key; open ends nudged inside by 1e-9 (relative)."""
+    """Return (unit, low, high) of a fittable key; open ends nudged inside by 1e-9 (relative)."""
     if name.startswith('well.'):
         unit, low, high, low_open, _ = WELL_NUMBERS[name[5:]]
         high_open = False
@@ -86,7 +86,7 @@ def _canonical(key: str) -> str:
 
 
 def fit_keys(text: str, bounds: dict[str, tuple[float, float]] | None = None) -> list[FitKey]:
-    """The keys of ``--fit KEY[,KEY...]`` with their bounds (ConfigError, one line, if refused).
+    """Return the keys of ``--fit KEY[,KEY...]`` with their bounds (ConfigError if refused).
 
     `bounds` (`parse_bounds`) narrow the schema's range; they must lie inside it.
     """
