@@ -27,7 +27,7 @@ sampled by runs along the covariance's principal axes out to its edge (`_explore
 short emcee run uniform on it (`_mcmc`); each key's interval is the range of all runs inside
 it (an inner bound of its projection), clipped to the bounds. A key is "not identifiable from
 this log" if a `diff_step` change of it moves the cost by less than 1 (flat: no information),
-or if its 95 % interval is wider than half its value or half its bounds.
+or if its 95 % interval's half-width exceeds half its value or a quarter of its bounds' span.
 """
 from __future__ import annotations
 
