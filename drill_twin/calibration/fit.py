@@ -364,9 +364,10 @@ def _mcmc(residual, keys: list[FitKey], x, region: list, limit: float, walkers: 
 def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step,
             residual) -> Calibration:
     kn = len(keys)
+    x = list(x)
     nan = [math.nan] * kn
     std, low, high, corr = list(nan), list(nan), list(nan), [list(nan) for _ in range(kn)]
-    ident, notes = [False] * kn, []
+    ident, notes, flats = [False] * kn, [], [False] * kn
     rho, method = math.nan, 'none'
     if out['jac'] is not None:
         r0, J = out['jac']
@@ -384,6 +385,7 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         near = np.array([v for c, v in state['evals'] if c <= limit], dtype=float)
         for j, k in enumerate(keys):
             flat = float(np.sum((J[:, j] * _step(k, x[j], diff_step)) ** 2)) < 1.0
+            flats[j] = flat
             std[j] = math.nan if flat else float(sd[j])
             if flat:
                 low[j], high[j] = k.low, k.high
@@ -401,7 +403,8 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
                 corr[j][i] = float(cov[j, i] / (sd[j] * sd[i])) if ok else math.nan
             if flat:
                 notes.append(f'{k.name}: not identifiable from this log (flat: a '
-                             f'{100 * diff_step:g} % change moves the cost by less than 1)')
+                             f'{100 * diff_step:g} % change moves the cost by less than 1); '
+                             f'left at the config\'s value {start[j]:.6g}')
             elif wide:
                 others = [i for i in range(kn) if i != j and math.isfinite(corr[j][i])]
                 partner = max(others, key=lambda i: abs(corr[j][i]), default=None)
@@ -413,6 +416,9 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         r0 = residual(x)
         cost = float(r0 @ r0)
         chi2 = cost / max(1, r0.size - kn)
+    for j in range(kn):
+        if flats[j]:
+            x[j] = start[j]   # flat: the search's value means nothing; keep the config's
     q = fitted_params(p, keys, x)
     traces, sq, count = [], 0.0, 0
     for g, n in zip(logs, spans):
