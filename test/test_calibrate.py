@@ -91,6 +91,22 @@ def test_the_fitted_yaml_runs_in_simulate_and_estimate(fitted, tmp_path):
     assert json.loads(est.stdout)['samples'] == 450
 
 
+def test_two_start_ups_fit_one_parameter_set(fitted, tmp_path):
+    root, csv, _, _ = fitted
+    stream, _ = make_log(3, 4.5, {'well.mu_s': 0.33})
+    second = write_csv(root / 'startup_3.csv', stream)
+    out = tmp_path / 'out'
+    r = drill_twin('calibrate', str(csv), str(second), '--config', str(WELL_B), '--fit', 'mu_s',
+                   '--window', '3', '--generations', '3', '--mcmc-steps', '0', '--out', str(out),
+                   '--json')
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert [g['name'] for g in summary['logs']] == [str(csv), str(second)]
+    key = summary['keys']['well.mu_s']
+    assert key['value'] == pytest.approx(0.33, rel=0.05)
+    assert key['low95'] <= 0.33 <= key['high95']
+
+
 def _csv(path, header, rows):
     np.savetxt(path, rows, delimiter=',', fmt='%.9g', comments='', header=header)
     return path

@@ -210,7 +210,7 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
             chi2, rho, s2 = _noise_scale(*out['jac'], kn)
             cov = np.linalg.pinv(out['jac'][1].T @ out['jac'][1]) * s2
             limit = _region_limit(out['jac'][0].size, chi2, rho)
-            phase('region', 2 * len(_MULTIPLES) * kn)
+            phase('region', 2 * (len(_MULTIPLES) + _BISECTIONS) * kn)
             _explore(residual, keys, x, cov, limit)
             if mcmc_steps > 0:
                 walkers = max(8, 2 * kn + 2)
@@ -287,15 +287,18 @@ def _noise_scale(r0: np.ndarray, J: np.ndarray, kn: int) -> tuple[float, float, 
 
 #: multiples of a principal standard deviation that `_explore` tries on each side
 _MULTIPLES = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0)
+#: bisections of the edge between the last multiple inside the region and the next outside
+_BISECTIONS = 4
 
 
 def _explore(residual, keys: list[FitKey], x, cov, limit: float) -> None:
     """Run the twin along the covariance's principal axes from the fit, out to the region's edge.
 
     On each side of each axis, `_MULTIPLES` of its standard deviation (within the bounds),
-    until two in a row cost more than `limit`: the runs (recorded by `residual`) sample the
-    goodness-of-fit region along its valley, which a local covariance of a jagged minimum
-    under-states by orders of magnitude.
+    until two in a row cost more than `limit`, then `_BISECTIONS` bisections of the edge
+    between the last multiple inside and the next one outside: the runs (recorded by
+    `residual`) sample the goodness-of-fit region along its valley, which a local covariance of a
+    jagged minimum under-states by orders of magnitude.
     """
     lo = np.array([k.low for k in keys])
     hi = np.array([k.high for k in keys])
@@ -307,13 +310,21 @@ def _explore(residual, keys: list[FitKey], x, cov, limit: float) -> None:
         if not np.all(np.isfinite(d)) or np.all(np.abs(d) < floor * 1e-3):
             d = vec * floor
         for sign in (1.0, -1.0):
-            outside = 0
+            outside, m_in, m_out = 0, 0.0, None
             for m in _MULTIPLES:
                 y = np.clip(x + sign * m * d, lo, hi)
                 r = residual(y)
-                outside = outside + 1 if float(r @ r) > limit else 0
+                if float(r @ r) > limit:
+                    outside += 1
+                    m_out = m if m_out is None or outside == 1 else m_out
+                else:
+                    outside, m_in, m_out = 0, m, None
                 if outside == 2 or np.any(y == lo) or np.any(y == hi):
                     break
+            for _ in range(_BISECTIONS if m_out is not None else 0):
+                m = 0.5 * (m_in + m_out)      # the edge between the last run in and the next out
+                r = residual(np.clip(x + sign * m * d, lo, hi))
+                m_in, m_out = (m, m_out) if float(r @ r) <= limit else (m_in, m)
 
 
 def _region_limit(m: int, chi2_dof: float, rho: float) -> float:
