@@ -55,14 +55,18 @@ class FitKey:
         return float(getattr(p, self.name))
 
 
-def _schema_range(name: str) -> tuple[str, float, float]:
-    """Return (unit, low, high) of a fittable key; open ends nudged inside by 1e-9 (relative)."""
+def _schema_spec(name: str) -> tuple[str, float, float, bool, bool]:
+    """Return (unit, low, high, low end open, high end open) of a fittable key, as declared."""
     if name.startswith('well.'):
         unit, low, high, low_open, _ = WELL_NUMBERS[name[5:]]
-        high_open = False
-    else:
-        s = SPECS[name]
-        unit, low, high, low_open, high_open = s.unit, s.low, s.high, s.low_open, s.high_open
+        return unit, low, high, low_open, False
+    s = SPECS[name]
+    return s.unit, s.low, s.high, s.low_open, s.high_open
+
+
+def _schema_range(name: str) -> tuple[str, float, float]:
+    """Return (unit, low, high) of a fittable key; open ends nudged inside by 1e-9 (relative)."""
+    unit, low, high, low_open, high_open = _schema_spec(name)
     if low_open:
         low = low + 1e-9 * max(1.0, abs(high - low))
     if high_open:
@@ -104,8 +108,10 @@ def fit_keys(text: str, bounds: dict[str, tuple[float, float]] | None = None) ->
         unit, low, high = _schema_range(name)
         if name in bounds:
             lo, hi = bounds.pop(name)
+            _, a, b, a_open, b_open = _schema_spec(name)
             for end, v in (('low', lo), ('high', hi)):
-                check_number(f'--bounds {name} ({end} end)', v, unit, low, high)
+                check_number(f'--bounds {name} ({end} end)', v, unit, a, b, low_open=a_open,
+                             high_open=b_open)
             low, high = lo, hi
         out.append(FitKey(name, unit, low, high))
     if bounds:
