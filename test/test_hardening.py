@@ -101,6 +101,25 @@ def test_controllers_on_sigterm_stops_its_pool_workers(tmp_path):
             proc.kill()
 
 
+def test_bench_calibrate_on_sigterm_stops_its_pool_workers():
+    """`drill-twin bench-calibrate --workers 2` on SIGTERM: exit 130 within seconds, no worker
+    left. Its fits take ~20 s each: it used to finish them first (the main thread asleep on a
+    result, the workers taking SIGTERM as the task's KeyboardInterrupt): 21-28 s."""
+    proc = _cli('bench-calibrate', '--logs', '4', '--workers', '2', '--window', '4')
+    try:
+        assert _wait(lambda: len(_children(proc.pid)) >= 2, 120.0), proc.stderr
+        workers = _children(proc.pid)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=8)   # 0.3 s here; a busy host's margin
+        assert proc.returncode == 130, err
+        assert 'Traceback' not in err
+        assert _wait(lambda: not any(_alive(w) for w in workers), 10.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_a_drive_loop_recording_at_factor_zero_keeps_every_message(ros_domain, tmp_path):
     """Flow control covers the per-period topics: every measurement and command is in the bag."""
     import numpy as np

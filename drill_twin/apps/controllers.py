@@ -19,10 +19,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
@@ -38,7 +36,7 @@ from drill_twin.model.modal import natural_frequencies
 from drill_twin.model.params import Params, check_number, load_params, read_yaml
 from drill_twin.model.simulator import STARTS, Simulator
 from drill_twin.model.top_drive import ControlledRun, grid_period
-from drill_twin.nodes.lifeline import die_with_parent, sigterm_as_interrupt
+from drill_twin.pipeline.pool import pooled_map
 
 __all__ = ['StudySpec', 'ScenarioSpec', 'load_spec', 'default_spec_path', 'run_study',
            'format_table', 'main', 'QUICK']
@@ -323,25 +321,8 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
 
 def _pooled(tasks: list, jobs: int, results: list,
             progress: Optional[Callable[[int, int], None]]) -> None:
-    """Run `tasks` on `jobs` worker processes into `results`.
-
-    The workers die with this process (`lifeline.die_with_parent`); SIGTERM is taken like Ctrl-C:
-    the workers are ended at once and KeyboardInterrupt goes on up.
-    """
-    with sigterm_as_interrupt():
-        pool = ProcessPoolExecutor(max_workers=jobs, initializer=die_with_parent,
-                                   initargs=(os.getpid(),))
-        try:
-            for res in pool.map(_one_run, tasks):
-                results.append(res)
-                if progress:
-                    progress(len(results), len(tasks))
-        except BaseException:
-            for proc in list((getattr(pool, '_processes', None) or {}).values()):
-                proc.terminate()
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        pool.shutdown(wait=True)
+    """Run `tasks` on `jobs` worker processes into `results` (`pipeline.pool.pooled_map`)."""
+    pooled_map(_one_run, tasks, jobs, results, progress)
 
 
 # -- figures --------------------------------------------------------------------------------------

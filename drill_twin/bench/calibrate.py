@@ -66,11 +66,16 @@ def _one(seed: int, keys_text: str, duration: float, window: float, mcmc_steps: 
             'chi2_dof': c.chi2_dof, 'runs': c.runs, 'wall': wall, 'noise': log.torque_noise}
 
 
+def _one_task(task: tuple) -> dict:
+    """Run `_one` on one task's arguments (a pool's picklable entry)."""
+    return _one(*task)
+
+
 def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0,
               mcmc_steps: int = 40, workers: int = 2, logs_dir: Optional[str] = None,
               progress=None) -> dict:
     """Fit `logs` seeded synthetic logs; the per-key table and the per-log rows."""
-    from concurrent.futures import ProcessPoolExecutor
+    from drill_twin.pipeline.pool import pooled_map
     duration = window + 0.5
     t0 = time.perf_counter()
     rows = []
@@ -81,11 +86,8 @@ def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0
             if progress:
                 progress(len(rows), logs)
     else:
-        with ProcessPoolExecutor(max_workers=min(workers, 2)) as pool:
-            for row in pool.map(_one, *zip(*args)):
-                rows.append(row)
-                if progress:
-                    progress(len(rows), logs)
+        # the workers die with this process; SIGTERM is Ctrl-C (exit 130, no worker left)
+        pooled_map(_one_task, args, min(workers, 2), rows, progress)
     table = []
     for j, name in enumerate(rows[0]['keys']):
         truth = rows[0]['truth'][j]
