@@ -91,6 +91,16 @@ def test_the_fitted_yaml_runs_in_simulate_and_estimate(fitted, tmp_path):
     assert json.loads(est.stdout)['samples'] == 450
 
 
+def test_the_fitted_yaml_runs_live_with_the_estimator(fitted, tmp_path, ros_domain):
+    """`drill-twin live DIR/calibration.yaml --estimate`: the sim and the estimator take it."""
+    from drill_twin.apps.live import run_live
+    _, _, out, _ = fitted
+    summary = run_live(duration=2.0, config=out / 'calibration.yaml', real_time_factor=2.0,
+                       estimate=True, log_dir=tmp_path / 'logs', domain_id=int(ros_domain))
+    assert set(summary.exit_codes.values()) == {0}, summary.format()
+    assert summary.estimate['measurements'] == summary.estimate['estimates'] == 200
+
+
 def test_two_start_ups_fit_one_parameter_set(fitted, tmp_path):
     root, csv, _, _ = fitted
     stream, _ = make_log(3, 4.5, {'well.mu_s': 0.33})
