@@ -1,6 +1,7 @@
 """Shared fixtures: DDS kept on this host on a domain of its own, rclpy contexts, child nodes."""
 import os
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -8,17 +9,49 @@ import time
 
 import pytest
 
+# The suite runs on pytest-xdist workers (./test.sh: -n 2); each worker draws its domains from a
+# share of its own, so tests on two workers never share a domain.
+_WORKER = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')
+_SLOT = int(_WORKER[2:]) if _WORKER[2:].isdigit() else 0
+_SLOTS = max(int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')), _SLOT + 1)
+
+
+def _domain_in(low: int, high: int) -> int:
+    """Return a random domain of this worker's share of [low, high]."""
+    size = (high - low + 1) // _SLOTS
+    return random.Random().randint(low + _SLOT * size, low + (_SLOT + 1) * size - 1)
+
+
 # Before anything imports rclpy: discovery stays on localhost, on a domain no other run uses.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(random.Random().randint(1, 100)))
+os.environ.setdefault('ROS_DOMAIN_ID', str(_domain_in(1, 100)))
 if 'AMENT_PREFIX_PATH' not in os.environ:
     os.environ['AMENT_PREFIX_PATH'] = sys.prefix
+
+#: a test starts ROS nodes if it takes one of these fixtures or its module builds nodes itself
+_ROS_FIXTURES = {'ros_domain', 'ros_context', 'child_process'}
+_BUILDS_NODES = re.compile(r'rclpy|node_command|ChildNode|Monitor\(|nodes\.launch')
+_builds_nodes: dict = {}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Put every test that starts ROS nodes in one xdist group: one worker runs them in turn.
+
+    They are real-time and timing-judged; the pure computations run beside them on the other
+    worker (``--dist loadgroup``). Without xdist the mark does nothing.
+    """
+    for item in items:
+        path = str(item.fspath)
+        if path not in _builds_nodes:
+            _builds_nodes[path] = bool(_BUILDS_NODES.search(open(path).read()))
+        if _ROS_FIXTURES & set(getattr(item, 'fixturenames', ())) or _builds_nodes[path]:
+            item.add_marker(pytest.mark.xdist_group('ros'))
 
 
 @pytest.fixture
 def ros_domain(monkeypatch):
     """Pick a fresh ROS_DOMAIN_ID for one test (so concurrent node tests never see each other)."""
-    domain = str(random.Random().randint(101, 232))  # Fast DDS allows 0..232; 1..100 are the runs'
+    domain = str(_domain_in(101, 232))  # Fast DDS allows 0..232; 1..100 are the sessions'
     monkeypatch.setenv('ROS_DOMAIN_ID', domain)
     return domain
 
