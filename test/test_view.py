@@ -194,8 +194,12 @@ def twin(tmp_path_factory):
                     env, logs / 'sim.log')   # a short window: the metrics topics publish soon
     controller = ChildNode('controller', node_command(CONTROLLER, NS, {'use_sim_time': True}),
                            env, logs / 'controller.log')
+    # call_timeout 10 s: on a loaded host the sim's parameter services answered a get in over
+    # the default 2 s once (the view then says so and answers nothing); these tests judge what
+    # the answers hold, not how fast they come
     view = ChildNode('view', node_command(VIEW, NS, {'view_port': 0, 'use_sim_time': True,
-                                                     'discovery_period': 0.2}),
+                                                     'discovery_period': 0.2,
+                                                     'call_timeout': 10.0}),
                      env, logs / 'view.log')
     monitor = None
     try:
