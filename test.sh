@@ -2,4 +2,4 @@
 # Run the whole test suite (pytest arguments pass through, e.g. ./test.sh -k bag -x).
 source "$(dirname "$0")/scripts/venv.sh"
 cd "$root"
-exec python -m pytest -n "${DRILL_TWIN_TEST_WORKERS:-2}" --dist loadgroup "$@"
+exec python -m pytest -n "${DRILL_TWIN_TEST_WORKERS:-0}" --dist loadgroup "$@"

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-# The suite runs on pytest-xdist workers (./test.sh: -n 2); each worker draws its domains from a
+# On pytest-xdist workers (DRILL_TWIN_TEST_WORKERS=2 ./test.sh) each worker draws its domains from a
 # share of its own, so tests on two workers never share a domain.
 _WORKER = os.environ.get('PYTEST_XDIST_WORKER', 'gw0')
 _SLOT = int(_WORKER[2:]) if _WORKER[2:].isdigit() else 0
