@@ -174,7 +174,10 @@ def test_a_live_bag_holds_clock_and_diagnostics_and_replays_with_its_clock(
                   '-p', 'wait_for_subscribers:=1')
     done = listener.spin_until(lambda: len(listener.joints) == joints
                                and rep.proc.poll() is not None)
-    assert done, (len(listener.joints), joints, rep.stop())
+    # the replay starts once it sees the listener's subscription; the listener may match the
+    # replay's writer a moment later and miss the first few (seen once: 296 of 300)
+    assert done or (rep.proc.poll() is not None and len(listener.joints) >= joints - 10), \
+        (len(listener.joints), joints, rep.stop())
     assert rep.proc.returncode == 0
     got = listener.clock   # best effort: a few may drop, the order and the end hold
     assert got == sorted(got) and set(got) <= set(values) and len(got) >= 0.9 * len(values)
