@@ -166,7 +166,71 @@ def advance(phi, om, mass, kel, ax, surf, cut, law, scheme, sector, M, command, 
     return n_steps
 
 
-class Elements(TorsionScheme):
+class ChainScheme(TorsionScheme):
+    """What a lumped chain state answers alike (paper string and well): nodes 0..n from the top.
+
+    A subclass holds `chain` (a `torsion.Chain`: x, mass, stiffness, n), the nodes' angles `phi`
+    and speeds `om` [rad, rad/s], `ax` ([t, U, v, d, W, T]), the rock surface `surf`, `cut` and
+    its largest step `_max_step` [s].
+    """
+
+    @property
+    def max_step(self) -> float:
+        """The largest step [s]."""
+        return self._max_step
+
+    @property
+    def top_inertia(self) -> float:
+        """J_TD plus the top node's half element [kg m^2]: node 0 carries both."""
+        return self.params.J_TD + self.chain.mass[0]
+
+    @property
+    def axial(self) -> np.ndarray:
+        """[t, U, v, d, W, T] (SI)."""
+        return self.ax
+
+    @property
+    def bit_angle(self) -> float:
+        """The bit node's angle [rad]."""
+        return float(self.phi[-1])
+
+    def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
+        """(surf, cut) of the rock surface."""
+        return self.surf, self.cut
+
+    def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the chain's nodes; tau the mean of its two elements' torques (ends: one)."""
+        element = self.chain.stiffness[1:] * (self.phi[1:] - self.phi[:-1])
+        tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
+        return self.chain.x.copy(), self.om.copy(), tau
+
+    def string_energy(self) -> float:
+        """Sum 1/2 m_i omega_i^2 over nodes 1..n plus sum 1/2 k_e (Phi_e-1 - Phi_e)^2 [J]."""
+        dphi = self.phi[:-1] - self.phi[1:]
+        return float(0.5 * np.sum(self.chain.mass[1:] * self.om[1:] ** 2)
+                     + 0.5 * np.sum(self.chain.stiffness[1:] * dphi ** 2))
+
+    def top_speed(self) -> float:
+        """Node 0's speed [rad/s]."""
+        return float(self.om[0])
+
+    @property
+    def node_inertia(self) -> np.ndarray:
+        """The chain's node inertias 1..n [kg m^2]."""
+        return self.chain.mass[1:]
+
+    def node_torques(self, T: float) -> np.ndarray:
+        """Spring torques in minus out at nodes 1..n [N m], the torque on bit `T` out of the bit.
+
+        Side friction and damping (a well's) are not included.
+        """
+        n, phi, k = self.chain.n, self.phi, np.append(self.chain.stiffness, 0.0)
+        torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
+        torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
+        return torque_in - torque_out
+
+
+class Elements(ChainScheme):
     """M1 (one element: the spring C and the bit inertia I) and M2 by N1 lumped elements.
 
     The chain of `torsion.build_chain` stepped by `advance` (module docstring) with any step up
@@ -214,26 +278,6 @@ class Elements(TorsionScheme):
         """'elements, N1 = 64' (M2); M1 is one element."""
         return f'elements, N1 = {params.N1}' if params.model == 'M2' else 'one element'
 
-    @property
-    def max_step(self) -> float:
-        """The largest step [s]."""
-        return self._max_step
-
-    @property
-    def top_inertia(self) -> float:
-        """J_TD plus half the first element: node 0 carries both."""
-        return self.params.J_TD + self.chain.mass[0]
-
-    @property
-    def axial(self) -> np.ndarray:
-        """[t, U, v, d, W, T] (SI)."""
-        return self.ax
-
-    @property
-    def bit_angle(self) -> float:
-        """The bit node's angle [rad]."""
-        return float(self.phi[-1])
-
     def advance(self, n_steps: int, dt: float, top_mode: int, command: float, W0: float,
                 out: np.ndarray, out_every: int, last: np.ndarray) -> int:
         """`advance` of the chain over `n_steps` steps of `dt` [s]."""
@@ -246,35 +290,3 @@ class Elements(TorsionScheme):
     def set_damping(self, damping: float) -> None:
         """Set the damper's impedance [N m s/rad]."""
         self.damping = damping
-
-    def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
-        """(surf, cut) of the rock surface."""
-        return self.surf, self.cut
-
-    def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return the chain's nodes; tau the mean of its two elements' torques (ends: one)."""
-        element = self.chain.stiffness[1:] * (self.phi[1:] - self.phi[:-1])
-        tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
-        return self.chain.x.copy(), self.om.copy(), tau
-
-    def string_energy(self) -> float:
-        """Sum 1/2 m_i omega_i^2 over nodes 1..n plus sum 1/2 k_e (Phi_e-1 - Phi_e)^2 [J]."""
-        dphi = self.phi[:-1] - self.phi[1:]
-        return float(0.5 * np.sum(self.chain.mass[1:] * self.om[1:] ** 2)
-                     + 0.5 * np.sum(self.chain.stiffness[1:] * dphi ** 2))
-
-    def top_speed(self) -> float:
-        """Node 0's speed [rad/s]."""
-        return float(self.om[0])
-
-    @property
-    def node_inertia(self) -> np.ndarray:
-        """The chain's node masses 1..n [kg m^2]."""
-        return self.chain.mass[1:]
-
-    def node_torques(self, T: float) -> np.ndarray:
-        """Spring torques in minus out at nodes 1..n, the torque on bit `T` out of the bit."""
-        n, phi, k = self.chain.n, self.phi, np.append(self.chain.stiffness, 0.0)
-        torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
-        torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
-        return torque_in - torque_out

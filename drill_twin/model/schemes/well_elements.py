@@ -33,8 +33,8 @@ from drill_twin.model.bit_rock import law_vector
 from drill_twin.model.bit_solve import bit_solve_switched
 from drill_twin.model.cutting import SCHEMES, advance_surface, depth_ahead, initial_surface
 from drill_twin.model.params import Params
-from drill_twin.model.schemes.base import TOP_INERTIA, TOP_SPEED, TorsionScheme
-from drill_twin.model.schemes.elements import _write_row
+from drill_twin.model.schemes.base import TOP_INERTIA, TOP_SPEED
+from drill_twin.model.schemes.elements import ChainScheme, _write_row
 from drill_twin.model.torsion import Chain
 from drill_twin.model.well import Well, friction_per_metre
 
@@ -186,7 +186,7 @@ def advance_well_chain(phi, om, mass, kel, Fs, Fd, D, bnd, ax, surf, cut, law, s
     return done
 
 
-class WellElements(TorsionScheme):
+class WellElements(ChainScheme):
     """The well by lumped elements (module docstring): `advance_well_chain` on `well_chain`."""
 
     name = 'elements'
@@ -259,26 +259,6 @@ class WellElements(TorsionScheme):
         return f'elements, {chain.n} ({" + ".join(map(str, chain.elements))})'
 
     @property
-    def max_step(self) -> float:
-        """The largest step [s]."""
-        return self._max_step
-
-    @property
-    def top_inertia(self) -> float:
-        """J_TD plus the top node's half element [kg m^2]."""
-        return self.params.J_TD + self.chain.mass[0]
-
-    @property
-    def axial(self) -> np.ndarray:
-        """[t, U, v, d, W, T] (SI)."""
-        return self.ax
-
-    @property
-    def bit_angle(self) -> float:
-        """The bit node's angle [rad]."""
-        return float(self.phi[-1])
-
-    @property
     def own_drive(self) -> bool:
         """True with a well's ``drive:`` (its PI runs in the kernel under TOP_INERTIA)."""
         return self.coef[_K_PI] > 0.0
@@ -297,41 +277,6 @@ class WellElements(TorsionScheme):
         """Set the damper's impedance [N m s/rad]."""
         self.coef[_K_DAMP] = damping
 
-    def rock_surface(self) -> tuple[np.ndarray, np.ndarray]:
-        """(surf, cut) of the rock surface."""
-        return self.surf, self.cut
-
-    def profile(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return the chain's nodes; tau the mean of its two elements' torques (ends: one)."""
-        element = self.chain.stiffness[1:] * (self.phi[1:] - self.phi[:-1])
-        tau = np.concatenate(([element[0]], 0.5 * (element[:-1] + element[1:]), [element[-1]]))
-        return self.chain.x.copy(), self.om.copy(), tau
-
     def stuck(self) -> np.ndarray:
         """Mark the nodes side friction holds still now (a limit > 0, omega exactly 0)."""
         return (self.om == 0.0) & (self.chain.F_s > 0.0)
-
-    def string_energy(self) -> float:
-        """Kinetic energy of nodes 1..n plus the elements' elastic energy [J]."""
-        dphi = self.phi[:-1] - self.phi[1:]
-        return float(0.5 * np.sum(self.chain.mass[1:] * self.om[1:] ** 2)
-                     + 0.5 * np.sum(self.chain.stiffness[1:] * dphi ** 2))
-
-    def top_speed(self) -> float:
-        """Node 0's speed [rad/s]."""
-        return float(self.om[0])
-
-    @property
-    def node_inertia(self) -> np.ndarray:
-        """The chain's node inertias 1..n [kg m^2]."""
-        return self.chain.mass[1:]
-
-    def node_torques(self, T: float) -> np.ndarray:
-        """Return the spring torques in minus out at nodes 1..n [N m].
-
-        Friction and damping not included; the torque on bit `T` goes out of the bit.
-        """
-        n, phi, k = self.chain.n, self.phi, np.append(self.chain.stiffness, 0.0)
-        torque_in = k[1:n + 1] * (phi[:n] - phi[1:])
-        torque_out = np.append(k[2:n + 1] * (phi[1:n] - phi[2:]), T)
-        return torque_in - torque_out
