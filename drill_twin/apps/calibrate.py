@@ -1,10 +1,12 @@
 """Fit the twin to recorded surface logs (``drill-twin calibrate LOG ...``), with 95 % intervals.
 
 Input: rig CSVs or bags, read as ``drill-twin estimate`` reads them (`apps.estimate.read_input`:
-``t [s]``, ``theta_dot [rad/s | rpm]``, ``surface_torque [N m | kN m]``, or a bag's
-``top_drive/measurement``), each an off-bottom start-up from rest of the well of ``--config``
-(a parameter file with a ``well:``). Several logs fit one parameter set. The fit is
-`drill_twin.calibration` (docs/calibration.md). Outputs in ``--out`` (default
+``t [s]``, ``theta_dot [rad/s | rpm]``, ``surface_torque [N m | kN m]``, ``rop [m/s | m/h |
+ft/h]``, or a bag's ``top_drive/measurement``). Off bottom (``--config`` a well, a parameter
+file with a ``well:`` whose bit is off bottom) each log is a start-up from rest, replayed
+(`calibration.fit`); on bottom (``--config`` the paper's string) each log is drilling at a
+steady top-drive speed, matched by its statistics (`calibration.on_bottom`). Several logs fit
+one parameter set (docs/calibration.md). Outputs in ``--out`` (default
 out/calibrate_<first log's stem>): calibration.yaml (the config with the fitted values, a
 parameter file every command takes), calibration.json (values, intervals, correlation,
 residuals, cost, runs, converged, why it stopped), calibration.png (logged and fitted surface
@@ -30,6 +32,31 @@ from drill_twin.errors import ConfigError
 __all__ = ['add_arguments', 'run_calibrate', 'read_logs', 'write_outputs', 'format_result']
 
 
+def _clean_stream(path: str):
+    """Return the surface stream of a log, refused (ConfigError) unless one clean stretch."""
+    from drill_twin.apps.estimate import read_input
+    from drill_twin.estimation.stream import check_stream
+    stream, _ = read_input(path)
+    segments, notes = check_stream(stream)
+    if notes or len(segments) != 1 or segments[0] != (0, stream.t.size):
+        why = notes[0].split(': ', 1)[-1] if notes else 'not one clean stretch'
+        raise ConfigError('log', path, f'a log without gaps, NaN or rate changes (the twin '
+                          f'replays it from its first sample; cut it to a clean stretch): '
+                          f'{why}')
+    return stream
+
+
+def _noise(x, given: Optional[float], option: str, unit: str, path: str) -> float:
+    """`given`, else the white noise's std estimated from `x` (`noise_level`); > 0 or refused."""
+    from drill_twin.apps.estimate import noise_level
+    sigma = noise_level(x) if given is None else given
+    if not (math.isfinite(sigma) and sigma > 0.0):
+        raise ConfigError(option, given if given is not None else
+                          f'{sigma:g} (estimated from {path})', f'a noise > 0 {unit} (give '
+                          f'{option})')
+    return float(sigma)
+
+
 def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limit: float = 0.5):
     """Return the logs as `calibration.Log`s (clean, evenly sampled), or ConfigError (one line).
 
@@ -37,37 +64,62 @@ def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limi
     must start at rest: |theta_dot| <= `start_limit` [rad/s] at its first sample.
     """
     import numpy as np
-    from drill_twin.apps.estimate import noise_level, read_input
     from drill_twin.calibration import Log
-    from drill_twin.estimation.stream import check_stream
     logs = []
     for path in paths:
-        stream, _ = read_input(path)
-        segments, notes = check_stream(stream)
-        if notes or len(segments) != 1 or segments[0] != (0, stream.t.size):
-            why = notes[0].split(': ', 1)[-1] if notes else 'not one clean stretch'
-            raise ConfigError('log', path, f'a log without gaps, NaN or rate changes (the twin '
-                              f'replays it from its first sample; cut it to a clean stretch): '
-                              f'{why}')
+        stream = _clean_stream(path)
         if abs(stream.theta_dot[0]) > start_limit:
             raise ConfigError('log', path, f'a start-up from rest (|theta_dot| <= '
                               f'{start_limit:g} rad/s at the first sample; it is '
                               f'{stream.theta_dot[0]:.4g} rad/s)')
-        sigma = noise_level(stream.surface_torque) if torque_noise is None else torque_noise
-        if not (math.isfinite(sigma) and sigma > 0.0):
-            raise ConfigError('--torque-noise', torque_noise if torque_noise is not None else
-                              f'{sigma:g} (estimated from {path})',
-                              'a torque noise > 0 N m (give --torque-noise)')
+        sigma = _noise(stream.surface_torque, torque_noise, '--torque-noise', 'N m', path)
         logs.append(Log(np.asarray(stream.t), np.asarray(stream.theta_dot),
-                        np.asarray(stream.surface_torque), float(sigma), str(path)))
+                        np.asarray(stream.surface_torque), sigma, str(path)))
     return logs
 
 
-def _check_config(p) -> None:
-    if p.well is None or p.well.bit != 'off_bottom':
-        raise ConfigError('--config', 'a config without a well: off bottom',
-                          'a well with bit: off_bottom (config/well_b.yaml): calibrate fits '
-                          'off-bottom start-ups; on-bottom stick-slip is not done yet')
+#: an on-bottom log's top-drive speed may vary by this fraction of its mean (std) at most
+STEADY = 0.1
+
+
+def read_on_bottom_logs(paths: list[str], torque_noise: Optional[float] = None,
+                        rop_noise: Optional[float] = None):
+    """Return the logs as `calibration.OnBottomLog`s, or ConfigError (one line).
+
+    Each log is drilling at a steady top-drive speed (std <= `STEADY` of a mean > 0.5 rad/s:
+    the twin holds the mean); its ``rop`` column, if any, must be finite throughout.
+    """
+    import numpy as np
+    from drill_twin.calibration import OnBottomLog
+    logs = []
+    for path in paths:
+        stream = _clean_stream(path)
+        mean, std = float(np.mean(stream.theta_dot)), float(np.std(stream.theta_dot))
+        if not (mean > 0.5 and std <= STEADY * mean):
+            raise ConfigError('log', path, f'drilling at a steady top-drive speed (mean > 0.5 '
+                              f'rad/s, std <= {100 * STEADY:g} % of it: the twin holds the mean; '
+                              f'it has mean {mean:.4g} rad/s, std {std:.3g} rad/s)')
+        rop_sigma = None
+        if stream.rop is not None:
+            if not np.all(np.isfinite(stream.rop)):
+                raise ConfigError('log', path, 'a rop column without gaps or NaN')
+            rop_sigma = _noise(stream.rop, rop_noise, '--rop-noise', 'm/s', path)
+        sigma = _noise(stream.surface_torque, torque_noise, '--torque-noise', 'N m', path)
+        logs.append(OnBottomLog(stream.t, stream.theta_dot, stream.surface_torque, sigma,
+                                stream.rop, rop_sigma or 0.0, str(path)))
+    return logs
+
+
+def _on_bottom(p) -> bool:
+    """Tell the paper's string on bottom (True) from a well off bottom (False); else refused."""
+    if p.well is None:
+        return True
+    if p.well.bit != 'off_bottom':
+        raise ConfigError('--config', 'a well with the bit on bottom',
+                          'a well with bit: off_bottom (config/well_b.yaml: start-ups) or the '
+                          'paper\'s string without a well: (config/paper.yaml: drilling); a '
+                          'well on bottom is not calibrated yet')
+    return False
 
 
 def _out_dir(out: Optional[str], logs: list[str]) -> Path:
@@ -117,7 +169,10 @@ def write_outputs(result, p_fit, config: str, outdir: Path, logs) -> dict:
     files['yaml'].write_text(text, encoding='utf-8')
     files['json'].write_text(json.dumps(as_dict(result, logs, files), indent=2) + '\n',
                              encoding='utf-8')
-    _figure(files['figure'], result)
+    if result.method == 'statistics':
+        _figure_on_bottom(files['figure'], result, logs)
+    else:
+        _figure(files['figure'], result)
     return {k: str(v) for k, v in files.items()}
 
 
@@ -129,16 +184,26 @@ def as_dict(result, logs, files=None) -> dict:
         keys[k] = {'value': result.values[i], 'unit': result.units[i], 'start': result.start[i],
                    'std': result.std[i], 'low95': result.low95[i], 'high95': result.high95[i],
                    'identifiable': result.identifiable[i]}
+    on_bottom = result.method == 'statistics'
+    logs_out = []
+    for g in logs:
+        entry = {'name': g.name, 'samples': int(g.t.size), 'torque_noise': g.torque_noise}
+        if getattr(g, 'rop', None) is not None:
+            entry['rop_noise'] = g.rop_noise
+        logs_out.append(entry)
+    extra = {'statistics': [{k: v for k, v in tr.items() if not k.startswith('sample_')}
+                            for tr in result.traces]} if on_bottom else {}
     return json_ready({
+        'method': 'on bottom: the statistics of drilling (simulated method of moments)'
+        if on_bottom else 'off bottom: the start-ups replayed (least squares on the torque)',
         'keys': keys, 'correlation': {'keys': result.keys, 'matrix': result.correlation},
         'notes': result.notes, 'interval_method': result.interval_method,
         'cost': result.cost, 'chi2_dof': result.chi2_dof, 'residual_autocorrelation': result.rho,
-        'residual_rms': result.rms, 'residual_rms_unit': 'N m', 'runs': result.runs,
+        'residual_rms': result.rms,
+        'residual_rms_unit': 'spreads of one window' if on_bottom else 'N m', 'runs': result.runs,
         'converged': result.converged, 'reason': result.reason, 'elapsed_s': result.elapsed,
-        'window_s': result.window, 'block_samples': result.block,
-        'logs': [{'name': g.name, 'samples': int(g.t.size), 'torque_noise': g.torque_noise}
-                 for g in logs],
-        'files': {k: str(v) for k, v in (files or {}).items()}})
+        'window_s': result.window, 'block_samples': result.block, **extra,
+        'logs': logs_out, 'files': {k: str(v) for k, v in (files or {}).items()}})
 
 
 def _figure(path: Path, result) -> None:
@@ -163,6 +228,42 @@ def _figure(path: Path, result) -> None:
     save_figure(fig, path)
 
 
+def _figure_on_bottom(path: Path, result, logs) -> None:
+    """Plot a sample of the logged and fitted torque, and each statistic's running mean."""
+    import numpy as np
+    from drill_twin.analysis.plots import new_figure, save_figure
+    has_rop = any(g.rop is not None for g in logs)
+    fig, axes = new_figure(3 if has_rop else 2, (8.0, 7.5 if has_rop else 5.5))
+    scale, units = (1e-3, 3600.0), ('kN m', 'm/h')
+    for k, (g, tr) in enumerate(zip(logs, result.traces)):
+        first = k == 0
+        keep = g.t - g.t[0] <= tr['sample_t'][-1]
+        axes[0].plot(g.t[keep] - g.t[0], g.surface_torque[keep] / 1e3, '-', lw=0.6,
+                     color='tab:gray', label='logged' if first else None)
+        axes[0].plot(tr['sample_t'], tr['sample_torque'] / 1e3, '-', lw=0.8, color='tab:red',
+                     label='fitted twin (one run; chaos: not the same phase)' if first else None)
+        for i, x in enumerate((g.surface_torque, g.rop)):
+            if x is None:
+                continue
+            ax = axes[1 + i]
+            running = np.cumsum(x) / np.arange(1, x.size + 1)
+            ax.plot(g.t - g.t[0], running * scale[i], '-', lw=1.0, color='k',
+                    label='logged: running mean' if first else None)
+            m, sd = tr['model'][i] * scale[i], tr['spread'][i] * scale[i]
+            ax.axhspan(m - 1.96 * sd, m + 1.96 * sd, color='tab:red', alpha=0.2, lw=0,
+                       label='fitted twin: mean, 95 % of one log\'s' if first else None)
+            ax.axhline(m, color='tab:red', lw=1.0, ls='--')
+            ax.set_ylabel(f'{tr["statistics"][i]} [{units[i]}]')
+            ax.set_ylim(m - 12 * sd, m + 12 * sd)
+    axes[0].set_ylabel('surface torque [kN m]')
+    axes[-1].set_xlabel('t from the log\'s start [s]')
+    for ax in axes:
+        ax.legend(loc='lower right', fontsize=7)
+    fit = ', '.join(f'{k} = {v:.4g}' for k, v in zip(result.keys, result.values))
+    axes[0].set_title(f'calibration on bottom: {fit}', fontsize=9)
+    save_figure(fig, path)
+
+
 def format_result(result, files: dict) -> str:
     """Text summary: one line per key, the correlation, the fit's figures, the files."""
     out = [f'{"key":14s} {"start":>10s} {"fitted":>11s} {"95 % interval":>25s}  identifiable']
@@ -175,17 +276,26 @@ def format_result(result, files: dict) -> str:
             f'{result.keys[i]} / {result.keys[j]} {result.correlation[i][j]:+.2f}'
             for i in range(len(result.keys)) for j in range(i + 1, len(result.keys))))
     out.extend(result.notes)
-    out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.6g}, chi2/dof '
-               f'{result.chi2_dof:.3g}, residual RMS {result.rms:.1f} N m over the first '
-               f'{result.window:g} s; {"converged" if result.converged else "NOT converged"}: '
-               f'{result.reason}')
+    state = f'{"converged" if result.converged else "NOT converged"}: {result.reason}'
+    if result.method == 'statistics':
+        for tr in result.traces:
+            out.append(f'{tr["name"]}: ' + '; '.join(
+                f'{s} logged {a:.5g}, twin {b:.5g} +- {c:.3g} {u}' for s, a, b, c, u in
+                zip(tr['statistics'], tr['log'], tr['model'], tr['spread'], tr['units'])))
+        out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.4g} '
+                   f'(chi-square of the statistics); {state}')
+    else:
+        out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.6g}, '
+                   f'chi2/dof {result.chi2_dof:.3g}, residual RMS {result.rms:.1f} N m over the '
+                   f'first {result.window:g} s; {state}')
     out.append('written: ' + ', '.join(files.values()))
     return '\n'.join(out)
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
     """Run the command: check everything, fit, write; return the exit code (module docstring)."""
-    from drill_twin.calibration import calibrate, fit_keys, fitted_params, parse_bounds
+    from drill_twin.calibration import (calibrate, calibrate_on_bottom, fit_keys, fitted_params,
+                                        parse_bounds)
     from drill_twin.model.params import load_params
     if args.window <= 0 or not math.isfinite(args.window):
         raise ConfigError('--window', args.window, 'a time > 0 s')
@@ -198,7 +308,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
                                               and args.torque_noise > 0):
         raise ConfigError('--torque-noise', args.torque_noise, 'a torque > 0 N m')
     p = load_params(args.config)
-    _check_config(p)
+    on_bottom = _on_bottom(p)
     keys = fit_keys(args.fit, parse_bounds(args.bounds))
     for k in keys:
         v = k.value(p)
@@ -206,17 +316,29 @@ def run_calibrate(args: argparse.Namespace) -> int:
             raise ConfigError('--bounds', f'{k.name}={k.low:g}:{k.high:g}', f'bounds around '
                               f'the config\'s value {v:g} (the fit starts there)')
     outdir = _out_dir(args.out, args.logs)
-    logs = read_logs(args.logs, args.torque_noise)
-    walkers = max(8, 2 * len(keys) + 2)
-    members = 1 << max(0, math.ceil(math.log2(10 * len(keys))))   # scipy's Sobol population
-    expected = min(args.max_runs, members * (args.generations + 1) + 40) + 2 * len(keys) + 1 \
-        + walkers * args.mcmc_steps
+    if on_bottom:
+        for key, value, low in (('--runs', args.runs, 2), ('--spread', args.spread, 4)):
+            if value < low:
+                raise ConfigError(key, value, f'an integer >= {low}')
+        if args.settle is not None and not (math.isfinite(args.settle) and args.settle >= 0):
+            raise ConfigError('--settle', args.settle, 'a time >= 0 s')
+        logs = read_on_bottom_logs(args.logs, args.torque_noise, args.rop_noise)
+        expected = 2 * args.spread + 4 * (2 * len(keys) + 1) * args.runs
+    else:
+        logs = read_logs(args.logs, args.torque_noise)
+        walkers = max(8, 2 * len(keys) + 2)
+        members = 1 << max(0, math.ceil(math.log2(10 * len(keys))))   # scipy's Sobol population
+        expected = min(args.max_runs, members * (args.generations + 1) + 40) + 2 * len(keys) \
+            + 1 + walkers * args.mcmc_steps
     progress = _Progress(expected, not args.json)
     try:
-        result = calibrate(p, logs, keys, window=args.window, block=args.block,
-                           max_runs=args.max_runs, generations=args.generations,
-                           mcmc_steps=args.mcmc_steps,
-                           progress=progress)
+        if on_bottom:
+            result = calibrate_on_bottom(p, logs, keys, runs=args.runs, spread=args.spread,
+                                         settle=args.settle, progress=progress)
+        else:
+            result = calibrate(p, logs, keys, window=args.window, block=args.block,
+                               max_runs=args.max_runs, generations=args.generations,
+                               mcmc_steps=args.mcmc_steps, progress=progress)
     finally:
         progress.close()
     p_fit = fitted_params(p, keys, result.values)
@@ -241,11 +363,13 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
     from drill_twin.calibration import fittable
     sp.set_defaults(func=run_calibrate)
     sp.add_argument('logs', nargs='+', metavar='LOG', help='rig CSVs (t [s], theta_dot [rad/s | '
-                    'rpm], surface_torque [N m | kN m]) or bags with top_drive/measurement: '
-                    'off-bottom start-ups from rest of one well')
+                    'rpm], surface_torque [N m | kN m], on bottom optionally rop [m/s | m/h | '
+                    'ft/h]) or bags with top_drive/measurement: off-bottom start-ups from rest '
+                    'of one well, or drilling of the paper\'s string at a steady speed')
     sp.add_argument('--config', required=True, metavar='WELL.yaml',
-                    help='the well: a parameter file with a well: (e.g. config/well_b.yaml); '
-                    'the fit starts from its values')
+                    help='a well off bottom (a parameter file with a well:, e.g. '
+                    'config/well_b.yaml): start-ups; the paper\'s string (config/paper.yaml): '
+                    'drilling; the fit starts from its values')
     sp.add_argument('--fit', required=True, metavar='KEY[,KEY...]',
                     help='keys to fit: ' + ', '.join(fittable()) + ' (well keys also plainly: '
                     'mu_s)')
@@ -253,18 +377,27 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     help='narrow a key\'s bounds (default: the schema\'s range); repeat per key')
     sp.add_argument('--out', metavar='DIR', help='output directory (default '
                     'out/calibrate_<first log\'s stem>)')
-    sp.add_argument('--window', type=float, default=10.0, help='fit the first this many '
-                    'seconds of each log [s] (default 10)')
-    sp.add_argument('--block', type=int, default=25, help='samples per block mean of the '
-                    'residual (default 25: 0.25 s at 100 Hz)')
     sp.add_argument('--torque-noise', type=float, metavar='N_M', help='std of the torque '
                     'reading [N m] (default: estimated from each log)')
-    sp.add_argument('--generations', type=int, default=25, help='generations of the global '
-                    'search (differential evolution, 10 members per key; default 25; 0: least '
-                    'squares from the config\'s values only)')
-    sp.add_argument('--max-runs', type=int, default=1500, help='runs of the twin for the search '
-                    'and the fit at most (default 1500); beyond: not converged, exit 1')
-    sp.add_argument('--mcmc-steps', type=int, default=40, help='emcee steps for the intervals '
-                    '(default 40; 0: the covariance only)')
+    sp.add_argument('--window', type=float, default=10.0, help='off bottom: fit the first this '
+                    'many seconds of each log [s] (default 10)')
+    sp.add_argument('--block', type=int, default=25, help='off bottom: samples per block mean '
+                    'of the residual (default 25: 0.25 s at 100 Hz)')
+    sp.add_argument('--generations', type=int, default=25, help='off bottom: generations of the '
+                    'global search (differential evolution, 10 members per key; default 25; 0: '
+                    'least squares from the config\'s values only)')
+    sp.add_argument('--max-runs', type=int, default=1500, help='off bottom: runs of the twin for '
+                    'the search and the fit at most (default 1500); beyond: not converged, exit 1')
+    sp.add_argument('--mcmc-steps', type=int, default=40, help='off bottom: emcee steps for the '
+                    'intervals (default 40; 0: the covariance only)')
+    sp.add_argument('--runs', type=int, default=8, help='on bottom: runs of the twin per '
+                    'evaluation of the statistics (default 8)')
+    sp.add_argument('--spread', type=int, default=16, help='on bottom: single runs that measure '
+                    'the statistics\' spread over one log (default 16)')
+    sp.add_argument('--settle', type=float, metavar='S', help='on bottom: the twin\'s time to '
+                    'settle into drilling before the log\'s length is averaged [s] (default: '
+                    'the config\'s settle_time)')
+    sp.add_argument('--rop-noise', type=float, metavar='M_S', help='on bottom: std of the rop '
+                    'reading [m/s] (default: estimated from each log)')
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')
     return sp

@@ -4,10 +4,11 @@ Input: a rosbag2 bag, of which only ``<ns>/top_drive/measurement`` (sensor_msgs/
 joints top_drive and torque_sub: `interface.messages.drive_measurement_values`) is read, or a
 rig CSV whose columns are named with their units in brackets: ``t [s]``, ``theta_dot [rad/s]``
 or ``[rpm]``, ``surface_torque [N m]`` or ``[kN m]``, optionally ``motor_torque`` (the same
-torque units) and ``omega [rad/s]`` (the truth, to score against). The string is the one of
-``--config`` (default config/paper.yaml), never the bag's own topics: a bag stripped to the
-measurement gives the same estimate as the full one. Where the bag also holds the truth
-(``<ns>/bit/angular_speed``) the errors are reported (`estimation.score`).
+torque units), ``omega [rad/s]`` (the truth, to score against) and ``rop [m/s | m/h | ft/h]``
+(the block's speed, which ``drill-twin calibrate`` uses on bottom; the estimator does not).
+The string is the one of ``--config`` (default config/paper.yaml), never the bag's own topics:
+a bag stripped to the measurement gives the same estimate as the full one. Where the bag also
+holds the truth (``<ns>/bit/angular_speed``) the errors are reported (`estimation.score`).
 
 The sensors' noise, which the hindcast's std needs, is ``--torque-noise`` / ``--speed-noise``
 or else estimated from the data (`noise_level`); their latency is ``--delay``.
@@ -35,7 +36,8 @@ CSV_COLUMNS = {'t': {'s': 1.0},
                'theta_dot': {'rad/s': 1.0, 'rpm': 2.0 * math.pi / 60.0},
                'surface_torque': {'N m': 1.0, 'kN m': 1e3},
                'motor_torque': {'N m': 1.0, 'kN m': 1e3},
-               'omega': {'rad/s': 1.0, 'rpm': 2.0 * math.pi / 60.0}}
+               'omega': {'rad/s': 1.0, 'rpm': 2.0 * math.pi / 60.0},
+               'rop': {'m/s': 1.0, 'm/h': 1.0 / 3600.0, 'ft/h': 0.3048 / 3600.0}}
 _REQUIRED = ('t', 'theta_dot', 'surface_torque')
 _HEADER = re.compile(r'^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[(.*)\])?\s*$')
 _OUTPUT = (('t', 's'), ('valid', '-'), ('t_hind', 's'), ('hind_omega', 'rad/s'),
@@ -93,7 +95,7 @@ def read_csv(path: Path):
         if need not in names:
             raise ConfigError('CSV columns', ', '.join(names),
                               'the columns t [s], theta_dot [rad/s | rpm], surface_torque '
-                              '[N m | kN m] (optionally motor_torque, omega)')
+                              '[N m | kN m] (optionally motor_torque, omega, rop)')
     data = np.full((len(lines) - 1, len(names)), np.nan)
     for i, line in enumerate(lines[1:]):
         cells = line.split(',')
@@ -112,7 +114,8 @@ def read_csv(path: Path):
     cols = {n: data[:, j] * factors[j] for j, n in enumerate(names) if factors[j] is not None}
     stream = SurfaceStream(t=cols['t'], theta_dot=cols['theta_dot'],
                            surface_torque=cols['surface_torque'],
-                           motor_torque=cols.get('motor_torque'), source=str(path))
+                           motor_torque=cols.get('motor_torque'), rop=cols.get('rop'),
+                           source=str(path))
     truth = (cols['t'], cols['omega']) if 'omega' in cols else None
     return stream, truth
 

@@ -7,8 +7,16 @@ quantum, 20 ms delay; seed = log index), each fitted alone by `drill-twin calibr
 the config's values, the torque noise estimated from the log as the command does. Prints per key
 the truth, the mean fit, the largest |error| [%], how many 95 % intervals cover the truth, and
 the wall time per fit. ``--write-logs DIR`` also writes the logs as rig CSVs (the docs' commands
-fit them). A process pool of ``--workers`` (default 2) fits logs side by side: the time per fit
-is then that of a loaded machine.
+fit them).
+
+``--on-bottom``: the paper's string drilling (config/paper.yaml), one case per key of
+`ON_BOTTOM_TRUTH` (that key away from the paper's value, the others at it): N seeded logs of
+``--duration`` seconds of drilling (after the string settled for the config's settle_time), read
+through the same sensors plus the ROP (5 % of V0 noise), each key fitted alone from the paper's
+value by `calibration.on_bottom` (the mean surface torque and the mean ROP).
+
+A process pool of ``--workers`` (default 2) fits logs side by side: the time per fit is then
+that of a loaded machine.
 """
 from __future__ import annotations
 
@@ -19,11 +27,15 @@ import time
 from pathlib import Path
 from typing import Optional
 
-__all__ = ['TRUTH', 'make_log', 'write_csv', 'run_bench', 'format_table', 'add_arguments']
+__all__ = ['TRUTH', 'ON_BOTTOM_TRUTH', 'make_log', 'make_on_bottom_log', 'write_csv',
+           'run_bench', 'run_bench_on_bottom', 'format_table', 'add_arguments']
 
 CONFIG = 'config/well_b.yaml'
 #: the synthetic logs' true values (the config has 0.3, 0.65, 0.0833)
 TRUTH = {'well.mu_s': 0.33, 'well.ratio': 0.6, 'well.c_v': 0.12}
+ON_BOTTOM_CONFIG = 'config/paper.yaml'
+#: on bottom, one case per key (the paper has 0.252 GPa, 0.252 GPa, 172 kN): +10 %, -5 %, +5 %
+ON_BOTTOM_TRUTH = {'eps1': 0.2772e9, 'sigma1': 0.2394e9, 'W0': 180.6e3}
 
 
 def make_log(seed: int, duration: float, truth: dict = TRUTH, config: str = CONFIG):
@@ -35,13 +47,35 @@ def make_log(seed: int, duration: float, truth: dict = TRUTH, config: str = CONF
     return stream, p
 
 
+def make_on_bottom_log(seed: int, key: str, duration: float, config: str = ON_BOTTOM_CONFIG):
+    """(SurfaceStream of `duration` s of drilling, true Params): `key` at `ON_BOTTOM_TRUTH`.
+
+    The truth settles for its settle_time first (cut off; its start perturbation (50 + seed)
+    1e-3, none of the fit's); stamps then start at the first sample after it.
+    """
+    from drill_twin.estimation.rig import RigSensors, rig_data
+    from drill_twin.estimation.stream import SurfaceStream
+    from drill_twin.model.params import load_params
+    p = load_params(config, {key: ON_BOTTOM_TRUTH[key]})
+    _, s = rig_data(p, p.settle_time + duration, RigSensors(seed=seed), 'paper',
+                    1e-3 * (50 + seed))
+    keep = s.t > p.settle_time + 1e-9
+    cut = {name: getattr(s, name)[keep] for name in ('t', 'theta_dot', 'surface_torque',
+                                                     'motor_torque', 'theta', 'rop')}
+    return SurfaceStream(**cut, source=f'seed {seed}'), p
+
+
 def write_csv(path: Path, stream) -> Path:
     """Write a surface stream as a rig CSV (the columns `drill-twin calibrate` reads)."""
     import numpy as np
     cols = [stream.t, stream.theta_dot, stream.motor_torque, stream.surface_torque]
+    header = 't [s],theta_dot [rad/s],motor_torque [N m],surface_torque [N m]'
+    if stream.rop is not None:
+        cols.append(stream.rop)
+        header += ',rop [m/s]'
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(path, np.column_stack(cols), delimiter=',', fmt='%.9g', comments='',
-               header='t [s],theta_dot [rad/s],motor_torque [N m],surface_torque [N m]')
+               header=header)
     return path
 
 
@@ -66,55 +100,115 @@ def _one(seed: int, keys_text: str, duration: float, window: float, mcmc_steps: 
             'chi2_dof': c.chi2_dof, 'runs': c.runs, 'wall': wall, 'noise': log.torque_noise}
 
 
-def _one_task(task: tuple) -> dict:
-    """Run `_one` on one task's arguments (a pool's picklable entry)."""
-    return _one(*task)
-
-
-def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0,
-              mcmc_steps: int = 40, workers: int = 2, logs_dir: Optional[str] = None,
-              progress=None) -> dict:
-    """Fit `logs` seeded synthetic logs; the per-key table and the per-log rows."""
-    from drill_twin.pipeline.pool import pooled_map
-    duration = window + 0.5
+def _one_on_bottom(seed: int, key: str, duration: float, use_rop: bool,
+                   logs_dir: Optional[str]) -> dict:
+    from drill_twin.apps.estimate import noise_level
+    from drill_twin.calibration import OnBottomLog, calibrate_on_bottom, fit_keys
+    from drill_twin.model.params import load_params
+    stream, truth = make_on_bottom_log(seed, key, duration)
+    if logs_dir:
+        write_csv(Path(logs_dir) / f'paper_{key}_{seed:02d}.csv', stream)
+    rop = stream.rop if use_rop else None
+    log = OnBottomLog(stream.t, stream.theta_dot, stream.surface_torque,
+                      noise_level(stream.surface_torque), rop,
+                      noise_level(rop) if use_rop else 0.0, f'seed {seed}')
+    keys = fit_keys(key)
     t0 = time.perf_counter()
-    rows = []
-    args = [(seed, keys, duration, window, mcmc_steps, logs_dir) for seed in range(logs)]
+    c = calibrate_on_bottom(load_params(ON_BOTTOM_CONFIG), [log], keys)
+    wall = time.perf_counter() - t0
+    return {'seed': seed, 'case': key, 'keys': c.keys, 'truth': [k.value(truth) for k in keys],
+            'values': c.values, 'low95': c.low95, 'high95': c.high95,
+            'identifiable': c.identifiable, 'converged': c.converged, 'chi2_dof': c.chi2_dof,
+            'runs': c.runs, 'wall': wall, 'noise': log.torque_noise}
+
+
+def _one_task(task: tuple) -> dict:
+    """Run `_one` (or `_one_on_bottom`) on one task's arguments (a pool's picklable entry)."""
+    return _one_on_bottom(*task[1:]) if task[0] == 'on_bottom' else _one(*task)
+
+
+def _map(args: list, workers: int, progress) -> list[dict]:
+    """`_one_task` over `args`, in this process or on a pool of `workers` (at most 2)."""
+    from drill_twin.pipeline.pool import pooled_map
+    rows: list[dict] = []
     if workers <= 1:
         for a in args:
-            rows.append(_one(*a))
+            rows.append(_one_task(a))
             if progress:
-                progress(len(rows), logs)
+                progress(len(rows), len(args))
     else:
         # the workers die with this process; SIGTERM is Ctrl-C (exit 130, no worker left)
         pooled_map(_one_task, args, min(workers, 2), rows, progress)
+    return rows
+
+
+def _table(rows: list[dict]) -> list[dict]:
+    """Per fitted key (per case on bottom): truth, mean fit, errors, coverage, half-width."""
     table = []
-    for j, name in enumerate(rows[0]['keys']):
-        truth = rows[0]['truth'][j]
-        vals = [r['values'][j] for r in rows]
-        err = [abs(v - truth) / abs(truth) * 100 for v in vals]
-        cover = sum(r['low95'][j] <= truth <= r['high95'][j] for r in rows)
-        half = [(r['high95'][j] - r['low95'][j]) / 2 / abs(truth) * 100 for r in rows]
-        table.append({'key': name, 'truth': truth, 'mean': sum(vals) / len(vals),
-                      'max_error_pct': max(err), 'mean_error_pct': sum(err) / len(err),
-                      'within_5pct': sum(e <= 5.0 for e in err),
-                      'covered': cover, 'logs': len(rows),
-                      'median_half_width_pct': sorted(half)[len(half) // 2],
-                      'identifiable': sum(r['identifiable'][j] for r in rows)})
+    for case in dict.fromkeys(r.get('case') for r in rows):
+        group = [r for r in rows if r.get('case') == case]
+        for j, name in enumerate(group[0]['keys']):
+            truth = group[0]['truth'][j]
+            vals = [r['values'][j] for r in group]
+            err = [abs(v - truth) / abs(truth) * 100 for v in vals]
+            half = [(r['high95'][j] - r['low95'][j]) / 2 / abs(truth) * 100 for r in group]
+            table.append({'key': name, 'truth': truth, 'mean': sum(vals) / len(vals),
+                          'max_error_pct': max(err), 'mean_error_pct': sum(err) / len(err),
+                          'within_5pct': sum(e <= 5.0 for e in err),
+                          'covered': sum(r['low95'][j] <= truth <= r['high95'][j]
+                                         for r in group),
+                          'logs': len(group),
+                          'median_half_width_pct': sorted(half)[len(half) // 2],
+                          'identifiable': sum(r['identifiable'][j] for r in group)})
+    return table
+
+
+def _summary(rows: list[dict], t0: float) -> dict:
     walls = [r['wall'] for r in rows]
-    return {'config': CONFIG, 'truth': TRUTH, 'window_s': window, 'mcmc_steps': mcmc_steps,
-            'workers': min(workers, 2), 'table': table, 'rows': rows,
+    return {'table': _table(rows), 'rows': rows,
             'wall_per_fit_mean_s': sum(walls) / len(walls), 'wall_per_fit_max_s': max(walls),
             'converged': sum(r['converged'] for r in rows),
             'runs_per_fit_mean': sum(r['runs'] for r in rows) / len(rows),
             'elapsed_s': time.perf_counter() - t0}
 
 
+def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0,
+              mcmc_steps: int = 40, workers: int = 2, logs_dir: Optional[str] = None,
+              progress=None) -> dict:
+    """Fit `logs` seeded synthetic logs; the per-key table and the per-log rows."""
+    t0 = time.perf_counter()
+    args = [(seed, keys, window + 0.5, window, mcmc_steps, logs_dir) for seed in range(logs)]
+    rows = _map(args, workers, progress)
+    return {'config': CONFIG, 'truth': TRUTH, 'window_s': window, 'mcmc_steps': mcmc_steps,
+            'workers': min(workers, 2), **_summary(rows, t0)}
+
+
+def run_bench_on_bottom(logs: int = 20, keys: str = 'eps1,sigma1,W0', duration: float = 100.0,
+                        use_rop: bool = True, workers: int = 2, logs_dir: Optional[str] = None,
+                        progress=None) -> dict:
+    """On bottom: per key of `keys` (a case each), `logs` seeded logs, the key fitted alone."""
+    cases = [k.strip() for k in keys.split(',') if k.strip()]
+    t0 = time.perf_counter()
+    args = [('on_bottom', seed, key, duration, use_rop, logs_dir) for key in cases
+            for seed in range(logs)]
+    rows = _map(args, workers, progress)
+    return {'config': ON_BOTTOM_CONFIG, 'truth': {k: ON_BOTTOM_TRUTH[k] for k in cases},
+            'duration_s': duration, 'rop': use_rop, 'workers': min(workers, 2),
+            **_summary(rows, t0)}
+
+
 def format_table(b: dict) -> str:
     """Return the recovery table as text."""
-    out = [f'{len(b["rows"])} synthetic Well B start-ups ({b["config"]}, truth '
-           + ', '.join(f'{k} = {v:g}' for k, v in b['truth'].items())
-           + f'), fitted over the first {b["window_s"]:g} s, {b["mcmc_steps"]} emcee steps',
+    truth = ', '.join(f'{k} = {v:g}' for k, v in b['truth'].items())
+    if 'duration_s' in b:
+        head = (f'{b["table"][0]["logs"]} synthetic on-bottom logs per key of the paper\'s string '
+                f'({b["config"]}; truth {truth}, one key changed per case), {b["duration_s"]:g} '
+                f's of drilling each, each key fitted alone to the mean surface torque'
+                + (' and the mean ROP' if b['rop'] else ''))
+    else:
+        head = (f'{len(b["rows"])} synthetic Well B start-ups ({b["config"]}, truth {truth}), '
+                f'fitted over the first {b["window_s"]:g} s, {b["mcmc_steps"]} emcee steps')
+    out = [head,
            f'{"key":12s} {"truth":>8s} {"mean fit":>10s} {"max |err|":>10s} {"mean |err|":>11s}'
            f' {"within 5 %":>11s} {"95 % covers":>12s} {"median half-width":>18s}'
            f' {"identifiable":>13s}']
@@ -136,7 +230,16 @@ def _cmd(args: argparse.Namespace) -> int:
 
     from drill_twin.calibration import fit_keys
     from drill_twin.errors import ConfigError
-    fit_keys(args.fit)    # refused before anything runs
+    keys = args.fit or ('eps1,sigma1,W0' if args.on_bottom else 'mu_s,ratio,c_v')
+    if args.on_bottom:
+        for k in keys.split(','):
+            if k.strip() not in ON_BOTTOM_TRUTH:
+                raise ConfigError('--fit', k, 'on bottom a case each of: ' +
+                                  ', '.join(ON_BOTTOM_TRUTH))
+        if not (math.isfinite(args.duration) and args.duration >= 20.0):
+            raise ConfigError('--duration', args.duration, 'a time >= 20 s')
+    else:
+        fit_keys(keys)    # refused before anything runs
     if args.logs < 1:
         raise ConfigError('--logs', args.logs, 'an integer >= 1')
     if not (math.isfinite(args.window) and args.window >= 2.0):
@@ -145,8 +248,12 @@ def _cmd(args: argparse.Namespace) -> int:
     def progress(done: int, total: int) -> None:
         if not args.json:
             print(f'bench-calibrate: {done} of {total} logs fitted', file=sys.stderr, flush=True)
-    b = run_bench(args.logs, args.fit, args.window, args.mcmc_steps, args.workers,
-                  args.write_logs, progress)
+    if args.on_bottom:
+        b = run_bench_on_bottom(args.logs, keys, args.duration, not args.no_rop, args.workers,
+                                args.write_logs, progress)
+    else:
+        b = run_bench(args.logs, keys, args.window, args.mcmc_steps, args.workers,
+                      args.write_logs, progress)
     from drill_twin.pipeline.batch import json_ready
     print(json.dumps(json_ready(b), indent=2) if args.json else format_table(b))
     return 0
@@ -156,9 +263,15 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the options of ``drill-twin bench-calibrate`` to parser `sp`."""
     sp.set_defaults(func=_cmd)
     sp.add_argument('--logs', type=int, default=20, help='seeded synthetic logs (default 20)')
-    sp.add_argument('--fit', default='mu_s,ratio,c_v', help='keys to fit (default '
-                    'mu_s,ratio,c_v)')
+    sp.add_argument('--fit', help='keys to fit (default mu_s,ratio,c_v; on bottom the cases, '
+                    'each key alone: eps1,sigma1,W0)')
     sp.add_argument('--window', type=float, default=10.0, help='fit window [s] (default 10)')
+    sp.add_argument('--on-bottom', action='store_true', help='the paper\'s string drilling: a '
+                    'case per key, fitted to the log\'s statistics')
+    sp.add_argument('--duration', type=float, default=100.0, help='on bottom: seconds of '
+                    'drilling per log (default 100)')
+    sp.add_argument('--no-rop', action='store_true', help='on bottom: the surface torque only '
+                    '(no ROP column)')
     sp.add_argument('--mcmc-steps', type=int, default=40, help='emcee steps (default 40)')
     sp.add_argument('--workers', type=int, default=2, help='fits side by side (1 or 2; '
                     'default 2)')

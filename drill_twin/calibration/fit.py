@@ -100,6 +100,7 @@ class Calibration:
     logs: list[str]
     interval_method: str = 'covariance'
     traces: list[dict] = field(default_factory=list, repr=False)
+    method: str = 'replay'    # replay: off-bottom start-ups; statistics: on bottom
 
 
 def fitted_params(p: Params, keys: list[FitKey], values) -> Params:

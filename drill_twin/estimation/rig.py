@@ -3,8 +3,9 @@
 `rig_data` runs the twin (`model.simulator.Simulator`, the paper's imposed top-drive speed, or
 any `Params`) and reads its surface as a rig would: at `rate` samples per second, through the
 closed-loop laws' sensor model (`control.drive.Sensors`: Gaussian noise, quantisation and a delay
-of whole sample periods, seeded). The defaults are the issue's rig: 100 Hz, torque noise 1 % of
-the nominal torque T0, speed quantised to 0.1 rpm, 20 ms delay.
+of whole sample periods, seeded) and its rate of penetration (the block's speed: the bit's axial
+speed with Gaussian noise, as delayed). The defaults are the issue's rig: 100 Hz, torque noise
+1 % of the nominal torque T0, speed quantised to 0.1 rpm, 20 ms delay; ROP noise 5 % of V0.
 """
 from __future__ import annotations
 
@@ -41,6 +42,8 @@ class RigSensors:
         Latency [s], a whole number of sample periods.
     seed : int
         Noise seed.
+    rop_noise : float
+        Std of the rate of penetration (the block's speed) as a fraction of V0 [-].
     """
 
     rate: float = 100.0
@@ -48,6 +51,7 @@ class RigSensors:
     speed_quantum_rpm: float = 0.1
     delay: float = 0.02
     seed: int = 0
+    rop_noise: float = 0.05
 
     def config(self, p: Params) -> SensorConfig:
         """Return the `SensorConfig` of these sensors for `p` (T0 sets the torque noise)."""
@@ -89,6 +93,8 @@ def rig_data(p: Params, duration: float, sensors: RigSensors = RigSensors(),
                           'surface_torque': truth['surface_torque'][i]})
         w[k], tm[k], ts[k] = r['theta_dot'], r['motor_torque'], r['surface_torque']
         th[k] = theta[max(k - delay_n, 0)]
+    rop = truth['v'][idx][np.maximum(np.arange(n) - delay_n, 0)] + np.random.default_rng(
+        [sensors.seed, 1]).normal(0.0, sensors.rop_noise * p.derived.V0, n)
     stream = SurfaceStream(t=truth.t[idx], theta_dot=w, surface_torque=ts, motor_torque=tm,
-                           theta=th, source='twin surface')
+                           theta=th, rop=rop, source='twin surface')
     return truth, stream

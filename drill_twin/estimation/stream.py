@@ -41,6 +41,8 @@ class SurfaceStream:
         Motor torque [N m].
     theta : numpy.ndarray or None
         Top-drive angle [rad].
+    rop : numpy.ndarray or None
+        Rate of penetration read at the surface (the block's speed) [m/s].
     source : str
         Where it was read from (for messages).
     """
@@ -50,11 +52,12 @@ class SurfaceStream:
     surface_torque: np.ndarray
     motor_torque: Optional[np.ndarray] = None
     theta: Optional[np.ndarray] = None
+    rop: Optional[np.ndarray] = None
     source: str = 'stream'
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t).size
-        for name in ('t', 'theta_dot', 'surface_torque', 'motor_torque', 'theta'):
+        for name in ('t', 'theta_dot', 'surface_torque', 'motor_torque', 'theta', 'rop'):
             x = getattr(self, name)
             if x is None:
                 continue
