@@ -31,11 +31,12 @@ _LABEL_T = 't [s]'
 _LABEL_OMEGA = 'ω [rad/s]'
 
 
-def new_figure(rows: int = 1, size: tuple[float, float] = _SIZE) -> tuple[Figure, list[Axes]]:
-    """Return a figure of `rows` axes one above the other, sharing x; `size` [in], no pyplot."""
+def new_figure(rows: int = 1, size: tuple[float, float] = _SIZE, sharex: bool = True
+               ) -> tuple[Figure, list[Axes]]:
+    """Return a figure of `rows` axes one above the other (sharing x); `size` [in], no pyplot."""
     fig = Figure(figsize=size, layout='constrained')
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
 
 

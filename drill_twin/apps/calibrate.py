@@ -233,7 +233,9 @@ def _figure_on_bottom(path: Path, result, logs) -> None:
     import numpy as np
     from drill_twin.analysis.plots import new_figure, save_figure
     has_rop = any(g.rop is not None for g in logs)
-    fig, axes = new_figure(3 if has_rop else 2, (8.0, 7.5 if has_rop else 5.5))
+    fig, axes = new_figure(3 if has_rop else 2, (8.0, 7.5 if has_rop else 5.5), sharex=False)
+    if has_rop:
+        axes[2].sharex(axes[1])
     scale, units = (1e-3, 3600.0), ('kN m', 'm/h')
     for k, (g, tr) in enumerate(zip(logs, result.traces)):
         first = k == 0
@@ -256,6 +258,7 @@ def _figure_on_bottom(path: Path, result, logs) -> None:
             ax.set_ylabel(f'{tr["statistics"][i]} [{units[i]}]')
             ax.set_ylim(m - 12 * sd, m + 12 * sd)
     axes[0].set_ylabel('surface torque [kN m]')
+    axes[0].set_xlabel('t from the log\'s start [s]')
     axes[-1].set_xlabel('t from the log\'s start [s]')
     for ax in axes:
         ax.legend(loc='lower right', fontsize=7)

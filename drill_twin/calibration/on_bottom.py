@@ -55,7 +55,7 @@ STATISTICS = (('mean surface torque', 'N m'), ('mean ROP', 'm/s'))
 _Z95 = 1.959963984540054
 _PERIOD = 0.01     # [s] the twin's output sampling for the means
 #: seconds of the fitted twin's surface torque kept for the figure [s]
-SAMPLE = 10.0
+SAMPLE = 2.0
 _PERTURBATION = 1e-3
 
 
