@@ -56,13 +56,17 @@ def test_the_weight_on_bit_is_found_within_its_interval(drilling):
         assert (out / name).stat().st_size > 100, name
 
 
-def test_the_fitted_yaml_runs_in_simulate(drilling, tmp_path):
-    _, _, _, out, _ = drilling
-    r = drill_twin('simulate', str(out / 'calibration.yaml'), '--duration', '1',
-                   '--out', str(tmp_path / 'sim'), '--json')
+def test_the_fitted_yaml_runs_in_simulate_and_estimate(drilling, tmp_path):
+    _, csv, stream, out, _ = drilling
+    config = str(out / 'calibration.yaml')
+    r = drill_twin('simulate', config, '--duration', '1', '--out', str(tmp_path / 'sim'))
     assert r.returncode == 0, r.stderr
     fitted = json.loads((out / 'calibration.json').read_text())['keys']['W0']['value']
     assert load_params(out / 'calibration.yaml').W0 == pytest.approx(fitted, rel=1e-12)
+    est = drill_twin('estimate', str(csv), '--config', config, '--out', str(tmp_path / 'est'),
+                     '--json')
+    assert est.returncode == 0, est.stderr
+    assert json.loads(est.stdout)['samples'] == stream.t.size
 
 
 def test_eps1_needs_the_rop():
