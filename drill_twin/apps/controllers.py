@@ -288,7 +288,7 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
              for i in range(spec.runs)]
     results: list[dict] = []
     if jobs > 1:
-        _pooled(tasks, jobs, results, progress)
+        pooled_map(_one_run, tasks, jobs, results, progress)
     else:
         for task in tasks:
             results.append(_one_run(task))
@@ -317,12 +317,6 @@ def run_study(spec_path: str | Path | None = None, out_dir: str | Path | None = 
         (out / 'table.txt').write_text(format_table(records) + '\n')
         (out / 'records.json').write_text(json.dumps(json_ready(records), indent=1) + '\n')
     return records
-
-
-def _pooled(tasks: list, jobs: int, results: list,
-            progress: Optional[Callable[[int, int], None]]) -> None:
-    """Run `tasks` on `jobs` worker processes into `results` (`pipeline.pool.pooled_map`)."""
-    pooled_map(_one_run, tasks, jobs, results, progress)
 
 
 # -- figures --------------------------------------------------------------------------------------
