@@ -283,6 +283,21 @@ def profile_names(x) -> list[str]:
     return [f'x_{float(v):.3f}' for v in x]
 
 
+def _depth_joint_state(t: float, x: np.ndarray, names: Optional[list[str]],
+                       velocity: Optional[np.ndarray] = None,
+                       effort: Optional[np.ndarray] = None) -> JointState:
+    """Build a JointState stamped `t` [s], an entry per depth x [m] (position), named `names`."""
+    msg = JointState()
+    msg.header.stamp = stamp_of(t)
+    msg.name = profile_names(x) if names is None else names
+    msg.position = array('d', x.tobytes())
+    if velocity is not None:
+        msg.velocity = array('d', velocity.tobytes())
+    if effort is not None:
+        msg.effort = array('d', effort.tobytes())
+    return msg
+
+
 def profile_message(t: float, x, omega, tau, names: Optional[list[str]] = None) -> JointState:
     """Build a ``profile`` message: one JointState entry per grid point, stamped at `t` [s].
 
@@ -300,13 +315,7 @@ def profile_message(t: float, x, omega, tau, names: Optional[list[str]] = None) 
         raise ValueError(f'profile arrays of shapes {x.shape}, {omega.shape}, {tau.shape}')
     if not (np.isfinite(x).all() and np.isfinite(omega).all() and np.isfinite(tau).all()):
         raise ValueError(f'non-finite profile at t = {t}: not published')
-    msg = JointState()
-    msg.header.stamp = stamp_of(t)
-    msg.name = profile_names(x) if names is None else names
-    msg.position = array('d', x.tobytes())
-    msg.velocity = array('d', omega.tobytes())
-    msg.effort = array('d', (-tau).tobytes())
-    return msg
+    return _depth_joint_state(t, x, names, velocity=omega, effort=-tau)
 
 
 def profile_values(msg) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -332,12 +341,7 @@ def stuck_message(t: float, x, stuck, names: Optional[list[str]] = None) -> Join
         raise ValueError(f'stuck arrays of shapes {x.shape}, {flags.shape}')
     if not np.isfinite(x).all():
         raise ValueError(f'non-finite profile depths at t = {t}: not published')
-    msg = JointState()
-    msg.header.stamp = stamp_of(t)
-    msg.name = profile_names(x) if names is None else names
-    msg.position = array('d', x.tobytes())
-    msg.effort = array('d', flags.tobytes())
-    return msg
+    return _depth_joint_state(t, x, names, effort=flags)
 
 
 def stuck_values(msg) -> tuple[float, np.ndarray, np.ndarray]:
