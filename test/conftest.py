@@ -113,26 +113,75 @@ def child_process():
         child.stop(signal.SIGKILL, timeout=5)
 
 
+#: [s wall] the sim's /diagnostics period in the tests that wait on what it says (default 1 s)
+SIM_STATS_PERIOD = 0.2
+
+
+def status_values(records, name: str = 'sim: stepping') -> dict:
+    """Return the values of the newest status `name` in Monitor /diagnostics records ({}: none)."""
+    for _, arr in reversed(records):
+        for status in arr.status:
+            if status.name == name:
+                return {kv.key: kv.value for kv in status.values}
+    return {}
+
+
+def sim_values(records) -> dict:
+    """Return the values of the sim's newest /diagnostics in Monitor records ({}: none yet)."""
+    return status_values(records)
+
+
+def readers_matched(values: dict, readers) -> bool:
+    """Tell whether a node's /diagnostics `values` say its writer of each topic of `readers`
+    (a sequence: one reader each; a mapping: topic -> how many) has matched that many readers.
+
+    The node's own view (``readers <topic>``): a monitor's graph (count_subscribers) or its
+    reader's match may come before the node's writer matched it, and the first samples then
+    never reach it (volatile).
+    """
+    wanted = readers if isinstance(readers, dict) else dict.fromkeys(readers, 1)
+    return bool(values) and all(int(values.get(f'readers {t}', 0)) >= n
+                                for t, n in wanted.items())
+
+
+def sim_ready(records, readers=(), speed=None) -> bool:
+    """Tell whether the sim's /diagnostics say its writers matched `readers` (`readers_matched`)
+    and, if `speed` [rad/s] is given, that it filed that speed command (also while paused)."""
+    values = sim_values(records)
+    if not readers_matched(values, readers):
+        return False
+    if speed is None:
+        return True
+    last = values.get('speed_command_last', 'none')
+    return last != 'none' and abs(float(last) - speed) <= 1e-5 * abs(speed)   # printed to 6 digits
+
+
 def record_sim_run(ros_context, child_process, duration, params=None, topics=None,
                    before_resume=None, start_timeout=30.0):
     """Run the sim node paused, record `topics`, resume it and stop it at `duration` [s].
 
     `params`: more sim parameters; `topics`: relative name -> message class (``joint_states``
-    is always recorded: it says when the run is done); `before_resume(monitor)` runs once every
-    topic is matched. Returns name -> the messages received; asserts the node exits 0.
+    is always recorded: it says when the run is done); `before_resume(monitor)` runs once the
+    sim's writer of every topic has matched the monitor (the sim's /diagnostics are in
+    ``monitor.records['/diagnostics']``). Returns name -> the messages received; asserts the
+    node exits 0.
     """
+    from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import JointState
     from std_srvs.srv import SetBool
 
     from drill_twin.interface import messages as msgs, qos as Q, topics as T
     from drill_twin.apps.live import Monitor, node_command
     child = child_process(node_command('drill_twin.nodes.sim', params={
-        'start_paused': True, 'duration': duration, **(params or {})}))
+        'start_paused': True, 'duration': duration, 'stats_period': SIM_STATS_PERIOD,
+        **(params or {})}))
     watched = {T.JOINT_STATES: JointState, **(topics or {})}
-    mon = Monitor({t: (cls, Q.MONITOR_QOS, None) for t, cls in watched.items()},
-                  context=ros_context)
+    mon = Monitor({**{t: (cls, Q.MONITOR_QOS, None) for t, cls in watched.items()},
+                   T.DIAGNOSTICS: (DiagnosticArray, Q.MONITOR_QOS, None)}, context=ros_context)
     try:
-        assert mon.spin_until(lambda: all(mon.matched(t) for t in watched), start_timeout)
+        # resumed once the sim's writers have matched the monitor: every sample reaches it
+        assert mon.spin_until(lambda: sim_ready(mon.records[T.DIAGNOSTICS], list(watched)),
+                              start_timeout), sim_values(mon.records[T.DIAGNOSTICS])
         if before_resume is not None:
             before_resume(mon)
         reply = mon.call(SetBool, '/sim/pause', SetBool.Request(data=False))

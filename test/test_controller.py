@@ -7,6 +7,7 @@ import signal
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool
@@ -14,6 +15,7 @@ from std_srvs.srv import SetBool
 from drill_twin.control import RPM
 from drill_twin.apps.live import Monitor, node_command
 from drill_twin.interface import messages as msgs, qos as Q
+from conftest import SIM_STATS_PERIOD, sim_ready
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
@@ -25,20 +27,23 @@ def test_schedule_step_changes_mean_speed(ros_context, child_process, tmp_path):
     schedule.write_text(f'top_drive_speed:\n  initial_rpm: 120\n  segments:\n'
                         f'    - step: {{at: {T_STEP}, to_rpm: 80}}\n')
     sim = child_process(node_command(SIM, params={
-        'real_time_factor': 5.0, 'start_paused': True, 'duration': DURATION}))
+        'real_time_factor': 5.0, 'start_paused': True, 'duration': DURATION,
+        'stats_period': SIM_STATS_PERIOD}))
     ctl = child_process(node_command(CONTROLLER, params={
         'use_sim_time': True, 'schedule_file': str(schedule)}))
     mon = Monitor({'joint_states': (JointState, Q.MONITOR_QOS, None),
-                   'top_drive/command': (TwistStamped, Q.COMMAND_QOS, None)},
+                   'top_drive/command': (TwistStamped, Q.COMMAND_QOS, None),
+                   '/diagnostics': (DiagnosticArray, Q.MONITOR_QOS, None)},
                   context=ros_context)
     rec = mon.records['joint_states']
     try:
-        # the controller's heartbeat sends the t = 0 command while the simulator is paused
-        assert mon.spin_until(lambda: mon.matched('joint_states')
-                              and mon.records['top_drive/command']
-                              and mon.node.count_subscribers('top_drive/command') >= 2,
-                              START_TIMEOUT)
-        mon.spin_for(0.5)
+        # the controller's heartbeat sends the t = 0 command while the simulator is paused; it
+        # resumes only once the sim's own /diagnostics say it filed that command and its
+        # joint_states writer matched the monitor (the monitor seeing the command and two
+        # subscribers did not prove the controller's writer had matched the sim's reader: seen
+        # once on two workers, the sim then ran 2.9 s at its default Omega0)
+        assert mon.spin_until(lambda: sim_ready(mon.records['/diagnostics'], ('joint_states',),
+                                                speed=120 * RPM), START_TIMEOUT)
         assert mon.call(SetBool, '/sim/pause', SetBool.Request(data=False)).success
         assert mon.spin_until(lambda: rec and msgs.seconds_of(rec[-1][1].header.stamp)
                               >= DURATION - 1e-6, DURATION / 5 + 15)

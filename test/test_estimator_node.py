@@ -27,6 +27,7 @@ from drill_twin.interface.sim_params import measurement_sensors
 from drill_twin.model.params import load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes._measurement import SurfaceSensors
+from conftest import SIM_STATS_PERIOD, readers_matched, sim_ready, sim_values, status_values
 
 SIM, EST = 'drill_twin.nodes.sim', 'drill_twin.nodes.estimator'
 START_TIMEOUT = 40.0   # [s] node processes importing rclpy + numba on a loaded 2-core machine
@@ -69,7 +70,7 @@ def _resume(mon):
 def test_estimator_node_follows_the_bit_live(child_process, ros_context):
     sim = child_process(node_command(SIM, params={
         'start_paused': True, 'duration': DURATION, 'real_time_factor': 1.0,
-        'profile_rate': 0.0}))
+        'profile_rate': 0.0, 'stats_period': SIM_STATS_PERIOD}))
     est = child_process(node_command(EST, params={'estimate_stats_period': 0.2}))
     mon = Monitor({T.JOINT_STATES: (JointState, Q.MONITOR_QOS, _truth),
                    T.DRIVE_MEASUREMENT: (JointState, Q.MONITOR_QOS, _measurement),
@@ -77,20 +78,30 @@ def test_estimator_node_follows_the_bit_live(child_process, ros_context):
                    T.ESTIMATE_STD: (JointState, Q.MONITOR_QOS, _values),
                    T.ESTIMATE_REGIME: (Int8, Q.MONITOR_QOS, lambda m: m.data),
                    T.ESTIMATE_PROFILE: (JointState, Q.MONITOR_QOS, msgs.profile_values),
-                   T.DIAGNOSTICS: (DiagnosticArray, 10, _diag)}, context=ros_context)
+                   T.DIAGNOSTICS: (DiagnosticArray, Q.MONITOR_QOS, None)}, context=ros_context)
+    diag = mon.records[T.DIAGNOSTICS]
+
+    def ready():
+        # each writer has matched its readers, as its own node sees it: the sim's measurement
+        # the monitor and the estimator, its joint_states the monitor, the estimator's outputs
+        # the monitor (graph counts did not prove the writers had matched: samples are lost)
+        return (sim_ready(diag, {T.DRIVE_MEASUREMENT: 2, T.JOINT_STATES: 1})
+                and readers_matched(status_values(diag, 'estimator: estimating'),
+                                    (T.ESTIMATE_BIT, T.ESTIMATE_STD, T.ESTIMATE_REGIME)))
     try:
-        graph = mon.node
-        assert mon.spin_until(lambda: mon.matched(T.JOINT_STATES) and mon.matched(T.ESTIMATE_BIT)
-                              and graph.count_subscribers('/' + T.DRIVE_MEASUREMENT) >= 2,
-                              START_TIMEOUT), est.proc.poll()
-        mon.spin_for(0.3)
+        assert mon.spin_until(ready, START_TIMEOUT), (est.proc.poll(), sim_values(diag),
+                                                      status_values(diag, 'estimator: '
+                                                                    'estimating'))
         _resume(mon)
         meas, bit = mon.records[T.DRIVE_MEASUREMENT], mon.records[T.ESTIMATE_BIT]
         assert mon.spin_until(lambda: meas and meas[-1][1][0] >= DURATION - 1e-6,
                               DURATION + 20.0)
         # every sample published has its estimate (the node keeps up, nothing is lost)
         mon.spin_until(lambda: len(bit) >= len(meas), 20.0)
-        mon.spin_for(0.5)
+        # and the estimator's /diagnostics counted them all (a fixed 0.5 s assumed its 0.2 s
+        # timer ran on time on a busy host)
+        mon.spin_until(lambda: int(status_values(diag, 'estimator: estimating').get(
+            'received', 0)) >= len(meas), 10.0)
         code, out = est.stop(signal.SIGINT)
         sim.stop(signal.SIGINT)
     finally:
@@ -103,7 +114,7 @@ def test_estimator_node_follows_the_bit_live(child_process, ros_context):
     # in a burst (seen once: 494 of 500 regimes); every estimate/bit arrived (above)
     assert n - 10 <= len(mon.records[T.ESTIMATE_STD]) <= n
     assert n - 10 <= len(mon.records[T.ESTIMATE_REGIME]) <= n
-    diags = [d for _, d in mon.records[T.DIAGNOSTICS] if d]
+    diags = [d for d in (_diag(m) for _, m in diag) if d]
     assert diags and int(diags[-1]['received']) == n and int(diags[-1]['restarts']) == 0
     lag = float(diags[-1]['lag'])
 

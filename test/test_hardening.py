@@ -279,7 +279,15 @@ def test_a_second_live_run_in_the_same_domain_and_namespace_refuses(ros_domain, 
         # the first one's nodes up: its simulator publishes (a monitor in this domain sees it)
         assert _wait(lambda: len(_children(first.pid)) >= 2, 60.0)
         first_children = _children(first.pid)
-        time.sleep(8.0)   # its imports, its discovery
+        # its sim up and stepping, as its own /diagnostics say (a fixed 8 s assumed its imports
+        # and discovery took no longer on a busy host)
+        mon = _diag_monitor(None)
+        try:
+            assert mon.spin_until(lambda: any(
+                v.get('pid') in {str(pid) for pid in first_children} and text == 'running'
+                for _, (_, text, v, _) in mon.records['/diagnostics']), 60.0), first.poll()
+        finally:
+            mon.close()
         assert first.poll() is None
         second = subprocess.run([sys.executable, '-m', 'drill_twin.cli', 'live', '--duration',
                                  '5', '--no-record'], cwd=ROOT, capture_output=True, text=True,

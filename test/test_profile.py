@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from conftest import record_sim_run
+from conftest import record_sim_run, sim_ready, sim_values
 from drill_twin.interface import messages as msgs, qos as Q, topics as T
 from drill_twin.model.params import load_params
 
@@ -30,7 +30,10 @@ def run_node(ros_context, child_process, duration, command=None):
                                         T.SPEED_COMMAND, Q.COMMAND_QOS)
         assert mon.spin_until(lambda: pub.get_subscription_count() > 0, 5.0)
         pub.publish(msgs.speed_command_msg(command, 0.0))
-        mon.spin_for(0.5)
+        # resumed once the sim's /diagnostics say it filed the command (a fixed wait assumed
+        # its callback ran within 0.5 s on a busy host)
+        assert mon.spin_until(lambda: sim_ready(mon.records[T.DIAGNOSTICS], speed=command),
+                              10.0), sim_values(mon.records[T.DIAGNOSTICS])
     got = record_sim_run(ros_context, child_process, duration,
                          {'start': 'nominal', 'profile_rate': RATE}, {T.PROFILE: JointState},
                          None if command is None else publish_command)

@@ -44,6 +44,10 @@ class CommandInbox:
         self.last_command: Optional[float] = None   # monotonic time of the last command
         self._silence_warned = False
         self.rejected = 0
+        self.accepted = 0                # speed and weight commands filed (the callbacks')
+        #: the last speed command filed [rad/s] (None: none yet); on /diagnostics, so a client
+        #: sees what the simulator holds for its next step, also while it is paused
+        self.last_speed: Optional[float] = None
         self.dropped = 0                 # torque commands beyond PER_PERIOD in one period
         self._period_key: Optional[int] = None
         self._in_period = 0
@@ -82,6 +86,7 @@ class CommandInbox:
             check_command(self._params(), speed, 0.0)
         except ConfigError as exc:
             return self.reject('top-drive speed', speed, exc.allowed)
+        self.last_speed = speed
         self._accept('speed', speed)
 
     def weight(self, weight: float) -> None:
@@ -122,6 +127,7 @@ class CommandInbox:
 
     def _accept(self, key: str, value: float) -> None:
         self.set(key, value)
+        self.accepted += 1
         self.heard()
 
     def heard(self) -> None:
@@ -174,8 +180,10 @@ class CommandInbox:
 
     def values(self) -> dict[str, object]:
         """Figures for /diagnostics."""
-        out: dict[str, object] = {'commands_rejected': self.rejected,
-                                  'commands_dropped': self.dropped}
+        out: dict[str, object] = {
+            'commands_accepted': self.accepted, 'commands_rejected': self.rejected,
+            'commands_dropped': self.dropped,
+            'speed_command_last': 'none' if self.last_speed is None else self.last_speed}
         for topic, n in self.publishers.items():
             out[f'publishers {topic}'] = n
         return out

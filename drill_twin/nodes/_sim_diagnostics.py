@@ -4,7 +4,10 @@ ERROR when the node failed; WARN on overruns or slips, missed drive-loop periods
 commands dropped (a flood), a second publisher of a command topic or of the state, or a
 lockstep drive loop that has waited more than `STUCK_AFTER` for a torque command (the message
 then says so: "running" alone would hide a run that does not advance). Stamped with simulated
-time, like every other topic of the twin.
+time, like every other topic of the twin. Its values also say what the node has heard and who
+hears it: the last speed command filed (``speed_command_last``, also while paused) and, per topic
+with any, the readers its writer has matched (``readers <topic>``): a client that must not miss
+the first samples resumes the simulator once these show it.
 """
 from __future__ import annotations
 
@@ -33,7 +36,8 @@ class SimDiagnostics:
     parts : callable
         ``parts()`` -> dict with the node's pieces now: ``loop`` (`SteppingLoop`), ``drive``
         (`DriveLoop`), ``inbox`` (`CommandInbox`), ``flow`` (`FlowControl`), ``sim``
-        (`Simulator`), ``state`` (str) and ``rtf`` (the factor asked) [-].
+        (`Simulator`), ``state`` (str), ``rtf`` (the factor asked) [-] and ``readers`` (topic ->
+        readers its writer matched, `StatePublisher.readers`).
     """
 
     def __init__(self, node: Any, parts: Callable[[], dict]) -> None:
@@ -74,6 +78,7 @@ class SimDiagnostics:
             'pid': os.getpid(), **inbox.values(),
             'ack_waits': p['flow'].waits, 'model': sim.params.model,
             **drive.values(),
+            **{f'readers {topic}': n for topic, n in p['readers'].items()},
         }
         if s.overruns or s.slips:
             self._node.get_logger().warning(

@@ -131,7 +131,8 @@ class SimNode(Node):
                                                qos.DIAGNOSTICS_QOS)
         self._diagnostics = SimDiagnostics(self, lambda: dict(
             loop=self._loop, drive=self._drive, inbox=self._inbox, flow=self._flow,
-            sim=self._sim, state=self.state, rtf=self._cfg['real_time_factor']))
+            sim=self._sim, state=self.state, rtf=self._cfg['real_time_factor'],
+            readers=self._io.readers()))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self._cfg['stats_period'], self._stats_callback, clock=steady)
         self.create_timer(0.1, self._watchdog_callback, clock=steady)
