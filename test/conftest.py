@@ -117,6 +117,21 @@ def child_process():
 SIM_STATS_PERIOD = 0.2
 
 
+def watch_diagnostics(mon) -> list:
+    """Record /diagnostics on the Monitor `mon`'s node apart from its records; return the list.
+
+    Records are ``(wall time [s, monotonic], DiagnosticArray)``, as the Monitor's.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from drill_twin.interface import qos as Q, topics as T
+    records = []
+    mon.node.create_subscription(DiagnosticArray, T.DIAGNOSTICS,
+                                 lambda msg: records.append((time.monotonic(), msg)),
+                                 Q.MONITOR_QOS)
+    return records
+
+
 def status_values(records, name: str = 'sim: stepping') -> dict:
     """Return the values of the newest status `name` in Monitor /diagnostics records ({}: none)."""
     for _, arr in reversed(records):
@@ -132,12 +147,12 @@ def sim_values(records) -> dict:
 
 
 def readers_matched(values: dict, readers) -> bool:
-    """Tell whether a node's /diagnostics `values` say its writer of each topic of `readers`
-    (a sequence: one reader each; a mapping: topic -> how many) has matched that many readers.
+    """Tell whether a node's /diagnostics `values` say its writers matched `readers`.
 
-    The node's own view (``readers <topic>``): a monitor's graph (count_subscribers) or its
-    reader's match may come before the node's writer matched it, and the first samples then
-    never reach it (volatile).
+    `readers`: a sequence of topics (one reader each) or a mapping topic -> how many. The
+    node's own view (``readers <topic>``): a monitor's graph (count_subscribers) or its reader's
+    match may come before the node's writer matched it, and the first samples then never reach
+    it (volatile).
     """
     wanted = readers if isinstance(readers, dict) else dict.fromkeys(readers, 1)
     return bool(values) and all(int(values.get(f'readers {t}', 0)) >= n
@@ -145,8 +160,11 @@ def readers_matched(values: dict, readers) -> bool:
 
 
 def sim_ready(records, readers=(), speed=None) -> bool:
-    """Tell whether the sim's /diagnostics say its writers matched `readers` (`readers_matched`)
-    and, if `speed` [rad/s] is given, that it filed that speed command (also while paused)."""
+    """Tell whether the sim's /diagnostics say it is ready to be resumed.
+
+    Its writers matched `readers` (`readers_matched`) and, if `speed` [rad/s] is given, it filed
+    that speed command (it says so also while paused).
+    """
     values = sim_values(records)
     if not readers_matched(values, readers):
         return False

@@ -24,6 +24,7 @@ from drill_twin.model.simulator import Simulator
 from drill_twin.model.top_drive import ControlledRun
 from drill_twin.nodes._drive_link import DriveLink
 from drill_twin.nodes.drive_controller import build_law
+from conftest import sim_values
 
 SIM, DRIVE = 'drill_twin.nodes.sim', 'drill_twin.nodes.drive_controller'
 START_TIMEOUT = 30.0   # [s] a node process importing rclpy + numba on a loaded 2-core machine
@@ -132,7 +133,10 @@ def test_lockstep_timeout_holds_the_last_torque_and_says_so(child_process, tmp_p
         ctl.proc.wait(5)
         n_dead = len(rec)
         assert mon.spin_until(lambda: len(rec) >= n_dead + 12, 10.0)
-        mon.spin_for(0.5)
+        # the sim's /diagnostics (every 0.2 s) count the missed periods: wait for one that has
+        # them (a fixed 0.5 s assumed its timer ran on time on a busy host)
+        assert mon.spin_until(lambda: int(sim_values(diag).get('missed_periods_total', 0))
+                              >= 10, 10.0)
         code, out = sim.stop(signal.SIGINT)
     finally:
         mon.close()

@@ -32,6 +32,7 @@ from drill_twin.model.simulator import Simulator
 from drill_twin.interface import messages as msgs, qos as Q, topics as T
 from drill_twin.model.signals import JOINT_NAMES
 from drill_twin.nodes._pacing import SteppingLoop
+from conftest import SIM_STATS_PERIOD, sim_ready, sim_values, watch_diagnostics
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
@@ -126,11 +127,17 @@ RTF_WINDOW = 20.0   # [s] wall, the issue's real-time check
 
 
 def test_topics_rates_units_and_real_time(ros_context, child_process):
-    child = child_process(node_command(SIM, params={'start_paused': True}))
+    child = child_process(node_command(SIM, params={'start_paused': True,
+                                                    'stats_period': SIM_STATS_PERIOD}))
     topics = all_topics()
     mon = Monitor(topics, context=ros_context)
+    diag = watch_diagnostics(mon)
     try:
-        assert mon.spin_until(lambda: all(mon.matched(t) for t in topics), START_TIMEOUT)
+        # resumed once every writer of the sim has matched the monitor, as the sim says (the
+        # monitor's own match may come first: the first samples of a topic then never arrive,
+        # and the stamps of joint_states and bit/wrench below pair up wrongly)
+        assert mon.spin_until(lambda: sim_ready(diag, list(topics)), START_TIMEOUT), \
+            sim_values(diag)
         resume(mon)
         mon.spin_for(RTF_WINDOW + 1.0)
         code, out = child.stop(signal.SIGINT)
@@ -206,16 +213,18 @@ def test_same_physics_as_batch_and_factor_five(ros_context, child_process, tmp_p
     config.write_text(yaml.safe_dump(dict(load_params().as_dict(), severity_window=window)))
     child = child_process(node_command(SIM, params={
         'config_file': str(config), 'model': 'M1', 'real_time_factor': 5.0,
-        'start_paused': True, 'duration': duration}))
+        'start_paused': True, 'duration': duration, 'stats_period': SIM_STATS_PERIOD}))
     topics = {'joint_states': (JointState, Q.MONITOR_QOS, None),
               'params': (msgs.PUBLICATIONS['params'][0], Q.PARAMS_QOS, params_of),
               **{name: (Float64, Q.MONITOR_QOS, lambda m: m.data) for name in T.METRICS_TOPICS}}
     mon = Monitor(topics, context=ros_context)
+    diag = watch_diagnostics(mon)
     due = np.arange(window + 1.0, duration + 0.5)
     try:
-        # joined after the node published its parameters: TRANSIENT_LOCAL delivers them
-        assert mon.spin_until(lambda: all(mon.matched(t) for t in topics)
-                              and mon.records['params'], START_TIMEOUT)
+        # joined after the node published its parameters: TRANSIENT_LOCAL delivers them; the
+        # rest is counted to the last sample: resumed once the sim's writers matched the monitor
+        assert mon.spin_until(lambda: sim_ready(diag, list(topics))
+                              and mon.records['params'], START_TIMEOUT), sim_values(diag)
         resume(mon)
         rec = mon.records['joint_states']
         assert mon.spin_until(lambda: rec and stamp(rec[-1][1]) >= duration - 1e-6
@@ -306,14 +315,17 @@ def test_rejections_live_changes_and_services(ros_context, child_process):
         assert mon.spin_until(lambda: speeds[-1][1].data == 10.0, 3.0)   # the sim follows
         # live: W0 and the publish rate apply at once; the model waits for a reset
         assert set_params(mon, W0=150e3, publish_rate=50.0, model='M1') == [(True, '')] * 3
-        mon.spin_for(0.5)
-        assert stamp(joint[-1][1]) - stamp(joint[-2][1]) == pytest.approx(0.02, abs=1e-6)
-        # pause: nothing new; resume: more
-        assert mon.call(SetBool, '/sim/pause', SetBool.Request(data=True)).success
-        mon.spin_for(0.2)
+        # the new rate's states arrive (a fixed 0.5 s assumed they did on a busy host)
+        assert mon.spin_until(lambda: stamp(joint[-1][1]) - stamp(joint[-2][1])
+                              == pytest.approx(0.02, abs=1e-6), 5.0)
+        # pause: nothing new (judged by the stamps against the time the sim paused at, not by
+        # arrivals within a fixed wait, which a busy host delays); resume: more
+        reply = mon.call(SetBool, '/sim/pause', SetBool.Request(data=True))
+        assert reply.success
+        paused_at = float(re.search(r'paused at t = ([\d.]+) s', reply.message)[1])
+        mon.spin_for(0.8)
+        assert stamp(joint[-1][1]) <= paused_at + 0.02 + 1e-9   # a tick under way: one period
         n = len(joint)
-        mon.spin_for(0.6)
-        assert len(joint) == n
         resume(mon)
         assert mon.spin_until(lambda: len(joint) > n + 5, 3.0)
         reply = mon.call(Trigger, '/sim/reset', Trigger.Request())

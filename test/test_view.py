@@ -262,13 +262,19 @@ def test_messages_decode_to_what_the_ros_topics_carry_at_the_same_stamps(twin, c
     spinner.start()   # the ROS side records arrival times while the client reads
     try:
         client.subscribe([joints, speed, wrench, params, T.CLOCK])
-        client.pump(timeout=1.5)
+        # ~1.5 s of forwarding at 100 Hz, counted from the messages (a fixed 1.5 s assumed the
+        # view's ROS subscriptions matched the sim's writers at once on a busy host)
+        client.pump(lambda: len(client.messages[joints]) > 150
+                    and len(client.messages[speed]) > 150, 15.0)
     finally:
         stop.set()
         spinner.join()
-    mon.spin_for(0.3)   # what is still queued
-    ros = {stamp_ns(m): (t, m) for t, m in mon.records[joints]}
     fox = client.decoded(joints)
+    # what is still queued at the ROS side: every state the view forwarded (a fixed 0.3 s
+    # assumed the monitor's executor was on time)
+    mon.spin_until(lambda: {log_time for log_time, _ in fox}
+                   <= {stamp_ns(m) for _, m in mon.records[joints]}, 5.0)
+    ros = {stamp_ns(m): (t, m) for t, m in mon.records[joints]}
     assert len(fox) > 80, len(fox)   # ~1.5 s at 100 Hz
     latencies = []
     for log_time, msg in fox:
@@ -409,25 +415,26 @@ def test_a_client_vanishing_mid_stream_leaves_the_twin_and_the_view_running(twin
     everything = [resolved(name) for name in T.STATE_TOPICS] + [T.CLOCK]
     mon = twin.monitor
     # ROS subscriptions only while a client watches (as foxglove_bridge)
-    assert mon.spin_until(lambda: not view_subscribes(twin, joints), 5.0)
+    # (bounds of evidence-based waits: 15 s, for the view's subscriptions to match on a busy host)
+    assert mon.spin_until(lambda: not view_subscribes(twin, joints), 15.0)
     for i in range(3):
         gone = FoxgloveClient(twin.port)
         gone.subscribe(everything)
-        assert gone.pump(lambda: len(gone.messages[joints]) > 5, 5.0)
+        assert gone.pump(lambda: len(gone.messages[joints]) > 5, 15.0)
         assert view_subscribes(twin, joints)
         gone.ws.socket.close()   # no close frame: the connection just ends
     slow = FoxgloveClient(twin.port)
     slow.subscribe(everything)   # and one that never reads again
     time.sleep(1.0)
     slow.ws.socket.close()
-    assert mon.spin_until(lambda: not view_subscribes(twin, joints), 5.0)   # all gone: dropped
+    assert mon.spin_until(lambda: not view_subscribes(twin, joints), 15.0)   # all gone: dropped
     n = len(mon.records[joints])
-    assert mon.spin_until(lambda: len(mon.records[joints]) > n + 50, 5.0)   # the twin steps on
+    assert mon.spin_until(lambda: len(mon.records[joints]) > n + 50, 15.0)   # the twin steps on
     assert twin.view.alive() and twin.sim.alive()
     fresh = FoxgloveClient(twin.port)
     try:
         fresh.subscribe([joints])
-        assert fresh.pump(lambda: len(fresh.messages[joints]) > 20, 5.0)   # the view serves on
+        assert fresh.pump(lambda: len(fresh.messages[joints]) > 20, 15.0)   # the view serves on
     finally:
         fresh.close()
     assert 'Traceback' not in twin.view.output(100_000)

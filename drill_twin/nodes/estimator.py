@@ -169,8 +169,10 @@ class EstimatorNode(Node):
                 'pid': os.getpid()}
 
     def _readers(self) -> dict:
-        """'readers <topic>' -> the readers its writer has matched, for topics with any (DDS
-        matching, not the graph: a client that must see every estimate waits for its count)."""
+        """Return 'readers <topic>' -> the readers its writer matched, for the topics with any.
+
+        DDS matching, not the graph: a client that must see every estimate waits for its count.
+        """
         counts = {name: pub.get_subscription_count() for name, pub in self._pubs.items()}
         return {f'readers {name}': n for name, n in counts.items() if n > 0}
 
