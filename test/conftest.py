@@ -132,6 +132,20 @@ def watch_diagnostics(mon) -> list:
     return records
 
 
+def watch_written(node, topic: str, cls, qos=None) -> list:
+    """Record `topic` on `node` with the time its writer wrote each message; return the list.
+
+    Records are ``(source time [s, the system clock], message)``: the DDS source timestamp,
+    what a node's pacing controls, apart from when this process's executor got to the message
+    (on a busy host that lags by up to hundreds of ms).
+    """
+    from drill_twin.interface import qos as Q
+    records = []
+    node.create_subscription(cls, topic, lambda msg, info: records.append(
+        (info['source_timestamp'] * 1e-9, msg)), Q.MONITOR_QOS if qos is None else qos)
+    return records
+
+
 def status_values(records, name: str = 'sim: stepping') -> dict:
     """Return the values of the newest status `name` in Monitor /diagnostics records ({}: none)."""
     for _, arr in reversed(records):

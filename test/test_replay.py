@@ -1,7 +1,6 @@
 """Replay node in a child process: recorded pace at rate 1 and 2, /clock, filter, offset, loop."""
 import signal
 import sys
-import time
 
 import pytest
 from conftest import spin_until
@@ -53,8 +52,11 @@ class _Listener:
             Clock, '/clock', lambda m: self.clock.append(m.clock.sec * 10**9 + m.clock.nanosec),
             QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
 
-    def _wrench(self, msg):
-        self.wrenches.append((time.monotonic(), msg.wrench.force.z))
+    def _wrench(self, msg, info):
+        # when the replay wrote it (DDS source timestamp [s], the system clock): what its pacing
+        # controls, apart from when this process's executor got to it (on a busy host that
+        # lagged one message by 264 ms once, beside the suite's other worker)
+        self.wrenches.append((info['source_timestamp'] * 1e-9, msg.wrench.force.z))
 
     def spin_until(self, condition, timeout=TIMEOUT):
         return spin_until(self.executor, condition, timeout)
@@ -80,9 +82,9 @@ def test_recorded_pace_and_clock(bag, child_process, listener, rate):
     assert [v for _, v in listener.wrenches] == [float(i) for i in range(N)]
     assert [m.velocity[0] for m in listener.joints] == [float(i) for i in range(0, N, 4)]
 
-    # Pace: arrival offsets against the recorded offsets divided by the rate. 5 % of the 2 s /
-    # rate span is 100 ms (50 ms at rate 2); deadline pacing plus local delivery is ~1 ms, so
-    # both the total span and every single message must land inside it.
+    # Pace: the offsets at which the replay wrote the messages against the recorded offsets
+    # divided by the rate. 5 % of the 2 s / rate span is 100 ms (50 ms at rate 2); deadline
+    # pacing is ~1 ms, so both the total span and every single message must land inside it.
     first = listener.wrenches[0][0]
     expected = [i * DT / 1e9 / rate for i in range(N)]
     actual = [t - first for t, _ in listener.wrenches]

@@ -32,7 +32,8 @@ from drill_twin.model.simulator import Simulator
 from drill_twin.interface import messages as msgs, qos as Q, topics as T
 from drill_twin.model.signals import JOINT_NAMES
 from drill_twin.nodes._pacing import SteppingLoop
-from conftest import SIM_STATS_PERIOD, sim_ready, sim_values, watch_diagnostics
+from conftest import (SIM_STATS_PERIOD, sim_ready, sim_values, watch_diagnostics,
+                      watch_written)
 
 SIM, CONTROLLER = 'drill_twin.nodes.sim', 'drill_twin.nodes.controller'
 START_TIMEOUT = 30.0   # [s] two node processes importing rclpy + numba on a loaded 2-core machine
@@ -132,6 +133,7 @@ def test_topics_rates_units_and_real_time(ros_context, child_process):
     topics = all_topics()
     mon = Monitor(topics, context=ros_context)
     diag = watch_diagnostics(mon)
+    written = watch_written(mon.node, 'joint_states', JointState)
     try:
         # resumed once every writer of the sim has matched the monitor, as the sim says (the
         # monitor's own match may come first: the first samples of a topic then never arrive,
@@ -183,8 +185,10 @@ def test_topics_rates_units_and_real_time(ros_context, child_process):
             assert 0.5 * 100.0 < rate <= 105.0, name
         else:
             assert rate == pytest.approx(100.0, rel=0.05), name   # the 5 %
-    # delivery latency varies by a few ms, 0.05 % of 20 s, so 0.5 % (the bound)
-    (wa, ma), (wb, mb) = joint[0], joint[-1]
+    # the real-time factor by when the sim wrote its states (DDS source timestamps), not when
+    # this process's executor got to them: that lagged 130 ms at the end of the 20 s once on a
+    # busy host (0.9936) while the node kept every deadline; 0.5 % is the bound
+    (wa, ma), (wb, mb) = written[0], written[-1]
     assert wb - wa >= RTF_WINDOW - 0.5
     assert (stamp(mb) - stamp(ma)) / (wb - wa) == pytest.approx(1.0, abs=0.005)
     W = np.array([m.data for _, m in mon.records['bit/weight']])
