@@ -463,10 +463,21 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
                                 'ROS_DOMAIN_ID (or namespace)')
             return ours in pids
 
+        def sim_matched() -> bool:   # our sim's own writers matched their readers (DDS's
+            # match at the writer, which decides whether the first samples arrive; the graph's
+            # count may come first) and, open loop, it filed the controller's command
+            values = next((d for _, d in reversed(monitor.records['/diagnostics'])
+                           if d and d.get('node') == f'{ns}/sim' and d.get('pid') == ours), {})
+            readers = 2 if recording else 1     # us, and the recorder
+            return bool(values) and all(
+                int(values.get(f'readers {t[len(ns) + 1:]}', 0)) >= readers
+                for t in (joint, depth)) and (
+                closed_loop or values.get('speed_command_last', 'none') != 'none')
+
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
             alone()
             return (own_sim_heard() and monitor.matched(joint) and monitor.matched(depth)
-                    and commanding() and estimator_listens()
+                    and sim_matched() and commanding() and estimator_listens()
                     and all(monitor.node.count_subscribers(topic) >= n
                             for topic, n in subscribers.items()) and recorder_on_all())
 
