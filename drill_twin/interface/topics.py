@@ -175,8 +175,13 @@ TOPICS: dict[str, Topic] = {
     DIAGNOSTICS: Topic('diagnostic_msgs/msg/DiagnosticArray', '-', Q.DIAGNOSTICS_QOS,
                        'status `<node name>: stepping` (`sim: stepping`), hardware_id `none`, '
                        'stamped by the node\'s clock, as diagnostic_updater writes it: model, '
-                       'achieved real-time factor, overruns, jitter, CPU, memory, rejected '
-                       'commands; with the inertia drive the drive loop (control periods, missed '
+                       'achieved real-time factor, overruns, jitter, CPU, memory, commands '
+                       'accepted and rejected, the last speed command filed '
+                       '(`speed_command_last`, also while paused), per topic the readers its '
+                       'writer has matched (`readers <topic>`: DDS\'s match, which decides '
+                       'whether the first samples arrive; `live` and the tests resume the sim '
+                       'once these show it); with the inertia drive the drive loop (control '
+                       'periods, missed '
                        'periods, command latency p50/p99; WARN on a missed one)',
                        '`stats_period` (1 s wall)'),
 }
