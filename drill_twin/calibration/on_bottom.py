@@ -23,12 +23,12 @@ current point the twin is run at theta and theta +- h e_j (h = `step` of each va
 model is fitted to those means by least squares (it averages their chaotic noise), Sigma is
 pooled from the runs' scatter about each point's mean (the spread there: it changes with the
 keys, as the stick-slip's attractor does), and the generalised least-squares step (weight
-Sigma^-1) is taken, at most a quarter of each value. It
-stops when every step is within the noise of a mean of `runs` runs (2 std / sqrt(runs)); a last
-step is taken from the mean of the `spread` runs at the fit. The 95 % interval is the delta
-method's: cov = (J^T Sigma^-1 J)^-1 (1 + 1 / spread), the last term for the noise of that
-mean; value +- 1.96 std. A key whose interval's half-width exceeds half
-its value is "not identifiable from this log"; keys beyond the statistics' number are refused.
+Sigma^-1) is taken, at most a quarter of each value. It stops when every step is within the
+noise of a mean of `runs` runs (2 std / sqrt(runs)); a last step is taken from the mean of the
+`spread` runs at the fit. The 95 % interval is the delta method's: cov = (J^T Sigma^-1 J)^-1
+(1 + 1 / spread), the last term for the noise of that mean; value +- 1.96 std. A key whose
+interval's half-width exceeds half its value is "not identifiable from this log"; keys beyond
+the statistics' number are refused.
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ from drill_twin.model.simulator import Simulator
 __all__ = ['OnBottomLog', 'STATISTICS', 'log_statistics', 'model_statistics',
            'calibrate_on_bottom', 'MIN_LOG']
 
-#: the shortest on-bottom log [s]: a few dozen stick-slip periods (about 6 s each here)
+#: the shortest on-bottom log [s]: over a hundred stick-slip periods (6.1 Hz on the paper's string)
 MIN_LOG = 20.0
 #: the statistics: name, unit (each log gives the first, and the second with a rop column)
 STATISTICS = (('mean surface torque', 'N m'), ('mean ROP', 'm/s'))
