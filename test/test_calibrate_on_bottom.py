@@ -132,3 +132,28 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(drilling, tmp_path, ca
     assert len(lines) == 1, r.stderr
     assert message.lower() in lines[0].lower(), lines[0]
     assert not out.exists()
+
+
+def test_ctrl_c_writes_the_point_reached_and_exits_130(drilling, tmp_path):
+    import signal
+    _, csv, _, _, _ = drilling
+    out = tmp_path / 'out'
+    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'calibrate', str(csv),
+                             '--config', str(PAPER), '--fit', 'W0', '--runs', '64',
+                             '--out', str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        # the first progress line (after 5 s): the fit is running; 64 runs per point take
+        # longer than that
+        line = proc.stderr.readline()
+        assert line.startswith('calibrate: fit'), line
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, stderr
+    assert 'interrupted' in stderr and 'Traceback' not in stderr
+    summary = json.loads((out / 'calibration.json').read_text())
+    assert summary['converged'] is False and summary['reason'].startswith('interrupted')
+    reached = summary['keys']['W0']['value']
+    assert load_params(out / 'calibration.yaml').W0 == pytest.approx(reached, rel=1e-12)

@@ -40,9 +40,8 @@ def _clean_stream(path: str):
     segments, notes = check_stream(stream)
     if notes or len(segments) != 1 or segments[0] != (0, stream.t.size):
         why = notes[0].split(': ', 1)[-1] if notes else 'not one clean stretch'
-        raise ConfigError('log', path, f'a log without gaps, NaN or rate changes (the twin '
-                          f'replays it from its first sample; cut it to a clean stretch): '
-                          f'{why}')
+        raise ConfigError('log', path, f'a log without gaps, NaN or rate changes (the fit '
+                          f'reads every sample; cut it to a clean stretch): {why}')
     return stream
 
 
@@ -261,7 +260,8 @@ def _figure_on_bottom(path: Path, result, logs) -> None:
     axes[0].set_xlabel('t from the log\'s start [s]')
     axes[-1].set_xlabel('t from the log\'s start [s]')
     for ax in axes:
-        ax.legend(loc='lower right', fontsize=7)
+        if ax.get_legend_handles_labels()[0]:   # none where Ctrl-C came before the fit's point
+            ax.legend(loc='lower right', fontsize=7)
     fit = ', '.join(f'{k} = {v:.4g}' for k, v in zip(result.keys, result.values))
     axes[0].set_title(f'calibration on bottom: {fit}', fontsize=9)
     save_figure(fig, path)
