@@ -69,6 +69,23 @@ def test_the_fitted_yaml_runs_in_simulate_and_estimate(drilling, tmp_path):
     assert json.loads(est.stdout)['samples'] == stream.t.size
 
 
+def test_two_logs_fit_one_value_with_a_narrower_interval(drilling, tmp_path):
+    """Two independent 30 s logs: the statistics' error falls by about sqrt 2, the interval too."""
+    root, csv, _, out, _ = drilling
+    stream, _ = make_on_bottom_log(2, 'W0', 30.0)
+    second = write_csv(root / 'drilling_2.csv', stream)
+    r = drill_twin('calibrate', str(csv), str(second), '--config', str(PAPER), '--fit', 'W0',
+                   *FAST, '--out', str(tmp_path / 'two'), '--json')
+    assert r.returncode == 0, r.stderr
+    two = json.loads(r.stdout)
+    one = json.loads((out / 'calibration.json').read_text())['keys']['W0']
+    key, truth = two['keys']['W0'], ON_BOTTOM_TRUTH['W0']
+    assert key['value'] == pytest.approx(truth, rel=0.01)
+    assert key['low95'] <= truth <= key['high95']
+    assert len(two['statistics']) == 2
+    assert key['high95'] - key['low95'] < 0.9 * (one['high95'] - one['low95'])
+
+
 def test_eps1_needs_the_rop():
     """eps1 hardly moves the mean torque (T = a/2 (W0/zeta - W_f (1/zeta - mu gamma))): without
     the ROP its interval is several times wider than with it."""

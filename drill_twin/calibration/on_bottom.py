@@ -180,11 +180,15 @@ def calibrate_on_bottom(p: Params, logs: list[OnBottomLog], keys: list[FitKey],
         return np.hstack(cols)
 
     floor = (1e-6 * np.abs(target)) ** 2       # a periodic attractor: no spread at all
+    # the logs are independent draws: no covariance between two logs' statistics (the model's
+    # runs for two logs share their perturbations, so their scatter would say otherwise)
+    owner = np.concatenate([np.full(s.size, i) for i, (s, _) in enumerate(obs)])
+    same_log = (owner[:, None] == owner[None, :]).astype(float)
 
     def spread_cov(q: Params) -> tuple[np.ndarray, np.ndarray]:
         """(mean, Sigma) of single log-length windows at `q`: `spread` runs, the sensors added."""
         rows = stats(q, 100, spread)
-        cov = np.atleast_2d(np.cov(rows, rowvar=False)) + np.diag(sensor_var)
+        cov = np.atleast_2d(np.cov(rows, rowvar=False)) * same_log + np.diag(sensor_var)
         return rows.mean(axis=0), cov + np.diag(floor)
 
     def regression(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -211,7 +215,7 @@ def calibrate_on_bottom(p: Params, logs: list[OnBottomLog], keys: list[FitKey],
         coef, *_ = np.linalg.lstsq(A, np.array(values), rcond=None)
         dev = np.vstack(scatter)
         pooled = dev.T @ dev / max(1, dev.shape[0] - len(points))
-        return coef[0], coef[1:].T, pooled + np.diag(sensor_var) + np.diag(floor)
+        return coef[0], coef[1:].T, pooled * same_log + np.diag(sensor_var) + np.diag(floor)
 
     x = np.array([k.value(p) for k in keys], dtype=float)
     start = x.copy()
