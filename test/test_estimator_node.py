@@ -27,7 +27,7 @@ from drill_twin.interface.sim_params import measurement_sensors
 from drill_twin.model.params import load_params
 from drill_twin.model.simulator import Simulator
 from drill_twin.nodes._measurement import SurfaceSensors
-from conftest import SIM_STATS_PERIOD, readers_matched, sim_ready, sim_values, status_values
+from conftest import SIM_STATS_PERIOD, sim_ready, sim_values, status_values
 
 SIM, EST = 'drill_twin.nodes.sim', 'drill_twin.nodes.estimator'
 START_TIMEOUT = 40.0   # [s] node processes importing rclpy + numba on a loaded 2-core machine
@@ -86,8 +86,8 @@ def test_estimator_node_follows_the_bit_live(child_process, ros_context):
         # the monitor and the estimator, its joint_states the monitor, the estimator's outputs
         # the monitor (graph counts did not prove the writers had matched: samples are lost)
         return (sim_ready(diag, {T.DRIVE_MEASUREMENT: 2, T.JOINT_STATES: 1})
-                and readers_matched(status_values(diag, 'estimator: estimating'),
-                                    (T.ESTIMATE_BIT, T.ESTIMATE_STD, T.ESTIMATE_REGIME)))
+                and msgs.readers_matched(status_values(diag, 'estimator: estimating'),
+                                         (T.ESTIMATE_BIT, T.ESTIMATE_STD, T.ESTIMATE_REGIME)))
     try:
         assert mon.spin_until(ready, START_TIMEOUT), (est.proc.poll(), sim_values(diag),
                                                       status_values(diag, 'estimator: '

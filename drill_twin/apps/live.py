@@ -22,7 +22,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from drill_twin.interface.messages import joint_values
+from drill_twin.interface.messages import joint_values, readers_matched
 from drill_twin.interface.topics import NAMESPACE
 from drill_twin.model.signals import JOINTS
 from drill_twin.nodes.launch import ChildNode, Monitor, node_command, ros_env
@@ -469,9 +469,8 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             values = next((d for _, d in reversed(monitor.records['/diagnostics'])
                            if d and d.get('node') == f'{ns}/sim' and d.get('pid') == ours), {})
             readers = 2 if recording else 1     # us, and the recorder
-            return bool(values) and all(
-                int(values.get(f'readers {t[len(ns) + 1:]}', 0)) >= readers
-                for t in (joint, depth)) and (
+            return readers_matched(values, {t[len(ns) + 1:]: readers
+                                            for t in (joint, depth)}) and (
                 closed_loop or values.get('speed_command_last', 'none') != 'none')
 
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there

@@ -30,7 +30,8 @@ __all__ = ['MESSAGE_CLASSES', 'PUBLICATIONS', 'stamp_of', 'seconds_of', 'regime_
            'state_messages', 'joint_values', 'metrics_messages', 'params_message',
            'speed_command_msg', 'weight_command_msg', 'drive_measurement_msg',
            'drive_measurement_values', 'torque_command_msg', 'torque_command_values',
-           'diagnostics_msg', 'clock_msg', 'estimate_messages',
+           'diagnostics_msg', 'writer_readers', 'readers_matched', 'clock_msg',
+           'estimate_messages',
            'sampled_profile', 'profile_names', 'profile_message', 'profile_values',
            'stuck_message', 'stuck_values',
            'StringMarkers', 'z_rotation', 'speed_colour', 'STUCK_COLOUR']
@@ -256,6 +257,29 @@ def diagnostics_msg(name: str, hardware_id: str, level: int, message: str,
     if stamp is not None:
         arr.header.stamp = stamp
     return arr
+
+
+def writer_readers(publishers: dict[str, Any]) -> dict[str, int]:
+    """Return the /diagnostics values ``readers <topic>`` of a node's publishers (topic -> writer).
+
+    Each the readers its writer has matched (DDS matching, not the graph's count: a reader
+    counted here gets every sample published from now on), for the topics that have any.
+    """
+    counts = {topic: pub.get_subscription_count() for topic, pub in publishers.items()}
+    return {f'readers {topic}': n for topic, n in counts.items() if n > 0}
+
+
+def readers_matched(values: dict, readers) -> bool:
+    """Tell whether a node's /diagnostics `values` say its writers matched `readers`.
+
+    `readers`: a sequence of topics (one reader each) or a mapping topic -> how many, the
+    topics as the node names them (`writer_readers`). A client's own match or the graph's count
+    may come before the node's writer matched it, and the first samples then never reach it
+    (volatile): wait on these instead.
+    """
+    wanted = readers if isinstance(readers, dict) else dict.fromkeys(readers, 1)
+    return bool(values) and all(int(values.get(f'readers {t}', 0)) >= n
+                                for t, n in wanted.items())
 
 
 def _fmt(value: object) -> str:

@@ -36,8 +36,8 @@ class SimDiagnostics:
     parts : callable
         ``parts()`` -> dict with the node's pieces now: ``loop`` (`SteppingLoop`), ``drive``
         (`DriveLoop`), ``inbox`` (`CommandInbox`), ``flow`` (`FlowControl`), ``sim``
-        (`Simulator`), ``state`` (str), ``rtf`` (the factor asked) [-] and ``readers`` (topic ->
-        readers its writer matched, `StatePublisher.readers`).
+        (`Simulator`), ``state`` (str), ``rtf`` (the factor asked) [-] and ``readers`` (the
+        values ``readers <topic>``, `StatePublisher.readers`).
     """
 
     def __init__(self, node: Any, parts: Callable[[], dict]) -> None:
@@ -78,7 +78,7 @@ class SimDiagnostics:
             'pid': os.getpid(), **inbox.values(),
             'ack_waits': p['flow'].waits, 'model': sim.params.model,
             **drive.values(),
-            **{f'readers {topic}': n for topic, n in p['readers'].items()},
+            **p['readers'],
         }
         if s.overruns or s.slips:
             self._node.get_logger().warning(

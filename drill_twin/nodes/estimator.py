@@ -168,16 +168,8 @@ class EstimatorNode(Node):
                 't': last.get('t', math.nan), 'node': self.get_fully_qualified_name(),
                 'pid': os.getpid()}
 
-    def _readers(self) -> dict:
-        """Return 'readers <topic>' -> the readers its writer matched, for the topics with any.
-
-        DDS matching, not the graph: a client that must see every estimate waits for its count.
-        """
-        counts = {name: pub.get_subscription_count() for name, pub in self._pubs.items()}
-        return {f'readers {name}': n for name, n in counts.items() if n > 0}
-
     def _stats_callback(self) -> None:
-        v = {**self.values(), **self._readers()}
+        v = {**self.values(), **messages.writer_readers(self._pubs)}
         if not self.received:
             level, text = _WARN, 'no measurement yet'
         elif not v['estimate_valid']:

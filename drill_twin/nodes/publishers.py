@@ -63,13 +63,8 @@ class StatePublisher:
                 messages.stuck_message(t, x, stuck, self._names))
 
     def readers(self) -> dict[str, int]:
-        """Return topic -> the readers its writer has matched, for the topics that have any.
-
-        The writer's own count (DDS matching), not the graph's: a reader counted here gets every
-        sample published from now on (reliable); one the graph shows may not be matched yet.
-        """
-        counts = {topic: pub.get_subscription_count() for topic, pub in self._pubs.items()}
-        return {topic: n for topic, n in counts.items() if n > 0}
+        """Return the /diagnostics values ``readers <topic>`` (`messages.writer_readers`)."""
+        return messages.writer_readers(self._pubs)
 
     def publish_profile(self, built: tuple) -> None:
         """Publish what `profile_messages` built."""
