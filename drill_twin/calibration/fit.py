@@ -47,7 +47,7 @@ __all__ = ['Log', 'Calibration', 'calibrate', 'replay', 'fitted_params', 'MIN_WI
 
 #: the shortest fit window [s]
 MIN_WINDOW = 1.0
-_Z95 = 1.959963984540054
+Z95 = 1.959963984540054    # the standard normal's 97.5 % quantile: a 95 % interval's half, in std
 
 
 class _Stop(Exception):
@@ -402,8 +402,8 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
             if flat:
                 low[j], high[j] = k.low, k.high
             else:
-                low[j] = float(max(k.low, x[j] - _Z95 * sd[j]))
-                high[j] = float(min(k.high, x[j] + _Z95 * sd[j]))
+                low[j] = float(max(k.low, x[j] - Z95 * sd[j]))
+                high[j] = float(min(k.high, x[j] + Z95 * sd[j]))
                 if near.size:
                     low[j] = min(low[j], float(near[:, j].min()))
                     high[j] = max(high[j], float(near[:, j].max()))

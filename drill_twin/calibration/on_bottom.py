@@ -39,10 +39,11 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from drill_twin.calibration.fit import Calibration, fitted_params
+from drill_twin.calibration.fit import Z95, Calibration, fitted_params
 from drill_twin.calibration.keys import FitKey
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
+from drill_twin.model.signals import column
 from drill_twin.model.simulator import Simulator
 
 __all__ = ['OnBottomLog', 'STATISTICS', 'log_statistics', 'model_statistics',
@@ -52,7 +53,6 @@ __all__ = ['OnBottomLog', 'STATISTICS', 'log_statistics', 'model_statistics',
 MIN_LOG = 20.0
 #: the statistics: name, unit (each log gives the first, and the second with a rop column)
 STATISTICS = (('mean surface torque', 'N m'), ('mean ROP', 'm/s'))
-_Z95 = 1.959963984540054
 _PERIOD = 0.01     # [s] the twin's output sampling for the means
 #: seconds of the fitted twin's surface torque kept for the figure [s]
 SAMPLE = 2.0
@@ -96,18 +96,27 @@ def log_statistics(log: OnBottomLog) -> tuple[np.ndarray, np.ndarray]:
     return np.array(s), np.array(v)
 
 
+def _drilling(p: Params, log: OnBottomLog, settle: float, length: float, perturbation: float):
+    """(t from the end of settling [s], the trajectory's rows after it) of `p` drilling as `log`.
+
+    The ideal drive holds the log's mean speed from the paper's start, start perturbation
+    `perturbation` [-]; `settle` [s] of it are cut off, `length` [s] kept.
+    """
+    q = p.replace(Omega0=log.speed, top_drive='ideal')
+    tr = Simulator(q, 'paper', perturbation).run(settle + length, _PERIOD)
+    keep = tr.t > settle + 0.5 * _PERIOD
+    return tr.t[keep] - settle, tr.data[keep]
+
+
 def model_statistics(p: Params, log: OnBottomLog, settle: float, first: int, runs: int
                      ) -> np.ndarray:
     """Statistics of `runs` runs of `p` (rows; start perturbations (first + i) 1e-3) for `log`."""
-    q = p.replace(Omega0=log.speed, top_drive='ideal')
     rows = []
     for i in range(runs):
-        sim = Simulator(q, 'paper', _PERTURBATION * (first + i))
-        tr = sim.run(settle + log.duration, _PERIOD)
-        keep = tr.t > settle + 0.5 * _PERIOD
-        row = [float(np.mean(tr['surface_torque'][keep]))]
+        _, data = _drilling(p, log, settle, log.duration, _PERTURBATION * (first + i))
+        row = [float(np.mean(data[:, column('surface_torque')]))]
         if log.rop is not None:
-            row.append(float(np.mean(tr['v'][keep])))
+            row.append(float(np.mean(data[:, column('v')])))
         rows.append(row)
     return np.array(rows)
 
@@ -219,9 +228,8 @@ def calibrate_on_bottom(p: Params, logs: list[OnBottomLog], keys: list[FitKey],
 
     x = np.array([k.value(p) for k in keys], dtype=float)
     start = x.copy()
-    converged, reason, J, mean, cov_theta = False, '', None, None, None
+    converged, reason, J = False, '', None
     try:
-        state['phase'] = 'fit'
         for it in range(iterations):
             mean, J, sigma = regression(x)
             W = np.linalg.inv(sigma)
@@ -246,9 +254,10 @@ def calibrate_on_bottom(p: Params, logs: list[OnBottomLog], keys: list[FitKey],
         # the last step from the mean of `spread` runs, the model's mean at the fit the linear
         # prediction from there: the point's noise is then sd / sqrt(spread)
         mean_fit, sigma = spread_cov(fitted_params(p, keys, x))
-        info = _inverse(J.T @ np.linalg.inv(sigma) @ J)
-        if info is not None:
-            y = _step_into(p, keys, x, info @ (J.T @ np.linalg.inv(sigma) @ (target - mean_fit)))
+        W = np.linalg.inv(sigma)
+        cov_theta = _inverse(J.T @ W @ J)
+        if cov_theta is not None:
+            y = _step_into(p, keys, x, cov_theta @ (J.T @ W @ (target - mean_fit)))
             mean_fit, x = mean_fit + J @ (y - x), y
     except KeyboardInterrupt:
         converged, reason = False, 'interrupted (Ctrl-C): the point reached so far'
@@ -275,12 +284,12 @@ def _result(p, logs, keys, start, x, J, mean_fit, sigma, target, spread, settle,
         rms = float(np.sqrt(np.mean((r / np.sqrt(np.diag(sigma))) ** 2)))
         for j, k in enumerate(keys):
             std[j] = float(sd[j])
-            low[j] = float(max(k.low, x[j] - _Z95 * sd[j]))
-            high[j] = float(min(k.high, x[j] + _Z95 * sd[j]))
+            low[j] = float(max(k.low, x[j] - Z95 * sd[j]))
+            high[j] = float(min(k.high, x[j] + Z95 * sd[j]))
             for i in range(kn):
                 ok = 0 < sd[i] * sd[j] < math.inf
                 corr[j][i] = float(cov[j, i] / (sd[j] * sd[i])) if ok else math.nan
-            ident[j] = bool(_Z95 * sd[j] <= 0.5 * abs(x[j]))
+            ident[j] = bool(Z95 * sd[j] <= 0.5 * abs(x[j]))
             if not ident[j]:
                 notes.append(f'{k.name}: not identifiable from this log (its 95 % interval '
                              f'{low[j]:.4g} .. {high[j]:.4g} {k.unit})')
@@ -291,17 +300,14 @@ def _result(p, logs, keys, start, x, J, mean_fit, sigma, target, spread, settle,
             n = 1 if g.rop is None else 2
             # one run at the fit over the log's first SAMPLE seconds: the same stick-slip, not
             # the same phase (chaos)
-            sample = min(SAMPLE, g.duration)
-            tr = Simulator(q.replace(Omega0=g.speed, top_drive='ideal'), 'paper').run(
-                settle + sample, _PERIOD)
-            keep = tr.t > settle + 0.5 * _PERIOD
+            sample_t, sample = _drilling(q, g, settle, min(SAMPLE, g.duration), 0.0)
             traces.append({'name': g.name, 'log': target[i:i + n].tolist(),
                            'model': mean_fit[i:i + n].tolist(),
                            'spread': np.sqrt(np.diag(sigma))[i:i + n].tolist(),
                            'statistics': [s for s, _ in STATISTICS[:n]],
                            'units': [u for _, u in STATISTICS[:n]],
-                           'sample_t': tr.t[keep] - settle,
-                           'sample_torque': tr['surface_torque'][keep]})
+                           'sample_t': sample_t,
+                           'sample_torque': sample[:, column('surface_torque')]})
             i += n
     return Calibration(
         keys=[k.name for k in keys], units=[k.unit for k in keys], start=[float(v) for v in start],
