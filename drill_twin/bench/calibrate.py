@@ -93,11 +93,15 @@ def _one(seed: int, keys_text: str, duration: float, window: float, mcmc_steps: 
     base = load_params(CONFIG)
     t0 = time.perf_counter()
     c = calibrate(base, [log], keys, window=window, mcmc_steps=mcmc_steps)
-    wall = time.perf_counter() - t0
-    true = [k.value(truth) for k in keys]
-    return {'seed': seed, 'keys': c.keys, 'truth': true, 'values': c.values, 'low95': c.low95,
-            'high95': c.high95, 'identifiable': c.identifiable, 'converged': c.converged,
-            'chi2_dof': c.chi2_dof, 'runs': c.runs, 'wall': wall, 'noise': log.torque_noise}
+    return _row(seed, c, [k.value(truth) for k in keys], time.perf_counter() - t0, log)
+
+
+def _row(seed: int, c, truth: list[float], wall: float, log, **more) -> dict:
+    """One log's row of the table: the fit `c` against the true values, its wall time [s]."""
+    return {'seed': seed, **more, 'keys': c.keys, 'truth': truth, 'values': c.values,
+            'low95': c.low95, 'high95': c.high95, 'identifiable': c.identifiable,
+            'converged': c.converged, 'chi2_dof': c.chi2_dof, 'runs': c.runs, 'wall': wall,
+            'noise': log.torque_noise}
 
 
 def _one_on_bottom(seed: int, key: str, duration: float, use_rop: bool,
@@ -115,11 +119,8 @@ def _one_on_bottom(seed: int, key: str, duration: float, use_rop: bool,
     keys = fit_keys(key)
     t0 = time.perf_counter()
     c = calibrate_on_bottom(load_params(ON_BOTTOM_CONFIG), [log], keys)
-    wall = time.perf_counter() - t0
-    return {'seed': seed, 'case': key, 'keys': c.keys, 'truth': [k.value(truth) for k in keys],
-            'values': c.values, 'low95': c.low95, 'high95': c.high95,
-            'identifiable': c.identifiable, 'converged': c.converged, 'chi2_dof': c.chi2_dof,
-            'runs': c.runs, 'wall': wall, 'noise': log.torque_noise}
+    return _row(seed, c, [k.value(truth) for k in keys], time.perf_counter() - t0, log,
+                case=key)
 
 
 def _one_task(task: tuple) -> dict:
