@@ -160,25 +160,13 @@ def sim_values(records) -> dict:
     return status_values(records)
 
 
-def readers_matched(values: dict, readers) -> bool:
-    """Tell whether a node's /diagnostics `values` say its writers matched `readers`.
-
-    `readers`: a sequence of topics (one reader each) or a mapping topic -> how many. The
-    node's own view (``readers <topic>``): a monitor's graph (count_subscribers) or its reader's
-    match may come before the node's writer matched it, and the first samples then never reach
-    it (volatile).
-    """
-    wanted = readers if isinstance(readers, dict) else dict.fromkeys(readers, 1)
-    return bool(values) and all(int(values.get(f'readers {t}', 0)) >= n
-                                for t, n in wanted.items())
-
-
 def sim_ready(records, readers=(), speed=None) -> bool:
     """Tell whether the sim's /diagnostics say it is ready to be resumed.
 
     Its writers matched `readers` (`readers_matched`) and, if `speed` [rad/s] is given, it filed
     that speed command (it says so also while paused).
     """
+    from drill_twin.interface.messages import readers_matched
     values = sim_values(records)
     if not readers_matched(values, readers):
         return False
@@ -227,3 +215,24 @@ def record_sim_run(ros_context, child_process, duration, params=None, topics=Non
         mon.close()
     assert code == 0, out
     return {t: [m for _, m in mon.records[t]] for t in watched}
+
+
+def interrupt_calibrate(args, phase: str, pause: float = 0.0):
+    """Run ``drill-twin calibrate ARGS``, Ctrl-C it once its first progress line names `phase`.
+
+    `pause` [s] more after that line. Returns (exit code, stderr). The progress line comes
+    after 5 s of fitting: the fit must run longer than that.
+    """
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'calibrate', *args],
+                            cwd=root, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stderr.readline()
+        assert line.startswith(f'calibrate: {phase}'), line
+        time.sleep(pause)
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    return proc.returncode, stderr

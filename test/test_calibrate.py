@@ -185,23 +185,13 @@ def test_a_fit_stopped_by_its_run_budget_exits_1_and_writes_its_best_point(fitte
 
 
 def test_ctrl_c_writes_the_best_point_so_far_and_exits_130(fitted, tmp_path):
-    import signal
-    import time
+    from conftest import interrupt_calibrate
     _, csv, _, _ = fitted
     out = tmp_path / 'out'
-    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'calibrate', str(csv),
-                             '--config', str(WELL_B), '--fit', 'mu_s,ratio', '--window', '3',
-                             '--generations', '200', '--out', str(out)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        line = proc.stderr.readline()     # the first progress line: the search is running
-        assert line.startswith('calibrate: search'), line
-        time.sleep(0.5)
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        proc.kill()
-    assert proc.returncode == 130, stderr
+    code, stderr = interrupt_calibrate(  # while the search runs
+        [str(csv), '--config', str(WELL_B), '--fit', 'mu_s,ratio', '--window', '3',
+         '--generations', '200', '--out', str(out)], 'search', pause=0.5)
+    assert code == 130, stderr
     assert 'interrupted' in stderr and 'Traceback' not in stderr
     summary = json.loads((out / 'calibration.json').read_text())
     assert summary['converged'] is False and summary['reason'].startswith('interrupted')

@@ -152,23 +152,14 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(drilling, tmp_path, ca
 
 
 def test_ctrl_c_writes_the_point_reached_and_exits_130(drilling, tmp_path):
-    import signal
+    from conftest import interrupt_calibrate
     _, csv, _, _, _ = drilling
     out = tmp_path / 'out'
-    proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'calibrate', str(csv),
-                             '--config', str(PAPER), '--fit', 'W0', '--runs', '64',
-                             '--out', str(out)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        # the first progress line (after 5 s): the fit is running; 64 runs per point take
-        # longer than that
-        line = proc.stderr.readline()
-        assert line.startswith('calibrate: fit'), line
-        proc.send_signal(signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=60)
-    finally:
-        proc.kill()
-    assert proc.returncode == 130, stderr
+    # while the fit runs: 64 runs per point take longer than the first progress line's 5 s
+    code, stderr = interrupt_calibrate(
+        [str(csv), '--config', str(PAPER), '--fit', 'W0', '--runs', '64', '--out', str(out)],
+        'fit')
+    assert code == 130, stderr
     assert 'interrupted' in stderr and 'Traceback' not in stderr
     summary = json.loads((out / 'calibration.json').read_text())
     assert summary['converged'] is False and summary['reason'].startswith('interrupted')
