@@ -468,9 +468,13 @@ def _run(duration, params, specs, namespace, progress, log_dir, domain_id, disco
             # count may come first) and, open loop, it filed the controller's command
             values = next((d for _, d in reversed(monitor.records['/diagnostics'])
                            if d and d.get('node') == f'{ns}/sim' and d.get('pid') == ours), {})
-            readers = 2 if recording else 1     # us, and the recorder
-            return readers_matched(values, {t[len(ns) + 1:]: readers
-                                            for t in (joint, depth)}) and (
+            readers = {t[len(ns) + 1:]: 1 + int(recording) for t in (joint, depth)}  # us, it
+            # the measurement's readers: the drive controller (a first measurement it missed is
+            # published again 0.2 s later, and the bag then holds it twice), the recorder, and
+            # the estimator and us
+            readers[topics.DRIVE_MEASUREMENT] = (int(closed_loop) + int(recording)
+                                                 + 2 * int(estimating))
+            return readers_matched(values, readers) and (
                 closed_loop or values.get('speed_command_last', 'none') != 'none')
 
         def ready() -> bool:   # topics matched, commands flowing, every subscriber there
