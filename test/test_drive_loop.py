@@ -124,26 +124,41 @@ def test_lockstep_over_dds_equals_the_batch_run_also_after_a_reset(child_process
 
 def test_lockstep_timeout_holds_the_last_torque_and_says_so(child_process, tmp_path,
                                                             ros_context):
+    # 0.25 s: long enough that a live controller on a loaded host does not miss one (the
+    # comparison with the batch run below needs the loop to be the law's own until the kill)
     sim, ctl, mon = _start(child_process, tmp_path, ros_context,
-                           {'lockstep_timeout': 0.05, 'duration': 0.0, 'stats_period': 0.2})
+                           {'lockstep_timeout': 0.25, 'duration': 0.0, 'stats_period': 0.2})
     rec, diag = mon.records[DRIVE_MEASUREMENT], mon.records[DIAGNOSTICS]
     try:
         assert mon.spin_until(lambda: rec and rec[-1][1][0] >= 0.2, 60.0)
         ctl.proc.kill()          # the controller dies: no more commands
         ctl.proc.wait(5)
         n_dead = len(rec)
-        assert mon.spin_until(lambda: len(rec) >= n_dead + 12, 10.0)
+        assert mon.spin_until(lambda: len(rec) >= n_dead + 12, 20.0)
         # the sim's /diagnostics (every 0.2 s) count the missed periods: wait for one that has
         # them (a fixed 0.5 s assumed its timer ran on time on a busy host)
         assert mon.spin_until(lambda: int(sim_values(diag).get('missed_periods_total', 0))
-                              >= 10, 10.0)
+                              >= 10, 20.0)
         code, out = sim.stop(signal.SIGINT)
     finally:
         mon.close()
     assert code == 0, out
-    torques = np.array([r[1][2] for r in rec[n_dead + 2:]])
-    assert np.all(torques == torques[0])          # the last command, held
+    # Where the hold began is read from the data, not from the monitor's count at the kill (the
+    # monitor lags the sim by a few measurements on a busy host): a live law's torque changes
+    # every period, a held one repeats exactly, so the hold is the trailing run of one torque.
+    stamps, rows = _first_of_each_stamp(rec)
+    torque = rows[:, 1]
+    changed = np.flatnonzero(torque != torque[-1])
+    assert changed.size, 'the motor torque never changed: the law did not run'
+    first_held = changed[-1] + 1      # the first measurement carrying the last command
+    assert len(torque) - first_held >= 10, f'{len(torque) - first_held} held periods'
+    # up to it the loop is the law's own, bit-identical to the batch run (as in the test above):
+    # the torque held is the law's last command, not a default or a clipped value
+    t, batch, _ = _batch(stamps[first_held] + 0.01)
+    np.testing.assert_allclose(stamps[:first_held + 1], t[:first_held + 1], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(rows[:first_held + 1], batch[:first_held + 1])
     assert 'lockstep: no torque command' in out
+    assert f'holding {torque[-1]:.6g} N m' in out
     last = {kv.key: kv.value for kv in diag[-1][1].status[0].values}
     assert int(last['missed_periods_total']) >= 10
     assert diag[-1][1].status[0].level == b'\x01' or any(
