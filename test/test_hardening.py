@@ -134,13 +134,20 @@ def test_a_drive_loop_recording_at_factor_zero_keeps_every_message(ros_domain, t
     period = float(summary.diagnostics['control_period'])
     assert periods == round(3.0 / period)     # the whole run: t = 0 .. 3 s
     assert summary.missing() == {}, summary.format()
-    assert summary.recorded['top_drive/measurement'] == periods + 1
+    # every stamp t = 0 .. 3 s once at least: a lockstep sim re-sends the measurement it waits on
+    # after 0.2 s without its command (a controller slow to its first answer on a busy host), and
+    # the bag keeps that message too (a clean CI once held 1510 for 1509 stamps)
+    recorded = summary.recorded['top_drive/measurement']
+    assert recorded >= periods + 1
     assert summary.recorded['top_drive/torque_command'] >= periods
-    assert f'top_drive/measurement {periods + 1}' in summary.format()
+    assert f'top_drive/measurement {recorded}' in summary.format()
     with BagReader(tmp_path / 'bag') as bag:
         stamps = np.array(sorted(r.log_time_ns for r in bag
                                  if r.topic.endswith('top_drive/measurement'))) * 1e-9
-    assert np.diff(stamps).max() == pytest.approx(period, rel=1e-3)   # no gap anywhere
+    assert len(stamps) == recorded
+    unique = np.unique(stamps)
+    assert len(unique) == periods + 1 and 3.0 - period < unique[-1] <= 3.0
+    assert np.diff(unique).max() == pytest.approx(period, rel=1e-3)   # no gap anywhere
 
 
 # -- the simulator node: a second publisher, a stuck lockstep, a flood ---------------------------
