@@ -46,6 +46,15 @@ def test_a_synthetic_start_up_gives_back_mu_s_and_ratio_within_their_intervals()
         assert high - low < 0.2 * true, (name, low, high)
     # mu_s and ratio are told apart: not one combination of them
     assert abs(c.correlation[0][1]) < 0.99
+    # the runs the intervals are drawn from (region.png): the fit is one of them, inside the
+    # region, and the runs inside the 95 % region lie inside the intervals (each spans them)
+    assert c.evaluated.shape == (c.runs, 3)
+    assert np.min(np.abs(c.evaluated[:, 0] - c.cost)) <= 1e-9 * c.cost < c.region_limit
+    inside = c.evaluated[c.evaluated[:, 0] <= c.region_limit]
+    assert len(inside) >= 10
+    for j in range(2):
+        assert c.low95[j] <= inside[:, 1 + j].min() <= c.values[j] <= inside[:, 1 + j].max() \
+            <= c.high95[j]
 
 
 @pytest.fixture(scope='module')
@@ -64,10 +73,11 @@ def fitted(tmp_path_factory):
 def test_the_command_writes_the_yaml_json_and_figure(fitted):
     _, csv, out, r = fitted
     assert r.returncode == 0, r.stderr
-    for name in ('calibration.yaml', 'calibration.json', 'calibration.png'):
+    for name in ('calibration.yaml', 'calibration.json', 'calibration.png', 'region.png'):
         assert (out / name).is_file(), name
     summary = json.loads(r.stdout)
     assert summary == json.loads((out / 'calibration.json').read_text())
+    assert summary['files']['region'] == str(out / 'region.png')
     key = summary['keys']['well.mu_s']
     assert key['value'] == pytest.approx(0.33, rel=0.05)
     assert key['low95'] <= key['value'] <= key['high95']

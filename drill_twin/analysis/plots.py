@@ -23,7 +23,7 @@ from drill_twin.analysis.errors import AnalysisError
 from drill_twin.analysis.results import Spectrum
 
 __all__ = ['plot_omega', 'plot_spectrum', 'plot_compare', 'plot_forces', 'plot_panels',
-           'plot_space_time', 'new_figure', 'save_figure']
+           'plot_space_time', 'new_figure', 'new_grid', 'save_figure']
 
 _SIZE = (8.0, 4.5)    # figure size [in]
 _DPI = 120            # raster resolution [dots/in]
@@ -38,6 +38,13 @@ def new_figure(rows: int = 1, size: tuple[float, float] = _SIZE, sharex: bool = 
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
     return fig, list(axes)
+
+
+def new_grid(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    """Return a figure of `rows` x `cols` axes (a 2-D array of them); `size` [in], no pyplot."""
+    fig = Figure(figsize=size, layout='constrained')
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, cols, squeeze=False)
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = _DPI) -> Path:

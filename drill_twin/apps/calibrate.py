@@ -10,7 +10,8 @@ one parameter set (docs/calibration.md). Outputs in ``--out`` (default
 out/calibrate_<first log's stem>): calibration.yaml (the config with the fitted values, a
 parameter file every command takes), calibration.json (values, intervals, correlation,
 residuals, cost, runs, converged, why it stopped), calibration.png (logged and fitted surface
-torque, the logged speed, the residuals).
+torque, the logged speed, the residuals) and, off bottom, region.png (the runs inside the 95 %
+goodness-of-fit region, pair by pair: what the log tells apart).
 
 Bad input (a log without the columns, with units that cannot be read, too short, with gaps or
 NaN; a key that is not a parameter or is structural; bounds outside the schema): one line,
@@ -155,7 +156,7 @@ class _Progress:
 
 
 def write_outputs(result, p_fit, config: str, outdir: Path, logs) -> dict:
-    """Write calibration.yaml, calibration.json and calibration.png in `outdir`; their paths."""
+    """Write calibration.yaml, .json, .png (and region.png off bottom) in `outdir`; their paths."""
     import yaml
     outdir.mkdir(parents=True, exist_ok=True)
     files = {'yaml': outdir / 'calibration.yaml', 'json': outdir / 'calibration.json',
@@ -166,12 +167,14 @@ def write_outputs(result, p_fit, config: str, outdir: Path, logs) -> dict:
     raw = p_fit.as_dict()
     text = head + yaml.safe_dump(raw, sort_keys=False, default_flow_style=None, width=100)
     files['yaml'].write_text(text, encoding='utf-8')
-    files['json'].write_text(json.dumps(as_dict(result, logs, files), indent=2) + '\n',
-                             encoding='utf-8')
     if result.method == 'statistics':
         _figure_on_bottom(files['figure'], result, logs)
     else:
         _figure(files['figure'], result)
+        if _region_figure(outdir / 'region.png', result):
+            files['region'] = outdir / 'region.png'
+    files['json'].write_text(json.dumps(as_dict(result, logs, files), indent=2) + '\n',
+                             encoding='utf-8')
     return {k: str(v) for k, v in files.items()}
 
 
@@ -225,6 +228,67 @@ def _figure(path: Path, result) -> None:
     fit = ', '.join(f'{k} = {v:.4g}' for k, v in zip(result.keys, result.values))
     a.set_title(f'calibration: {fit} (residual RMS {result.rms:.0f} N m)', fontsize=9)
     save_figure(fig, path)
+
+
+def _region_figure(path: Path, result) -> bool:
+    """Plot what the log tells apart: the runs inside the 95 % goodness-of-fit region.
+
+    Two keys or more: each pair's runs inside the region (a round cloud: told apart; a thin
+    diagonal: only a combination is fixed), the fit and the 95 % intervals. One key: every run's
+    cost against it near the fit, with the region's limit (a flat profile: not identifiable).
+    False (nothing written) without a region (no intervals: Ctrl-C before them, or on bottom).
+    """
+    from drill_twin.analysis.plots import new_figure, new_grid, save_figure
+    ev, limit = result.evaluated, result.region_limit
+    if ev is None or not math.isfinite(limit) or not ev.size:
+        return False
+    kn = len(result.keys)
+    label = [f'{k} [{u}]' for k, u in zip(result.keys, result.units)]
+    if kn == 1:
+        fig, (ax,) = new_figure(1, (6.5, 3.8))
+        lo, hi, x = result.low95[0], result.high95[0], result.values[0]
+        span = max(hi - lo, 1e-3 * abs(x), 1e-12)
+        near = ev[(ev[:, 1] >= lo - 2 * span) & (ev[:, 1] <= hi + 2 * span)]
+        ax.plot(near[:, 1], near[:, 0], '.', ms=3, color='tab:blue', label='runs')
+        ax.axhline(limit, color='tab:red', lw=1.0, ls='--',
+                   label=f'95 % goodness-of-fit region: cost <= {limit:.4g}')
+        ax.axvspan(lo, hi, color='tab:red', alpha=0.12, lw=0, label='95 % interval')
+        ax.set_yscale('log')
+        ax.set_xlabel(label[0])
+        ax.set_ylabel('cost (chi-square of the blocks)')
+        ax.legend(loc='upper right', fontsize=7)
+        ax.set_title(f'{result.keys[0]}: the cost near the fit', fontsize=9)
+        return bool(save_figure(fig, path))
+    inside = ev[ev[:, 0] <= limit]
+    fig, axes = new_grid(kn - 1, kn - 1, (2.9 * (kn - 1) + 1.2, 2.6 * (kn - 1) + 0.8))
+    for i in range(1, kn):          # rows: y = key i; columns: x = key j < i
+        for j in range(kn - 1):
+            ax = axes[i - 1, j]
+            if j >= i:
+                ax.set_visible(False)
+                continue
+            ax.plot(inside[:, 1 + j], inside[:, 1 + i], '.', ms=2.5, alpha=0.5,
+                    color='tab:blue', label=f'{len(inside)} runs in the 95 % region')
+            ax.add_patch(_interval_box(result, j, i))
+            ax.plot(result.values[j], result.values[i], '+', ms=10, mew=1.5, color='tab:red',
+                    label='fit; its 95 % intervals')
+            ax.set_title(f'correlation {result.correlation[i][j]:+.2f}', fontsize=8)
+            if i == kn - 1:
+                ax.set_xlabel(label[j])
+            if j == 0:
+                ax.set_ylabel(label[i])
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(loc='best', fontsize=6)
+    fig.suptitle('what the log tells apart: runs inside the 95 % goodness-of-fit region',
+                 fontsize=9)
+    return bool(save_figure(fig, path))
+
+
+def _interval_box(result, j: int, i: int):
+    """The rectangle of keys j (x) and i (y) 95 % intervals (a matplotlib patch)."""
+    from matplotlib.patches import Rectangle
+    x0, x1, y0, y1 = result.low95[j], result.high95[j], result.low95[i], result.high95[i]
+    return Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls='--', lw=0.8, color='tab:red')
 
 
 def _figure_on_bottom(path: Path, result, logs) -> None:

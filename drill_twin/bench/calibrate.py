@@ -7,7 +7,7 @@ quantum, 20 ms delay; seed = log index), each fitted alone by `drill-twin calibr
 the config's values, the torque noise estimated from the log as the command does. Prints per key
 the truth, the mean fit, the largest |error| [%], how many 95 % intervals cover the truth, and
 the wall time per fit. ``--write-logs DIR`` also writes the logs as rig CSVs (the docs' commands
-fit them).
+fit them); ``--plot FILE`` draws each log's error and 95 % interval per key (`plot_recovery`).
 
 ``--on-bottom``: the paper's string drilling (config/paper.yaml), one case per key of
 `ON_BOTTOM_TRUTH` (that key away from the paper's value, the others at it): N seeded logs of
@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Optional
 
 __all__ = ['TRUTH', 'ON_BOTTOM_TRUTH', 'make_log', 'make_on_bottom_log', 'write_csv',
-           'run_bench', 'run_bench_on_bottom', 'format_table', 'add_arguments']
+           'run_bench', 'run_bench_on_bottom', 'format_table', 'plot_recovery', 'add_arguments']
 
 CONFIG = 'config/well_b.yaml'
 #: the synthetic logs' true values (the config has 0.3, 0.65, 0.0833)
@@ -226,6 +226,47 @@ def format_table(b: dict) -> str:
     return '\n'.join(out)
 
 
+def plot_recovery(b: dict, path) -> Path:
+    """Plot each log's fitted value and 95 % interval per key, relative to the truth [%].
+
+    One panel per key (per case on bottom): the logs' errors with their intervals as bars (red
+    where the interval misses the truth), the +-5 % band of the issue's target shaded.
+    """
+    import numpy as np
+    from matplotlib.ticker import MaxNLocator
+
+    from drill_twin.analysis.plots import new_figure, save_figure
+    table = b['table']
+    fig, axes = new_figure(len(table), (8.0, 1.9 * len(table) + 0.6), sharex=True)
+    for ax, entry in zip(axes, table):
+        rows = [r for r in b['rows'] if entry['key'] in r['keys']
+                and r['truth'][r['keys'].index(entry['key'])] == entry['truth']]
+        j = rows[0]['keys'].index(entry['key'])
+        truth = entry['truth']
+        seed = np.array([r['seed'] for r in rows])
+        rel = lambda x: 100.0 * (np.array(x, dtype=float) - truth) / abs(truth)  # noqa: E731
+        val = rel([r['values'][j] for r in rows])
+        lo, hi = rel([r['low95'][j] for r in rows]), rel([r['high95'][j] for r in rows])
+        miss = (lo > 0) | (hi < 0)
+        ax.axhspan(-5.0, 5.0, color='tab:green', alpha=0.12, lw=0, label='within 5 %')
+        ax.axhline(0.0, color='k', lw=0.6)
+        for sel, color, label in ((~miss, 'tab:blue', '95 % interval covers the truth'),
+                                  (miss, 'tab:red', 'misses it')):
+            if sel.any():
+                ax.errorbar(seed[sel], val[sel], yerr=[val[sel] - lo[sel], hi[sel] - val[sel]],
+                            fmt='o', ms=3.5, lw=1.0, capsize=2, color=color, label=label)
+        ax.set_ylabel(f'{entry["key"]}\nfit - truth [%]')
+        ax.set_title(f'{entry["key"]} (truth {truth:.4g}): within 5 % in '
+                     f'{entry["within_5pct"]} of {entry["logs"]}, covered in '
+                     f'{entry["covered"]} of {entry["logs"]}', fontsize=8)
+        ax.legend(loc='upper right', fontsize=6, ncol=3)
+        low, high = ax.get_ylim()
+        ax.set_ylim(min(low, -7.0), max(high, 7.0))
+    axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    axes[-1].set_xlabel('log (seed)')
+    return save_figure(fig, path)
+
+
 def _cmd(args: argparse.Namespace) -> int:
     import sys
 
@@ -256,7 +297,11 @@ def _cmd(args: argparse.Namespace) -> int:
         b = run_bench(args.logs, keys, args.window, args.mcmc_steps, args.workers,
                       args.write_logs, progress)
     from drill_twin.pipeline.batch import json_ready
+    if args.plot:
+        b['figure'] = str(plot_recovery(b, args.plot))
     print(json.dumps(json_ready(b), indent=2) if args.json else format_table(b))
+    if args.plot and not args.json:
+        print(f'figure: {b["figure"]}')
     return 0
 
 
@@ -277,5 +322,7 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
     sp.add_argument('--workers', type=int, default=2, help='fits side by side (1 or 2; '
                     'default 2)')
     sp.add_argument('--write-logs', metavar='DIR', help='also write the logs as rig CSVs here')
+    sp.add_argument('--plot', metavar='FILE', help='also draw each log\'s error and 95 %% '
+                    'interval per key (PNG)')
     sp.add_argument('--json', action='store_true', help='print JSON instead of text')
     return sp

@@ -101,6 +101,10 @@ class Calibration:
     interval_method: str = 'covariance'
     traces: list[dict] = field(default_factory=list, repr=False)
     method: str = 'replay'    # replay: off-bottom start-ups; statistics: on bottom
+    #: every run's cost and key values, one row each: (cost, value of key 0, key 1, ...)
+    evaluated: Optional[np.ndarray] = field(default=None, repr=False)
+    #: the cost under which a run lies in the 95 % goodness-of-fit region (NaN: none found)
+    region_limit: float = math.nan
 
 
 def fitted_params(p: Params, keys: list[FitKey], values) -> Params:
@@ -380,7 +384,7 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
     nan = [math.nan] * kn
     std, low, high, corr = list(nan), list(nan), list(nan), [list(nan) for _ in range(kn)]
     ident, notes, flats = [False] * kn, [], [False] * kn
-    rho, method = math.nan, 'none'
+    rho, method, limit = math.nan, 'none', math.nan
     if out['jac'] is not None:
         r0, J = out['jac']
         cost = float(r0 @ r0)
@@ -446,4 +450,6 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         identifiable=ident, notes=notes, cost=cost, chi2_dof=chi2, rho=rho,
         rms=math.sqrt(sq / max(1, count)), runs=state['runs'], converged=out['converged'],
         reason=out['reason'], elapsed=time.monotonic() - state['t0'], window=window,
-        block=block, logs=[g.name for g in logs], interval_method=method, traces=traces)
+        block=block, logs=[g.name for g in logs], interval_method=method, traces=traces,
+        evaluated=np.array([[c, *v] for c, v in state['evals']], dtype=float).reshape(-1, kn + 1),
+        region_limit=limit)
