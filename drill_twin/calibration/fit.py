@@ -350,8 +350,8 @@ def _mcmc(residual, keys: list[FitKey], x, region: list, limit: float, walkers: 
           steps: int, seed: int):
     """Sample the goodness-of-fit region with emcee: uniform inside (cost <= `limit`), 0 out.
 
-    The walkers start on the region's runs found so far (`region`: points, the fit first;
-    copies, nudged by 1e-6 relative, where there are fewer than walkers); the stretch move
+    The walkers start on distinct runs of the region found so far (`region`: points, the fit
+    first; copies of the fit, nudged by 1e-6 relative, where there are fewer); the stretch move
     spreads them over the region, along its valleys. All samples, the first steps too, are
     points of the region (`residual` records them).
     """
@@ -366,11 +366,15 @@ def _mcmc(residual, keys: list[FitKey], x, region: list, limit: float, walkers: 
         return 0.0 if float(r @ r) <= limit else -np.inf
 
     rng = np.random.default_rng(seed)
-    pts = np.asarray(region if len(region) else [x], dtype=float)
-    pick = rng.permutation(len(pts))[:walkers] if len(pts) >= walkers else \
-        rng.integers(0, len(pts), walkers)
-    p0 = pts[pick] * (1.0 + 1e-6 * rng.standard_normal((walkers, pts.shape[1])))
-    p0 = np.clip(p0, lo, hi)
+    x = np.asarray(x, dtype=float)
+    pts = np.unique(np.asarray(region if len(region) else [x], dtype=float), axis=0)
+    if len(pts) >= walkers:
+        p0 = pts[rng.permutation(len(pts))[:walkers]]
+    else:
+        # copies of the fit, nudged: a nudged point of the region's edge may lie outside it,
+        # and a walker started outside (log_prob -inf) never moves (emcee: -inf - -inf)
+        copies = x * (1.0 + 1e-6 * rng.standard_normal((walkers - len(pts), x.size)))
+        p0 = np.clip(np.vstack([pts, copies]), lo, hi)
     sampler = emcee.EnsembleSampler(walkers, pts.shape[1], log_prob)
     sampler.random_state = np.random.RandomState(seed).get_state()
     sampler.run_mcmc(p0, steps, progress=False, skip_initial_state_check=True)
