@@ -234,10 +234,13 @@ def _region_figure(path: Path, result) -> bool:
     """Plot what the log tells apart: the runs inside the 95 % goodness-of-fit region.
 
     Two keys or more: each pair's runs inside the region (a round cloud: told apart; a thin
-    diagonal: only a combination is fixed), the fit and the 95 % intervals. One key: every run's
+    diagonal: only a combination is fixed), the fit and the 95 % intervals, titled with the
+    correlation at the fit (the covariance's) and that of the runs shown (the region's shape,
+    which a jagged cost makes differ; the runs are not a uniform sample). One key: every run's
     cost against it near the fit, with the region's limit (a flat profile: not identifiable).
     False (nothing written) without a region (no intervals: Ctrl-C before them, or on bottom).
     """
+    import numpy as np
     from drill_twin.analysis.plots import new_figure, new_grid, save_figure
     ev, limit = result.evaluated, result.region_limit
     if ev is None or not math.isfinite(limit) or not ev.size:
@@ -272,7 +275,12 @@ def _region_figure(path: Path, result) -> bool:
             ax.add_patch(_interval_box(result, j, i))
             ax.plot(result.values[j], result.values[i], '+', ms=10, mew=1.5, color='tab:red',
                     label='fit; its 95 % intervals')
-            ax.set_title(f'correlation {result.correlation[i][j]:+.2f}', fontsize=8)
+            spread = (len(inside) > 2 and np.ptp(inside[:, 1 + j]) > 0
+                      and np.ptp(inside[:, 1 + i]) > 0)
+            of_runs = np.corrcoef(inside[:, 1 + j], inside[:, 1 + i])[0, 1] if spread \
+                else math.nan
+            ax.set_title(f'correlation {result.correlation[i][j]:+.2f} at the fit, '
+                         f'{of_runs:+.2f} of these runs', fontsize=8)
             if i == kn - 1:
                 ax.set_xlabel(label[j])
             if j == 0:
@@ -285,7 +293,7 @@ def _region_figure(path: Path, result) -> bool:
 
 
 def _interval_box(result, j: int, i: int):
-    """The rectangle of keys j (x) and i (y) 95 % intervals (a matplotlib patch)."""
+    """Return the rectangle of keys j (x) and i (y) 95 % intervals (a matplotlib patch)."""
     from matplotlib.patches import Rectangle
     x0, x1, y0, y1 = result.low95[j], result.high95[j], result.low95[i], result.high95[i]
     return Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls='--', lw=0.8, color='tab:red')
