@@ -41,6 +41,7 @@ import numpy as np
 from drill_twin.calibration.keys import FitKey
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
+from drill_twin.model.signals import column
 from drill_twin.model.simulator import Simulator
 
 __all__ = ['Log', 'Calibration', 'calibrate', 'replay', 'fitted_params', 'MIN_WINDOW']
@@ -48,6 +49,7 @@ __all__ = ['Log', 'Calibration', 'calibrate', 'replay', 'fitted_params', 'MIN_WI
 #: the shortest fit window [s]
 MIN_WINDOW = 1.0
 Z95 = 1.959963984540054    # the standard normal's 97.5 % quantile: a 95 % interval's half, in std
+_SURFACE = column('surface_torque')
 
 
 class _Stop(Exception):
@@ -121,10 +123,8 @@ def replay(p: Params, log: Log, samples: int) -> np.ndarray:
     sim = Simulator(q, 'paper')
     out = np.empty(samples)
     out[0] = sim.state().surface_torque
-    w, h = log.theta_dot, log.step
-    for k in range(1, samples):
-        sim.set_command(top_drive_speed=0.5 * (w[k - 1] + w[k]))
-        out[k] = sim.step(h).surface_torque
+    w = log.theta_dot[:samples]
+    out[1:] = sim.follow_speed(0.5 * (w[:-1] + w[1:]), log.step)[:, _SURFACE]
     return out
 
 

@@ -30,7 +30,7 @@ sampled at its control period.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 from typing import Callable
 
 import numpy as np
@@ -226,6 +226,10 @@ class Simulator:
                self._tau_m if mode == TOP_INERTIA else self._reference)
         done = self.scheme.advance(n_steps, dt, mode, top, self._command.W0, out, out_every,
                                    self._last_row)
+        return self._checked_state(done, n_steps, dt)
+
+    def _checked_state(self, done: int, n_steps: int, dt: float) -> BitState:
+        """Return the state in `_last_row` after an advance of `done` of `n_steps`; check it."""
         state = BitState(*self._last_row[0])
         if done < n_steps:
             bad = [name for name in ('omega', 'v', 'U', 'T', 'W')
@@ -304,6 +308,46 @@ class Simulator:
         interpolate_rows(grid, np.array([target]), _GRID_TOL, row)
         self._last = BitState(*row[0])
         return self._last
+
+    def follow_speed(self, speeds: np.ndarray, h: float) -> np.ndarray:
+        """Impose the top-drive speed ``speeds[k]`` [rad/s] over the k-th step of `h` [s].
+
+        Returns the output rows at the steps' ends (len(speeds) x the columns of
+        `signals.SIGNALS`), equal bit for bit to ``set_command(top_drive_speed=speeds[k])``
+        then ``step(h)`` per k, in one compiled call where the scheme offers one
+        (`TorsionScheme.follow_speed`; a replay of a log's speed), else by that loop. The ideal
+        drive only; a speed outside the limits is refused before any step, as `set_command`
+        refuses it; ModelError where the loop would raise it.
+        """
+        if self._top_mode != TOP_SPEED:
+            raise ConfigError('top_drive', self.top_drive, 'ideal (follow_speed imposes the speed)')
+        if not (math.isfinite(h) and h > 0.0):
+            raise ConfigError('duration', h, 'a finite time > 0 s')
+        speeds = np.ascontiguousarray(speeds, dtype=np.float64)
+        limit, W0 = self.params.top_drive_speed_max, self._command.W0
+        for bad in speeds[~(np.abs(speeds) <= limit)]:
+            check_command(self.params, float(bad), W0)   # raises: not finite or beyond the limit
+        rows = np.empty((speeds.size, len(COLUMNS)))
+        got = None
+        if self.fixed_step and speeds.size and h < _CHUNK_STEPS * self.max_step:
+            _check_steps(math.ceil(h / self.max_step) + 1, h, self.max_step)
+            limits = np.full(len(COLUMNS), math.inf)
+            for name, bound in _PLAUSIBLE.items():
+                limits[column(name)] = bound
+            got = self.scheme.follow_speed(speeds, h, self._t_target, _GRID_TOL, W0, limits,
+                                           MAX_INDENTATION, self._prev_row, self._last_row, rows)
+        if got is None:
+            for k, speed in enumerate(speeds):
+                self.set_command(top_drive_speed=float(speed))
+                rows[k] = astuple(self.step(h))
+            return rows
+        k, self._t_target, asked, done = got
+        self._command = Command(float(speeds[min(k, speeds.size - 1)]), W0)
+        if k < speeds.size:
+            self._checked_state(done, asked, self.max_step)   # raises the loop's ModelError
+            raise RuntimeError(f'follow_speed stopped at sample {k} on a state that passes')
+        self._last = BitState(*rows[-1])
+        return rows
 
     def step_grid(self, n_steps: int) -> BitState:
         """Advance exactly `n_steps` steps of a fixed-step scheme; return the grid state reached.

@@ -25,7 +25,8 @@ Methods: ``__init__(params, start, perturbation)`` (the state at t = 0, `start` 
 `node_torques`, `rock_surface`, `set_damping`, and the class methods `step_for` and
 `grid_points`. Properties: `max_step`, `top_inertia`, `axial`, `bit_angle`. With defaults a
 scheme may keep: `stuck` (the nodes side friction holds still; none without side friction) and
-`own_drive` (False: the scheme runs no drive law of its own).
+`own_drive` (False: the scheme runs no drive law of its own) and `follow_speed` (None: no
+compiled loop over imposed speeds; `Simulator.follow_speed` then steps sample by sample).
 
 Output rows: `advance` writes every column of `signals.SIGNALS` by name (each scheme's row
 writer assigns ``out[row, column(name)]`` once per signal, `test_schemes` checks that no column
@@ -132,6 +133,23 @@ class TorsionScheme(ABC):
         The default: no side friction, so no node is held (all False).
         """
         return np.zeros(len(self.profile()[0]), dtype=bool)
+
+    def follow_speed(self, speeds: np.ndarray, sample_dt: float, target: float, tol: float,
+                     W0: float, limits: np.ndarray, max_depth: float, prev: np.ndarray,
+                     last: np.ndarray, rows: np.ndarray) -> tuple[int, float, int, int] | None:
+        """Impose `speeds` [rad/s] sample by sample in one compiled call; None: not offered.
+
+        The fast path of `Simulator.follow_speed` for a `fixed_step` scheme, equal bit for bit
+        to its loop of `step` under TOP_SPEED: the time asked for, `target` [s], grows by
+        `sample_dt` per sample; the grid advances to the first grid time at or after it (to
+        `tol` of a step) with `speeds[k]` held; ``rows[k]`` is the output row interpolated
+        there from `prev` (the grid state before the last step) and `last`. After every
+        advance it checks what `Simulator` checks: finiteness, |omega|, |v|, |U| within
+        `limits` and the bit no deeper than `max_depth` [m] below the rock it meets. Returns
+        (samples done, target, steps asked, steps done) of the last advance: fewer samples when
+        a check failed (`last` then holds the state that failed it). The default offers none.
+        """
+        return None
 
     @property
     def own_drive(self) -> bool:

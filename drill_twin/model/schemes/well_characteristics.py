@@ -43,13 +43,14 @@ from drill_twin.model._jit import njit
 from drill_twin.model.bit_rock import law_vector
 from drill_twin.model.bit_solve import bit_solve_switched
 from drill_twin.model.cutting import (CHARACTERISTIC, SCHEMES, advance_surface, depth_ahead,
-                                      initial_surface)
+                                      initial_surface, surface_ahead)
 from drill_twin.model.params import Params
 from drill_twin.model.schemes.base import TOP_INERTIA, TOP_SPEED, TorsionScheme
+from drill_twin.model.schemes.characteristics import interpolate_rows
 from drill_twin.model.signals import column
 from drill_twin.model.well import Well, WellGrid, grid_arrays, grid_step
 
-__all__ = ['WellCharacteristics', 'advance_well', 'well_of', 'initial_profile']
+__all__ = ['WellCharacteristics', 'advance_well', 'follow_well', 'well_of', 'initial_profile']
 
 (_B_THETA, _B_PHI, _B_HIST, _B_OM_PREV, _B_PHI_PREV, _B_V_PREV, _B_U_PREV, _B_SURFACE,
  _B_TAU_M, _B_SP, _B_INTEG, _B_DOWN_BIT_OLD) = range(12)
@@ -250,6 +251,52 @@ def advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law
     return done
 
 
+@njit
+def _passes(done, asked, last, limits, surf, cut, scheme, sector, max_depth):
+    """Tell whether an advance passed the `Simulator`'s checks (`TorsionScheme.follow_speed`)."""
+    if done < asked:
+        return False
+    for c in range(last.shape[1]):
+        if abs(last[0, c]) > limits[c]:
+            return False
+    return last[0, _C_U] - surface_ahead(scheme, surf, cut, sector, last[0, _C_PHI]) <= max_depth
+
+
+@njit
+def follow_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law, scheme, sector,
+                M, coef, W0, speeds, sample_dt, target, tol, limits, max_depth, prev, last,
+                rows):
+    """`advance_well` sample by sample under imposed speeds (`TorsionScheme.follow_speed`).
+
+    The same steps, checks and interpolation as `Simulator.step` per sample, in one call.
+    """
+    dt = coef[_K_DT]
+    no_rows = np.empty((0, last.shape[1]))
+    grid = np.empty((2, last.shape[1]))
+    at = np.empty(1)
+    for k in range(speeds.shape[0]):
+        target += sample_dt
+        n = max(0, int(math.ceil((target - ax[0]) / dt - tol)))
+        if n > 1:
+            done = advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law,
+                                scheme, sector, M, coef, TOP_SPEED, speeds[k], W0, n - 1, 0,
+                                no_rows, last)
+            if not _passes(done, n - 1, last, limits, surf, cut, scheme, sector, max_depth):
+                return k, target, n - 1, done
+        if n > 0:
+            prev[0, :] = last[0, :]
+            done = advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law,
+                                scheme, sector, M, coef, TOP_SPEED, speeds[k], W0, 1, 0,
+                                no_rows, last)
+            if not _passes(done, 1, last, limits, surf, cut, scheme, sector, max_depth):
+                return k, target, 1, done
+        grid[0, :] = prev[0, :]
+        grid[1, :] = last[0, :]
+        at[0] = target
+        interpolate_rows(grid, at, tol, rows[k:k + 1])
+    return speeds.shape[0], target, 0, 0
+
+
 def well_of(params: Params) -> Well:
     """Return the parameters' well, or the paper string as a vertical well without losses.
 
@@ -396,6 +443,18 @@ class WellCharacteristics(TorsionScheme):
                             self.cutting,
                             p.derived.sector, p.M, self.coef, top_mode, float(command),
                             float(W0), int(n_steps), int(out_every), out, last)
+
+    def follow_speed(self, speeds: np.ndarray, sample_dt: float, target: float, tol: float,
+                     W0: float, limits: np.ndarray, max_depth: float, prev: np.ndarray,
+                     last: np.ndarray, rows: np.ndarray) -> tuple[int, float, int, int]:
+        """`follow_well` (`TorsionScheme.follow_speed`)."""
+        g, p = self.grid, self.params
+        k, target, asked, done = follow_well(
+            self.down, self.up, self.om, g.Z_up, g.Z_down, g.F_s, self.F_d, g.D, self.inv_A,
+            self.bnd, self.ax, self.surf, self.cut, self.law, self.cutting, p.derived.sector,
+            p.M, self.coef, float(W0), speeds, float(sample_dt), float(target), float(tol),
+            limits, float(max_depth), prev, last, rows)
+        return int(k), float(target), int(asked), int(done)
 
     def set_damping(self, damping: float) -> None:
         """Set the damper's impedance [N m s/rad]."""
