@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from drill_twin.apps.estimate import noise_level
-from drill_twin.bench.calibrate import make_log, write_csv
+from drill_twin.bench.calibrate import make_downhole_log, make_log, write_csv
 from drill_twin.calibration import Log, calibrate, fit_keys
 from drill_twin.model.params import load_params
 
@@ -150,6 +150,8 @@ HEADER = 't [s],theta_dot [rad/s],surface_torque [N m]'
     ('--fit friction', 'a parameter key'),
     ('--fit N1', 'structural'),
     ('--bounds ratio=0.5:1.5', 'ratio'),
+    ('--downhole without an omega column', 'downhole bit speed'),
+    ('--downhole with a NaN in omega', 'downhole omega'),
 ])
 def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, clean_rows, case, message):
     rows, header, fit, extra = clean_rows.copy(), HEADER, 'mu_s', []
@@ -165,6 +167,12 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, clean_rows, 
         rows = np.concatenate([rows[:200], rows[260:]])
     elif case.startswith('--fit'):
         fit = case.split()[1]
+    elif case.startswith('--downhole'):
+        extra = ['--downhole']
+        if 'NaN' in case:
+            rows = np.column_stack([rows, np.full(len(rows), 4.0)])
+            rows[300, 3] = math.nan
+            header += ',omega [rad/s]'
     else:
         fit, extra = 'ratio', case.split()
     log = _csv(tmp_path / 'log.csv', header, rows)
@@ -207,3 +215,31 @@ def test_ctrl_c_writes_the_best_point_so_far_and_exits_130(fitted, tmp_path):
     assert summary['converged'] is False and summary['reason'].startswith('interrupted')
     best = summary['keys']['well.mu_s']['value']
     assert load_params(out / 'calibration.yaml').well.mu_s == pytest.approx(best, rel=1e-12)
+
+
+def test_a_downhole_bit_speed_is_fitted_too_and_narrows_c_v(tmp_path):
+    """Seed 0, c_v = 0.12, a memory tool's bit speed (noise 1 % of Omega0) in the CSV.
+
+    --downhole reads it (its noise estimated within 15 %) and fits it too: c_v's interval is
+    less than half as wide as from the surface alone on the same log and search (the bit's
+    speed shows the damping the surface torque mixes with friction).
+    """
+    stream, p, omega = make_downhole_log(0, 10.5, 0.01, {'well.c_v': 0.12})
+    csv = write_csv(tmp_path / 'startup.csv', stream, omega)
+    fits = {}
+    for mode in ('--downhole', '--surface'):
+        out = tmp_path / mode.strip('-')
+        r = drill_twin('calibrate', str(csv), '--config', str(WELL_B), '--fit', 'c_v',
+                       '--generations', '3', '--mcmc-steps', '0', '--out', str(out), '--json',
+                       *([mode] if mode == '--downhole' else []))
+        assert r.returncode == 0, r.stderr
+        fits[mode] = json.loads(r.stdout)
+        assert (out / 'calibration.png').is_file()
+    down, surface = fits['--downhole'], fits['--surface']
+    assert down['logs'][0]['omega_noise'] == pytest.approx(0.01 * p.Omega0, rel=0.15)
+    assert 'omega_noise' not in surface['logs'][0]
+
+    def width(fit):
+        key = fit['keys']['well.c_v']
+        return key['high95'] - key['low95']
+    assert 0.0 < width(down) < 0.5 * width(surface)

@@ -33,17 +33,35 @@ from drill_twin.errors import ConfigError
 __all__ = ['add_arguments', 'run_calibrate', 'read_logs', 'write_outputs', 'format_result']
 
 
-def _clean_stream(path: str):
-    """Return the surface stream of a log, refused (ConfigError) unless one clean stretch."""
+def _clean_stream(path: str, with_downhole: bool = False):
+    """Return the surface stream of a log, refused (ConfigError) unless one clean stretch.
+
+    Returns (stream, with `with_downhole` the downhole bit speed [rad/s] on its stamps, if the
+    log has one, else None).
+    """
     from drill_twin.apps.estimate import read_input
     from drill_twin.estimation.stream import check_stream
-    stream, _ = read_input(path)
+    stream, truth = read_input(path)
     segments, notes = check_stream(stream)
     if notes or len(segments) != 1 or segments[0] != (0, stream.t.size):
         why = notes[0].split(': ', 1)[-1] if notes else 'not one clean stretch'
         raise ConfigError('log', path, f'a log without gaps, NaN or rate changes (the fit '
                           f'reads every sample; cut it to a clean stretch): {why}')
-    return stream
+    if not with_downhole:
+        return stream, None
+    return stream, None if truth is None else _downhole_on(stream.t, *truth, path)
+
+
+def _downhole_on(t, t_omega, omega, path: str):
+    """Return the downhole bit speed `omega` (at `t_omega`) on the stamps `t`, or refuse it."""
+    import numpy as np
+    tol = 1e-6 * (t[-1] - t[0])
+    finite = np.isfinite(t_omega) & np.isfinite(omega)
+    if not (np.all(finite) and t_omega.size > 1 and t_omega[0] <= t[0] + tol
+            and t_omega[-1] >= t[-1] - tol):
+        raise ConfigError('log', path, 'a downhole omega without gaps or NaN over the whole '
+                          'log for --downhole')
+    return np.interp(t, t_omega, omega)
 
 
 def _noise(x, given: Optional[float], option: str, unit: str, path: str) -> float:
@@ -57,24 +75,33 @@ def _noise(x, given: Optional[float], option: str, unit: str, path: str) -> floa
     return float(sigma)
 
 
-def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limit: float = 0.5):
+def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limit: float = 0.5,
+              omega_noise: Optional[float] = None, downhole: bool = False):
     """Return the logs as `calibration.Log`s (clean, evenly sampled), or ConfigError (one line).
 
     Each log's torque noise [N m] is `torque_noise` or estimated from it (`noise_level`). A log
-    must start at rest: |theta_dot| <= `start_limit` [rad/s] at its first sample.
+    must start at rest: |theta_dot| <= `start_limit` [rad/s] at its first sample. With
+    `downhole`, each log's downhole bit speed (a CSV's omega column, a bag's bit/angular_speed)
+    is read too (refused without one), its noise [rad/s] `omega_noise` or estimated.
     """
     import numpy as np
     from drill_twin.calibration import Log
     logs = []
     for path in paths:
-        stream = _clean_stream(path)
+        stream, omega = _clean_stream(path, with_downhole=downhole)
+        if downhole and omega is None:
+            raise ConfigError('log', path, 'a downhole bit speed for --downhole (a CSV column '
+                              'omega [rad/s | rpm], a bag\'s bit/angular_speed)')
         if abs(stream.theta_dot[0]) > start_limit:
             raise ConfigError('log', path, f'a start-up from rest (|theta_dot| <= '
                               f'{start_limit:g} rad/s at the first sample; it is '
                               f'{stream.theta_dot[0]:.4g} rad/s)')
         sigma = _noise(stream.surface_torque, torque_noise, '--torque-noise', 'N m', path)
+        omega_sigma = 0.0 if omega is None else \
+            _noise(omega, omega_noise, '--omega-noise', 'rad/s', path)
         logs.append(Log(np.asarray(stream.t), np.asarray(stream.theta_dot),
-                        np.asarray(stream.surface_torque), sigma, str(path)))
+                        np.asarray(stream.surface_torque), sigma, str(path), omega,
+                        omega_sigma))
     return logs
 
 
@@ -93,7 +120,7 @@ def read_on_bottom_logs(paths: list[str], torque_noise: Optional[float] = None,
     from drill_twin.calibration import OnBottomLog
     logs = []
     for path in paths:
-        stream = _clean_stream(path)
+        stream, _ = _clean_stream(path)
         mean, std = float(np.mean(stream.theta_dot)), float(np.std(stream.theta_dot))
         if not (mean > 0.5 and std <= STEADY * mean):
             raise ConfigError('log', path, f'drilling at a steady top-drive speed (mean > 0.5 '
@@ -190,6 +217,8 @@ def as_dict(result, logs, files=None) -> dict:
     logs_out = []
     for g in logs:
         entry = {'name': g.name, 'samples': int(g.t.size), 'torque_noise': g.torque_noise}
+        if getattr(g, 'omega', None) is not None:
+            entry['omega_noise'] = g.omega_noise
         if getattr(g, 'rop', None) is not None:
             entry['rop_noise'] = g.rop_noise
         logs_out.append(entry)
@@ -210,13 +239,24 @@ def as_dict(result, logs, files=None) -> dict:
 
 def _figure(path: Path, result) -> None:
     from drill_twin.analysis.plots import new_figure, save_figure
-    fig, (a, b, c) = new_figure(3, (8.0, 7.0))
+    downhole = any('omega_log' in tr for tr in result.traces)
+    fig, axes = new_figure(4 if downhole else 3, (8.0, 9.0 if downhole else 7.0))
+    a, b, c = axes[0], axes[1], axes[-1]
     for tr in result.traces:
         a.plot(tr['t'], tr['log'] / 1e3, '-', lw=0.6, color='tab:gray', label='logged')
         a.plot(tr['t'], tr['model'] / 1e3, '-', lw=0.9, color='tab:red', label='fitted twin')
         b.plot(tr['t'], tr['theta_dot'], '-', lw=0.8, color='tab:blue',
                label='logged (imposed on the twin)')
         c.plot(tr['t'], (tr['log'] - tr['model']) / 1e3, '-', lw=0.5, color='k')
+        if 'omega_log' in tr:
+            axes[2].plot(tr['t'], tr['omega_log'], '-', lw=0.6, color='tab:gray',
+                         label='logged downhole')
+            axes[2].plot(tr['t'], tr['omega_model'], '-', lw=0.9, color='tab:red',
+                         label='fitted twin')
+    if downhole:
+        axes[2].set_ylabel('bit speed [rad/s]')
+        handles, labels = axes[2].get_legend_handles_labels()
+        axes[2].legend(handles[:2], labels[:2], loc='lower right', fontsize=7)
     a.set_ylabel('surface torque [kN m]')
     b.set_ylabel('top-drive speed [rad/s]')
     c.set_ylabel('logged - fitted [kN m]')
@@ -360,9 +400,16 @@ def format_result(result, files: dict) -> str:
         out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.4g} '
                    f'(chi-square of the statistics); {state}')
     else:
+        downhole = [tr for tr in result.traces if 'omega_log' in tr]
+        also = ''
+        if downhole:
+            import numpy as np
+            d = np.concatenate([tr['omega_log'] - tr['omega_model'] for tr in downhole])
+            also = (f' (with the downhole bit speed of {len(downhole)} log(s): its RMS '
+                    f'{math.sqrt(float(d @ d) / d.size):.3g} rad/s)')
         out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.6g}, '
                    f'chi2/dof {result.chi2_dof:.3g}, residual RMS {result.rms:.1f} N m over the '
-                   f'first {result.window:g} s; {state}')
+                   f'first {result.window:g} s{also}; {state}')
     out.append('written: ' + ', '.join(files.values()))
     return '\n'.join(out)
 
@@ -379,9 +426,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
                             ('--mcmc-steps', args.mcmc_steps, 0)):
         if value < low:
             raise ConfigError(key, value, f'an integer >= {low}')
-    if args.torque_noise is not None and not (math.isfinite(args.torque_noise)
-                                              and args.torque_noise > 0):
-        raise ConfigError('--torque-noise', args.torque_noise, 'a torque > 0 N m')
+    for key, value, unit in (('--torque-noise', args.torque_noise, 'a torque > 0 N m'),
+                             ('--omega-noise', args.omega_noise, 'a speed > 0 rad/s')):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise ConfigError(key, value, unit)
     p = load_params(args.config)
     on_bottom = _on_bottom(p)
     keys = fit_keys(args.fit, parse_bounds(args.bounds))
@@ -400,7 +448,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
         logs = read_on_bottom_logs(args.logs, args.torque_noise, args.rop_noise)
         expected = 2 * args.spread + 4 * (2 * len(keys) + 1) * args.runs
     else:
-        logs = read_logs(args.logs, args.torque_noise)
+        logs = read_logs(args.logs, args.torque_noise, omega_noise=args.omega_noise,
+                         downhole=args.downhole)
         walkers = max(8, 2 * len(keys) + 2)
         members = 1 << max(0, math.ceil(math.log2(10 * len(keys))))   # scipy's Sobol population
         expected = min(args.max_runs, members * (args.generations + 1) + 40) + 2 * len(keys) \
@@ -454,6 +503,11 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
                     'out/calibrate_<first log\'s stem>)')
     sp.add_argument('--torque-noise', type=float, metavar='N_M', help='std of the torque '
                     'reading [N m] (default: estimated from each log)')
+    sp.add_argument('--omega-noise', type=float, metavar='RAD_S', help='off bottom: std of a '
+                    'downhole bit-speed log [rad/s] (default: estimated from each log)')
+    sp.add_argument('--downhole', action='store_true', help='off bottom: fit each log\'s '
+                    'downhole bit speed (omega) too: it pins c_v, but the intervals of the '
+                    'friction keys come out over-confident (docs/calibration.md)')
     sp.add_argument('--window', type=float, default=10.0, help='off bottom: fit the first this '
                     'many seconds of each log [s] (default 10)')
     sp.add_argument('--block', type=int, default=25, help='off bottom: samples per block mean '

@@ -27,8 +27,9 @@ import time
 from pathlib import Path
 from typing import Optional
 
-__all__ = ['TRUTH', 'ON_BOTTOM_TRUTH', 'make_log', 'make_on_bottom_log', 'write_csv',
-           'run_bench', 'run_bench_on_bottom', 'format_table', 'plot_recovery', 'add_arguments']
+__all__ = ['TRUTH', 'ON_BOTTOM_TRUTH', 'make_log', 'make_downhole_log', 'make_on_bottom_log',
+           'write_csv', 'run_bench', 'run_bench_on_bottom', 'format_table', 'plot_recovery',
+           'add_arguments']
 
 CONFIG = 'config/well_b.yaml'
 #: the synthetic logs' true values (the config has 0.3, 0.65, 0.0833)
@@ -40,11 +41,24 @@ ON_BOTTOM_TRUTH = {'eps1': 0.2772e9, 'sigma1': 0.2394e9, 'W0': 180.6e3}
 
 def make_log(seed: int, duration: float, truth: dict = TRUTH, config: str = CONFIG):
     """(SurfaceStream, true Params) of one synthetic start-up read by the rig's sensors."""
-    from drill_twin.estimation.rig import RigSensors, rig_data
+    stream, p, _ = make_downhole_log(seed, duration, 0.0, truth, config)
+    return stream, p
+
+
+def make_downhole_log(seed: int, duration: float, noise: float, truth: dict = TRUTH,
+                      config: str = CONFIG):
+    """(SurfaceStream, true Params, the memory tool's bit speed [rad/s] or None) of a start-up.
+
+    `noise` > 0: a downhole memory tool's bit speed on the same stamps, its noise std `noise`
+    Omega0 (`estimation.rig.downhole_speed`); 0: none (the surface alone, as `make_log`).
+    """
+    from drill_twin.estimation.rig import RigSensors, downhole_speed, rig_data
     from drill_twin.model.params import load_params
     p = load_params(config, truth)
-    _, stream = rig_data(p, duration, RigSensors(seed=seed))
-    return stream, p
+    sensors = RigSensors(seed=seed)
+    traj, stream = rig_data(p, duration, sensors)
+    omega = downhole_speed(traj, stream, sensors, p, noise) if noise > 0 else None
+    return stream, p, omega
 
 
 def make_on_bottom_log(seed: int, key: str, duration: float, config: str = ON_BOTTOM_CONFIG):
@@ -65,14 +79,17 @@ def make_on_bottom_log(seed: int, key: str, duration: float, config: str = ON_BO
     return SurfaceStream(**cut, source=f'seed {seed}'), p
 
 
-def write_csv(path: Path, stream) -> Path:
-    """Write a surface stream as a rig CSV (the columns `drill-twin calibrate` reads)."""
+def write_csv(path: Path, stream, omega=None) -> Path:
+    """Write a surface stream (and a downhole `omega` [rad/s]) as a rig CSV `calibrate` reads."""
     import numpy as np
     cols = [stream.t, stream.theta_dot, stream.motor_torque, stream.surface_torque]
     header = 't [s],theta_dot [rad/s],motor_torque [N m],surface_torque [N m]'
     if stream.rop is not None:
         cols.append(stream.rop)
         header += ',rop [m/s]'
+    if omega is not None:
+        cols.append(omega)
+        header += ',omega [rad/s]'
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savetxt(path, np.column_stack(cols), delimiter=',', fmt='%.9g', comments='',
                header=header)
@@ -80,15 +97,16 @@ def write_csv(path: Path, stream) -> Path:
 
 
 def _one(seed: int, keys_text: str, duration: float, window: float, mcmc_steps: int,
-         logs_dir: Optional[str]) -> dict:
+         logs_dir: Optional[str], downhole: float = 0.0) -> dict:
     from drill_twin.apps.estimate import noise_level
     from drill_twin.calibration import Log, calibrate, fit_keys
     from drill_twin.model.params import load_params
-    stream, truth = make_log(seed, duration)
+    stream, truth, omega = make_downhole_log(seed, duration, downhole)
     if logs_dir:
-        write_csv(Path(logs_dir) / f'well_b_startup_{seed:02d}.csv', stream)
+        write_csv(Path(logs_dir) / f'well_b_startup_{seed:02d}.csv', stream, omega)
     log = Log(stream.t, stream.theta_dot, stream.surface_torque,
-              noise_level(stream.surface_torque), f'seed {seed}')
+              noise_level(stream.surface_torque), f'seed {seed}', omega,
+              noise_level(omega) if omega is not None else 0.0)
     keys = fit_keys(keys_text)
     base = load_params(CONFIG)
     t0 = time.perf_counter()
@@ -175,13 +193,17 @@ def _summary(rows: list[dict], t0: float) -> dict:
 
 def run_bench(logs: int = 20, keys: str = 'mu_s,ratio,c_v', window: float = 10.0,
               mcmc_steps: int = 40, workers: int = 2, logs_dir: Optional[str] = None,
-              progress=None) -> dict:
-    """Fit `logs` seeded synthetic logs; the per-key table and the per-log rows."""
+              progress=None, downhole: float = 0.0) -> dict:
+    """Fit `logs` seeded synthetic logs; the per-key table and the per-log rows.
+
+    `downhole` > 0: each log also has a memory tool's bit speed, noise std `downhole` Omega0.
+    """
     t0 = time.perf_counter()
-    args = [(seed, keys, window + 0.5, window, mcmc_steps, logs_dir) for seed in range(logs)]
+    args = [(seed, keys, window + 0.5, window, mcmc_steps, logs_dir, downhole)
+            for seed in range(logs)]
     rows = _map(args, workers, progress)
     return {'config': CONFIG, 'truth': TRUTH, 'window_s': window, 'mcmc_steps': mcmc_steps,
-            'workers': min(workers, 2), **_summary(rows, t0)}
+            'downhole_noise': downhole, 'workers': min(workers, 2), **_summary(rows, t0)}
 
 
 def run_bench_on_bottom(logs: int = 20, keys: str = 'eps1,sigma1,W0', duration: float = 100.0,
@@ -208,7 +230,9 @@ def format_table(b: dict) -> str:
                 + (' and the mean ROP' if b['rop'] else ''))
     else:
         head = (f'{len(b["rows"])} synthetic Well B start-ups ({b["config"]}, truth {truth}), '
-                f'fitted over the first {b["window_s"]:g} s, {b["mcmc_steps"]} emcee steps')
+                f'fitted over the first {b["window_s"]:g} s, {b["mcmc_steps"]} emcee steps'
+                + (f', with a downhole bit speed (noise {100 * b["downhole_noise"]:g} % of '
+                   'Omega0)' if b.get('downhole_noise') else ''))
     out = [head,
            f'{"key":12s} {"truth":>8s} {"mean fit":>10s} {"max |err|":>10s} {"mean |err|":>11s}'
            f' {"within 5 %":>11s} {"95 % covers":>12s} {"median half-width":>18s}'
@@ -286,6 +310,10 @@ def _cmd(args: argparse.Namespace) -> int:
         raise ConfigError('--logs', args.logs, 'an integer >= 1')
     if not (math.isfinite(args.window) and args.window >= 2.0):
         raise ConfigError('--window', args.window, 'a time >= 2 s')
+    if not (math.isfinite(args.downhole) and 0.0 <= args.downhole <= 1.0) or \
+            (args.on_bottom and args.downhole):
+        raise ConfigError('--downhole', args.downhole, 'a noise std in [0, 1] of Omega0, off '
+                          'bottom only')
 
     def progress(done: int, total: int) -> None:
         if not args.json:
@@ -295,7 +323,7 @@ def _cmd(args: argparse.Namespace) -> int:
                                 args.write_logs, progress)
     else:
         b = run_bench(args.logs, keys, args.window, args.mcmc_steps, args.workers,
-                      args.write_logs, progress)
+                      args.write_logs, progress, args.downhole)
     from drill_twin.pipeline.batch import json_ready
     if args.plot:
         b['figure'] = str(plot_recovery(b, args.plot))
@@ -319,6 +347,9 @@ def add_arguments(sp: argparse.ArgumentParser) -> argparse.ArgumentParser:
     sp.add_argument('--no-rop', action='store_true', help='on bottom: the surface torque only '
                     '(no ROP column)')
     sp.add_argument('--mcmc-steps', type=int, default=40, help='emcee steps (default 40)')
+    sp.add_argument('--downhole', type=float, default=0.0, metavar='FRACTION',
+                    help='off bottom: each log also has a downhole memory tool\'s bit speed, '
+                    'its noise std this fraction of Omega0 (default 0: the surface alone)')
     sp.add_argument('--workers', type=int, default=2, help='fits side by side (1 or 2; '
                     'default 2)')
     sp.add_argument('--write-logs', metavar='DIR', help='also write the logs as rig CSVs here')

@@ -28,12 +28,17 @@ short emcee run uniform on it (`_mcmc`); each key's interval is the range of all
 it (an inner bound of its projection), clipped to the bounds. A key is "not identifiable from
 this log" if a `diff_step` change of it moves the cost by less than 1 (flat: no information),
 or if its 95 % interval's half-width exceeds half its value or a quarter of its bounds' span.
+
+A log with a downhole memory tool's bit speed (`Log.omega`, on the log's stamps) adds its block
+means to the residual the same way, (mean model - mean log) / (sigma_omega / sqrt(block)), the
+twin's bit speed against the logged one: a second channel that tells the damping (which slows
+the string where it turns) from the friction (which holds it until it breaks loose).
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
@@ -41,7 +46,7 @@ import numpy as np
 from drill_twin.calibration.keys import FitKey
 from drill_twin.errors import ConfigError
 from drill_twin.model.params import Params
-from drill_twin.model.signals import column
+from drill_twin.model.signals import COLUMNS, column
 from drill_twin.model.simulator import Simulator
 
 __all__ = ['Log', 'Calibration', 'calibrate', 'replay', 'fitted_params', 'MIN_WINDOW']
@@ -49,7 +54,7 @@ __all__ = ['Log', 'Calibration', 'calibrate', 'replay', 'fitted_params', 'MIN_WI
 #: the shortest fit window [s]
 MIN_WINDOW = 1.0
 Z95 = 1.959963984540054    # the standard normal's 97.5 % quantile: a 95 % interval's half, in std
-_SURFACE = column('surface_torque')
+_SURFACE, _OMEGA = column('surface_torque'), column('omega')
 
 
 class _Stop(Exception):
@@ -61,6 +66,8 @@ class Log:
     """A clean, evenly sampled surface log (SI): stamps [s], speed [rad/s], torque [N m].
 
     `torque_noise` is the torque sensor's std [N m]; `name` names the log in messages.
+    `omega` [rad/s], if given, is a downhole memory tool's bit speed at the same stamps, with
+    the std `omega_noise` [rad/s]: the fit then matches it too.
     """
 
     t: np.ndarray
@@ -68,6 +75,8 @@ class Log:
     surface_torque: np.ndarray
     torque_noise: float
     name: str = 'log'
+    omega: Optional[np.ndarray] = None
+    omega_noise: float = 0.0
 
     @property
     def step(self) -> float:
@@ -114,23 +123,45 @@ def fitted_params(p: Params, keys: list[FitKey], values) -> Params:
     return p.replace(**{k.name: float(v) for k, v in zip(keys, values)})
 
 
+def replay_rows(p: Params, log: Log, samples: int) -> np.ndarray:
+    """Return the twin's outputs (the columns of `signals.SIGNALS`) at the log's first `samples`.
+
+    The log's top-drive speed imposed; `p` as given but the ideal drive; the twin starts in its
+    start state at t[0].
+    """
+    q = p if p.top_drive == 'ideal' else p.replace(top_drive='ideal')
+    sim = Simulator(q, 'paper')
+    rows = np.empty((samples, len(COLUMNS)))
+    rows[0] = astuple(sim.state())
+    w = log.theta_dot[:samples]
+    rows[1:] = sim.follow_speed(0.5 * (w[:-1] + w[1:]), log.step)
+    return rows
+
+
 def replay(p: Params, log: Log, samples: int) -> np.ndarray:
     """Return the twin's surface torque [N m] at the log's first `samples` samples, speed imposed.
 
     `p` as given but the ideal drive; the twin starts in its start state at t[0].
     """
-    q = p if p.top_drive == 'ideal' else p.replace(top_drive='ideal')
-    sim = Simulator(q, 'paper')
-    out = np.empty(samples)
-    out[0] = sim.state().surface_torque
-    w = log.theta_dot[:samples]
-    out[1:] = sim.follow_speed(0.5 * (w[:-1] + w[1:]), log.step)[:, _SURFACE]
-    return out
+    return replay_rows(p, log, samples)[:, _SURFACE]
 
 
 def _blocks(x: np.ndarray, block: int) -> np.ndarray:
     n = (x.size // block) * block
     return x[:n].reshape(-1, block).mean(axis=1)
+
+
+def _misfits(rows: np.ndarray, channels, block: int) -> list[np.ndarray]:
+    """Each channel's block residuals (model - log) / std of a replay's output `rows`."""
+    return [(_blocks(rows[:, c], block) - y) / s for c, y, s in channels]
+
+
+def _channels(g: Log, n: int, block: int) -> list[tuple[int, np.ndarray, float]]:
+    """(output column, the log's block means, their std) per channel the fit matches of `g`."""
+    out = [(_SURFACE, _blocks(g.surface_torque[:n], block), g.torque_noise / math.sqrt(block))]
+    if g.omega is not None:
+        out.append((_OMEGA, _blocks(g.omega[:n], block), g.omega_noise / math.sqrt(block)))
+    return out
 
 
 def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10.0,
@@ -160,8 +191,7 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
                               f'blocks of {block} samples to fit {len(keys)} key(s) (it has '
                               f'{g.t.size} samples, {(g.t.size - 1) * g.step:.2f} s)')
         spans.append(n)
-    targets = [_blocks(g.surface_torque[:n], block) for g, n in zip(logs, spans)]
-    scales = [g.torque_noise / math.sqrt(block) for g in logs]
+    channels = [_channels(g, n, block) for g, n in zip(logs, spans)]
     start = [k.value(p) for k in keys]
     kn = len(keys)
     members = popsize * kn
@@ -173,8 +203,8 @@ def calibrate(p: Params, logs: list[Log], keys: list[FitKey], window: float = 10
         if state['phase'] in ('search', 'fit') and state['runs'] >= max_runs:
             raise _Stop
         q = fitted_params(p, keys, x)
-        r = np.concatenate([(_blocks(replay(q, g, n), block) - y) / s
-                            for g, n, y, s in zip(logs, spans, targets, scales)])
+        r = np.concatenate([part for g, n, chans in zip(logs, spans, channels)
+                            for part in _misfits(replay_rows(q, g, n), chans, block)])
         state['runs'] += 1
         state['done'] += 1
         c = float(r @ r)
@@ -442,12 +472,16 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
     q = fitted_params(p, keys, x)
     traces, sq, count = [], 0.0, 0
     for g, n in zip(logs, spans):
-        model = replay(q, g, n)
+        rows = replay_rows(q, g, n)
+        model = rows[:, _SURFACE]
         d = model - g.surface_torque[:n]
         sq += float(d @ d)
         count += n
-        traces.append({'name': g.name, 't': g.t[:n], 'theta_dot': g.theta_dot[:n],
-                       'log': g.surface_torque[:n], 'model': model})
+        trace = {'name': g.name, 't': g.t[:n], 'theta_dot': g.theta_dot[:n],
+                 'log': g.surface_torque[:n], 'model': model}
+        if g.omega is not None:
+            trace['omega_log'], trace['omega_model'] = g.omega[:n], rows[:, _OMEGA]
+        traces.append(trace)
     return Calibration(
         keys=[k.name for k in keys], units=[k.unit for k in keys], start=list(start),
         values=[float(v) for v in x], std=std, low95=low, high95=high, correlation=corr,

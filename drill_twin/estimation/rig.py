@@ -6,6 +6,7 @@ closed-loop laws' sensor model (`control.drive.Sensors`: Gaussian noise, quantis
 of whole sample periods, seeded) and its rate of penetration (the block's speed: the bit's axial
 speed with Gaussian noise, as delayed). The defaults are the issue's rig: 100 Hz, torque noise
 1 % of the nominal torque T0, speed quantised to 0.1 rpm, 20 ms delay; ROP noise 5 % of V0.
+`downhole_speed` adds a downhole memory tool's bit speed on the same stamps.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from drill_twin.estimation.stream import SurfaceStream
 from drill_twin.model.params import Params
 from drill_twin.model.simulator import Simulator, Trajectory
 
-__all__ = ['RigSensors', 'rig_data', 'RPM']
+__all__ = ['RigSensors', 'rig_data', 'downhole_speed', 'RPM']
 
 RPM = 2.0 * math.pi / 60.0   # [rad/s] per rpm
 _TRUTH_PERIOD = 1e-3         # [s] the truth's sampling
@@ -98,3 +99,18 @@ def rig_data(p: Params, duration: float, sensors: RigSensors = RigSensors(),
     stream = SurfaceStream(t=truth.t[idx], theta_dot=w, surface_torque=ts, motor_torque=tm,
                            theta=th, rop=rop, source='twin surface')
     return truth, stream
+
+
+def downhole_speed(truth: Trajectory, stream: SurfaceStream, sensors: RigSensors, p: Params,
+                   noise: float) -> np.ndarray:
+    """Return a downhole memory tool's bit speed [rad/s] on the stamps of `rig_data`'s `stream`.
+
+    The truth's bit speed at the instant each surface reading holds (its stamp less the delay:
+    the memory log aligned to the surface log, as a rig aligns them after the run) plus Gaussian
+    noise of std `noise` Omega0 (seeded with the sensors' seed).
+    """
+    at = np.searchsorted(truth.t, stream.t - 1e-9)
+    delay_n = sensors.config(p).delay_periods
+    held = at[np.maximum(np.arange(at.size) - delay_n, 0)]
+    rng = np.random.default_rng([sensors.seed, 2])
+    return truth['omega'][held] + rng.normal(0.0, noise * p.Omega0, at.size)
