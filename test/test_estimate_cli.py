@@ -178,3 +178,28 @@ def test_bench_estimator_quick_json_ranks_the_estimates(tmp_path):
     assert 0.02 < well['hindcast']['coverage'] < 0.3
     assert well['hindcast']['rms_pct'] < 6.0
     assert well['surface speed']['rms_pct'] > 50.0
+
+
+def test_the_truth_is_read_at_its_stamps_not_its_log_time(first_mode, tmp_path):
+    """bit/angular_speed logged 20 ms late (a live recording's jitter) scores the same: the
+    truth is joint_states' bit at its stamps; without joint_states it is the late Float64."""
+    import json
+    config, bag = first_mode
+    late, late_only = tmp_path / 'late', tmp_path / 'late_only'
+    for target, keep_joints in ((late, True), (late_only, False)):
+        with BagReader(bag) as reader, BagWriter(target) as writer:
+            names = [n for n in reader.topics if keep_joints or not n.endswith('joint_states')]
+            for name in names:
+                info = reader.topics[name]
+                writer.add_topic(name, info.type_name, definition=info.definition or None)
+            for rec in reader.records(names):
+                shift = 20_000_000 if rec.topic.endswith('bit/angular_speed') else 0
+                writer.write(rec.topic, rec.data, rec.log_time_ns + shift)
+    errors = {}
+    for name, source in (('full', bag), ('late', late), ('late_only', late_only)):
+        r = drill_twin('estimate', str(source), '--config', str(config), '--out',
+                       str(tmp_path / name), '--json')
+        assert r.returncode == 0, r.stderr
+        errors[name] = json.loads(r.stdout)['errors']['hindcast']['rms_pct']
+    assert errors['late'] == errors['full']
+    assert errors['late_only'] != errors['full']

@@ -81,8 +81,8 @@ def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limi
 
     Each log's torque noise [N m] is `torque_noise` or estimated from it (`noise_level`). A log
     must start at rest: |theta_dot| <= `start_limit` [rad/s] at its first sample. With
-    `downhole`, each log's downhole bit speed (a CSV's omega column, a bag's bit/angular_speed)
-    is read too (refused without one), its noise [rad/s] `omega_noise` or estimated.
+    `downhole`, each log's downhole bit speed (a CSV's omega column, a bag's bit speed) is read
+    too (refused without one), its noise [rad/s] `omega_noise` or estimated.
     """
     import numpy as np
     from drill_twin.calibration import Log
@@ -91,7 +91,7 @@ def read_logs(paths: list[str], torque_noise: Optional[float] = None, start_limi
         stream, omega = _clean_stream(path, with_downhole=downhole)
         if downhole and omega is None:
             raise ConfigError('log', path, 'a downhole bit speed for --downhole (a CSV column '
-                              'omega [rad/s | rpm], a bag\'s bit/angular_speed)')
+                              'omega [rad/s | rpm], a bag\'s joint_states bit)')
         if abs(stream.theta_dot[0]) > start_limit:
             raise ConfigError('log', path, f'a start-up from rest (|theta_dot| <= '
                               f'{start_limit:g} rad/s at the first sample; it is '

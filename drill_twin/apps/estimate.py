@@ -8,7 +8,8 @@ torque units), ``omega [rad/s]`` (the truth, to score against) and ``rop [m/s | 
 (the block's speed, which ``drill-twin calibrate`` uses on bottom; the estimator does not).
 The string is the one of ``--config`` (default config/paper.yaml), never the bag's own topics:
 a bag stripped to the measurement gives the same estimate as the full one. Where the bag also
-holds the truth (``<ns>/bit/angular_speed``) the errors are reported (`estimation.score`).
+holds the truth (``<ns>/joint_states``' bit at its stamps, else ``<ns>/bit/angular_speed`` at
+its log time) the errors are reported (`estimation.score`).
 
 The sensors' noise, which the hindcast's std needs, is ``--torque-noise`` / ``--speed-noise``
 or else estimated from the data (`noise_level`); their latency is ``--delay``.
@@ -129,6 +130,37 @@ def _find(topics, suffix: str, type_name: str) -> Optional[str]:
     return '/drill/' + suffix if '/drill/' + suffix in hits else hits[0]
 
 
+def _truth(reader, topics):
+    """(t, bit speed) of the bag's truth: joint_states' bit at its stamps, else None.
+
+    A bag without joint_states falls back to bit/angular_speed, a Float64 without a stamp, at
+    its log time (0-20 ms behind the simulated time of a live recording).
+    """
+    import numpy as np
+    from drill_twin.bag import deserialize
+    from drill_twin.interface import topics as T
+    from drill_twin.interface.messages import joint_values, seconds_of
+    tt, ww = [], []
+    stamped = _find(topics, T.JOINT_STATES, 'sensor_msgs/msg/JointState')
+    if stamped is not None:
+        for rec in reader.records([stamped]):
+            msg = deserialize(rec.data, rec.type_name)
+            w = joint_values(msg).get('omega')
+            if w is not None:
+                tt.append(seconds_of(msg.header.stamp))
+                ww.append(w)
+    if len(tt) < 2:
+        tt, ww = [], []
+        unstamped = _find(topics, 'bit/angular_speed', 'std_msgs/msg/Float64')
+        for rec in reader.records([unstamped] if unstamped else []):
+            tt.append(rec.log_time_ns * 1e-9)
+            ww.append(deserialize(rec.data, rec.type_name).data)
+    if len(tt) < 2:
+        return None
+    order = np.argsort(tt, kind='stable')
+    return np.asarray(tt)[order], np.asarray(ww)[order]
+
+
 def read_bag(path: Path):
     """(SurfaceStream, truth (t, omega) or None) of a bag's top_drive/measurement."""
     import numpy as np
@@ -155,16 +187,7 @@ def read_bag(path: Path):
             ts.append(m.get('surface_torque', math.nan))
             tm.append(m.get('motor_torque', math.nan))
             th.append(msg.position[0] if len(msg.position) else math.nan)
-        truth_topic = _find(topics, 'bit/angular_speed', 'std_msgs/msg/Float64')
-        truth = None
-        if truth_topic is not None:
-            tt, ww = [], []
-            for rec in reader.records([truth_topic]):
-                tt.append(rec.log_time_ns * 1e-9)
-                ww.append(deserialize(rec.data, rec.type_name).data)
-            if len(tt) > 1:
-                order = np.argsort(tt, kind='stable')
-                truth = (np.asarray(tt)[order], np.asarray(ww)[order])
+        truth = _truth(reader, topics)
     if not t:
         raise BagError(path, f'{topic}: no message with a top_drive speed')
     if all(math.isnan(x) for x in ts):
@@ -229,7 +252,7 @@ def _figure(path: Path, est, stream, truth) -> None:
     from drill_twin.analysis.plots import new_figure, save_figure
     fig, (ax,) = new_figure(1)
     if truth is not None:
-        ax.plot(truth[0], truth[1], 'k-', lw=1.2, label='truth (bit/angular_speed)')
+        ax.plot(truth[0], truth[1], 'k-', lw=1.2, label='truth (the bag\'s bit speed)')
     ax.plot(est.t, est.now_omega, '-', color='tab:red', lw=0.9, label='nowcast')
     ax.fill_between(est.t, est.now_omega - 2 * est.now_std_omega,
                     est.now_omega + 2 * est.now_std_omega, color='tab:red', alpha=0.15, lw=0,
