@@ -236,3 +236,14 @@ def interrupt_calibrate(args, phase: str, pause: float = 0.0):
     finally:
         proc.kill()
     return proc.returncode, stderr
+
+
+def first_progress_line(proc, timeout: float = 60.0) -> str:
+    """Return the first stderr line of a long `simulate` (after 5 s of stepping), or ''.
+
+    A signal sent after it lands while the run steps: past the imports and the kernel's load,
+    which a loaded host can stretch beyond any fixed sleep.
+    """
+    import select
+    ready, _, _ = select.select([proc.stderr], [], [], timeout)
+    return proc.stderr.readline() if ready else ''

@@ -117,8 +117,9 @@ def test_ctrl_c_stops_a_long_batch_run_within_a_second(tmp_path):
                              '100000', '--sample-period', '0.1', '--out', str(tmp_path)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    time.sleep(4.0)   # imports, the cached kernel and some stepping
-    assert proc.poll() is None
+    from conftest import first_progress_line
+    first = first_progress_line(proc)
+    assert 'simulated' in first and proc.poll() is None, first
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=10)

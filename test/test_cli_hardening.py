@@ -11,7 +11,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -78,8 +77,9 @@ def test_simulate_on_sigterm_stops_like_ctrl_c(tmp_path):
     proc = subprocess.Popen([sys.executable, '-m', 'drill_twin.cli', 'simulate', '--duration',
                              '100000', '--sample-period', '0.1', '--out', str(tmp_path)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
-    assert proc.poll() is None
+    from conftest import first_progress_line
+    first = first_progress_line(proc)
+    assert 'simulated' in first and proc.poll() is None, first
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=20)
     assert proc.returncode == 130 and 'interrupted' in err and 'Traceback' not in err, err
