@@ -545,8 +545,10 @@ def test_every_layout_series_has_data_in_a_running_twin(twin, client):
     assert len(routes) < len(series)   # the layout draws the estimate too
     watched = sorted({topic for topic, _ in routes} - {MARKERS})
     client.subscribe(watched)   # the metrics topics publish once a window is full: wait for it
+    # (seen once in a clean CI: one topic of 25 without a message in 30 s; the view's log says
+    # whether it served and subscribed it)
     assert client.pump(lambda: all(client.messages[t] for t in watched), 30.0), \
-        [t for t in watched if not client.messages[t]]
+        ([t for t in watched if not client.messages[t]], twin.view.output(3000))
     kinds = {**T.TOPICS, **T.COMMAND_TOPICS}
     for topic, path in routes:
         cls = message_class(kinds[topic[len(NS) + 1:]].type_name)
