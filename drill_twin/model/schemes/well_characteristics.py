@@ -277,19 +277,19 @@ def follow_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law,
     for k in range(speeds.shape[0]):
         target += sample_dt
         n = max(0, int(math.ceil((target - ax[0]) / dt - tol)))
-        if n > 1:
+        # the grid's n steps as `Simulator` takes them: n - 1, then the last one alone with the
+        # state before it kept in `prev` for the interpolation
+        for part in range(2):
+            steps = n - 1 if part == 0 else min(n, 1)
+            if steps < 1:
+                continue
+            if part == 1:
+                prev[0, :] = last[0, :]
             done = advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law,
-                                scheme, sector, M, coef, TOP_SPEED, speeds[k], W0, n - 1, 0,
+                                scheme, sector, M, coef, TOP_SPEED, speeds[k], W0, steps, 0,
                                 no_rows, last)
-            if not _passes(done, n - 1, last, limits, surf, cut, scheme, sector, max_depth):
-                return k, target, n - 1, done
-        if n > 0:
-            prev[0, :] = last[0, :]
-            done = advance_well(down, up, om, Zu, Zd, Fs, Fd, D, inv_A, bnd, ax, surf, cut, law,
-                                scheme, sector, M, coef, TOP_SPEED, speeds[k], W0, 1, 0,
-                                no_rows, last)
-            if not _passes(done, 1, last, limits, surf, cut, scheme, sector, max_depth):
-                return k, target, 1, done
+            if not _passes(done, steps, last, limits, surf, cut, scheme, sector, max_depth):
+                return k, target, steps, done
         grid[0, :] = prev[0, :]
         grid[1, :] = last[0, :]
         at[0] = target
