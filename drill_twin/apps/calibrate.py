@@ -400,13 +400,8 @@ def format_result(result, files: dict) -> str:
         out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.4g} '
                    f'(chi-square of the statistics); {state}')
     else:
-        downhole = [tr for tr in result.traces if 'omega_log' in tr]
-        also = ''
-        if downhole:
-            import numpy as np
-            d = np.concatenate([tr['omega_log'] - tr['omega_model'] for tr in downhole])
-            also = (f' (with the downhole bit speed of {len(downhole)} log(s): its RMS '
-                    f'{math.sqrt(float(d @ d) / d.size):.3g} rad/s)')
+        also = (f' (with the downhole bit speed of {result.downhole_logs} log(s): its RMS '
+                f'{result.omega_rms:.3g} rad/s)') if result.downhole_logs else ''
         out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.6g}, '
                    f'chi2/dof {result.chi2_dof:.3g}, residual RMS {result.rms:.1f} N m over the '
                    f'first {result.window:g} s{also}; {state}')

@@ -116,6 +116,10 @@ class Calibration:
     evaluated: Optional[np.ndarray] = field(default=None, repr=False)
     #: the cost under which a run lies in the 95 % goodness-of-fit region (NaN: none found)
     region_limit: float = math.nan
+    #: the downhole bit speed's residual RMS [rad/s] over the logs that have one (NaN: none)
+    omega_rms: float = math.nan
+    #: how many logs have a downhole bit speed (`Log.omega`)
+    downhole_logs: int = 0
 
 
 def fitted_params(p: Params, keys: list[FitKey], values) -> Params:
@@ -470,7 +474,7 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         if flats[j]:
             x[j] = start[j]   # flat: the search's value means nothing; keep the config's
     q = fitted_params(p, keys, x)
-    traces, sq, count = [], 0.0, 0
+    traces, sq, count, sq_omega, count_omega = [], 0.0, 0, 0.0, 0
     for g, n in zip(logs, spans):
         rows = replay_rows(q, g, n)
         model = rows[:, _SURFACE]
@@ -481,6 +485,9 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
                  'log': g.surface_torque[:n], 'model': model}
         if g.omega is not None:
             trace['omega_log'], trace['omega_model'] = g.omega[:n], rows[:, _OMEGA]
+            d = rows[:, _OMEGA] - g.omega[:n]
+            sq_omega += float(d @ d)
+            count_omega += n
         traces.append(trace)
     return Calibration(
         keys=[k.name for k in keys], units=[k.unit for k in keys], start=list(start),
@@ -490,4 +497,6 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         reason=out['reason'], elapsed=time.monotonic() - state['t0'], window=window,
         block=block, logs=[g.name for g in logs], interval_method=method, traces=traces,
         evaluated=np.array([[c, *v] for c, v in state['evals']], dtype=float).reshape(-1, kn + 1),
-        region_limit=limit)
+        region_limit=limit,
+        omega_rms=math.sqrt(sq_omega / count_omega) if count_omega else math.nan,
+        downhole_logs=sum(g.omega is not None for g in logs))
