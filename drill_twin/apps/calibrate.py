@@ -400,8 +400,9 @@ def format_result(result, files: dict) -> str:
         out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.4g} '
                    f'(chi-square of the statistics); {state}')
     else:
-        also = (f' (with the downhole bit speed of {result.downhole_logs} log(s): its RMS '
-                f'{result.omega_rms:.3g} rad/s)') if result.downhole_logs else ''
+        downhole = sum('omega_log' in tr for tr in result.traces)
+        also = (f' (with the downhole bit speed of {downhole} log(s): its RMS '
+                f'{result.omega_rms:.3g} rad/s)') if downhole else ''
         out.append(f'{result.runs} runs in {result.elapsed:.1f} s; cost {result.cost:.6g}, '
                    f'chi2/dof {result.chi2_dof:.3g}, residual RMS {result.rms:.1f} N m over the '
                    f'first {result.window:g} s{also}; {state}')

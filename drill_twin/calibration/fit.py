@@ -118,8 +118,6 @@ class Calibration:
     region_limit: float = math.nan
     #: the downhole bit speed's residual RMS [rad/s] over the logs that have one (NaN: none)
     omega_rms: float = math.nan
-    #: how many logs have a downhole bit speed (`Log.omega`)
-    downhole_logs: int = 0
 
 
 def fitted_params(p: Params, keys: list[FitKey], values) -> Params:
@@ -498,5 +496,4 @@ def _result(p, logs, keys, spans, start, x, out, state, window, block, diff_step
         block=block, logs=[g.name for g in logs], interval_method=method, traces=traces,
         evaluated=np.array([[c, *v] for c, v in state['evals']], dtype=float).reshape(-1, kn + 1),
         region_limit=limit,
-        omega_rms=math.sqrt(sq_omega / count_omega) if count_omega else math.nan,
-        downhole_logs=sum(g.omega is not None for g in logs))
+        omega_rms=math.sqrt(sq_omega / count_omega) if count_omega else math.nan)
